@@ -1,0 +1,310 @@
+"""Typed bus messages, serialized with msgpack and validated on decode.
+
+Every message is a msgpack map ``{"v": SCHEMA_VERSION, "t": <type>, "tick": n,
+...fields}``.  :func:`decode` never raises anything but :class:`CodecError`,
+whatever bytes it is given, so a service can reject, count and go on.
+"""
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import MISSING as _MISSING, dataclass, field, fields
+from typing import Any, ClassVar
+
+import msgpack
+
+SCHEMA_VERSION = 1
+MAX_PAYLOAD = 1 << 20  # 1 MiB: nothing of ours is larger; refuse before unpacking
+
+
+class CodecError(ValueError):
+    """A payload that is not a valid dacs message."""
+
+
+# --- field validators: each returns the (normalised) value or raises CodecError
+
+
+def _int(v: Any, name: str) -> int:
+    if isinstance(v, bool) or not isinstance(v, int):
+        raise CodecError(f"field {name!r}: expected int, got {type(v).__name__}")
+    return v
+
+
+def _tick(v: Any, name: str) -> int:
+    v = _int(v, name)
+    if v < 0:
+        raise CodecError(f"field {name!r}: expected tick >= 0, got {v}")
+    return v
+
+
+def _float(v: Any, name: str) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise CodecError(f"field {name!r}: expected number, got {type(v).__name__}")
+    v = float(v)
+    if not math.isfinite(v):
+        raise CodecError(f"field {name!r}: expected a finite number, got {v}")
+    return v
+
+
+def _bool(v: Any, name: str) -> bool:
+    if not isinstance(v, bool):
+        raise CodecError(f"field {name!r}: expected bool, got {type(v).__name__}")
+    return v
+
+
+def _str(v: Any, name: str) -> str:
+    if not isinstance(v, str):
+        raise CodecError(f"field {name!r}: expected str, got {type(v).__name__}")
+    return v
+
+
+def _int_list(v: Any, name: str) -> list[int]:
+    if not isinstance(v, (list, tuple)):
+        raise CodecError(f"field {name!r}: expected list of int, got {type(v).__name__}")
+    return [_int(x, f"{name}[{i}]") for i, x in enumerate(v)]
+
+
+_ATOMS = (int, str, bool, type(None))
+
+
+def _ok(v: Any, depth: int = 0) -> bool:
+    """Fast check (no copy, no names): runs on every ``sense`` of every tick."""
+    t = type(v)
+    if t is float:
+        return math.isfinite(v)
+    if t in _ATOMS:
+        return True
+    if depth > 8:
+        return False
+    if t is list:
+        for x in v:
+            tx = type(x)
+            if tx is float:
+                if not math.isfinite(x):
+                    return False
+            elif tx not in _ATOMS and not _ok(x, depth + 1):
+                return False
+        return True
+    if t is dict:
+        for k, x in v.items():
+            if type(k) is not str or not _ok(x, depth + 1):
+                return False
+        return True
+    return False
+
+
+def _why(v: Any, name: str, depth: int = 0) -> str | None:
+    """Slow path of :func:`_ok`: where and why a value is not plain."""
+    t = type(v)
+    if t is float:
+        return None if math.isfinite(v) else f"field {name!r}: non-finite number"
+    if t in _ATOMS:
+        return None
+    if depth > 8:
+        return f"field {name!r}: nested too deep"
+    items = enumerate(v) if t is list else v.items() if t is dict else None
+    if items is None:
+        return f"field {name!r}: unsupported value of type {t.__name__}"
+    for k, x in items:
+        if t is dict and type(k) is not str:
+            return f"field {name!r}: map keys must be str"
+        why = _why(x, f"{name}[{k}]" if t is list else f"{name}.{k}", depth + 1)
+        if why:
+            return why
+    return None
+
+
+def _plain(v: Any, name: str) -> Any:
+    """A JSON-like value: numbers, bools, str, None, lists and str-keyed maps."""
+    if type(v) is tuple:
+        v = list(v)
+    if not _ok(v):
+        raise CodecError(_why(v, name) or f"field {name!r}: not a plain value")
+    return v
+
+
+def _bool_list(v: Any, name: str) -> list[bool]:
+    if not isinstance(v, (list, tuple)):
+        raise CodecError(f"field {name!r}: expected list of bool, got {type(v).__name__}")
+    return [_bool(x, f"{name}[{i}]") for i, x in enumerate(v)]
+
+
+def _map(v: Any, name: str) -> dict:
+    if not isinstance(v, dict):
+        raise CodecError(f"field {name!r}: expected map, got {type(v).__name__}")
+    return _plain(v, name)
+
+
+_VALIDATORS = {
+    "int": _int,
+    "tick": _tick,
+    "float": _float,
+    "bool": _bool,
+    "str": _str,
+    "ints": _int_list,
+    "bools": _bool_list,
+    "map": _map,
+    "any": _plain,
+}
+
+_REGISTRY: dict[str, type["Message"]] = {}
+
+
+def message(type_name: str):
+    """Class decorator: register a dataclass as a bus message type."""
+
+    def wrap(cls):
+        cls.TYPE = type_name
+        _REGISTRY[type_name] = cls
+        return cls
+
+    return wrap
+
+
+@dataclass(frozen=True)
+class Message:
+    """Base of all messages. Subclasses declare ``SPEC``: field -> validator name."""
+
+    TYPE: ClassVar[str] = ""
+    SPEC: ClassVar[dict[str, str]] = {}
+    tick: int
+
+
+@message("sense")
+@dataclass(frozen=True)
+class Sense(Message):
+    """The world's sensor readings of one robot after a tick (see world/ for units)."""
+
+    SPEC: ClassVar = {"tick": "tick", "robot": "str", "phase": "int", "readings": "map", "resend": "bool"}
+    robot: str
+    phase: int
+    readings: dict
+    resend: bool = False
+
+
+@message("act")
+@dataclass(frozen=True)
+class Act(Message):
+    """The lowest level's actuator action for tick ``tick``: one index per leg."""
+
+    SPEC: ClassVar = {"tick": "tick", "robot": "str", "action": "ints"}
+    robot: str
+    action: list
+
+
+@message("cmd")
+@dataclass(frozen=True)
+class Cmd(Message):
+    """Command from the level above for tick ``tick``, with its goal reinforcement
+    ``r_g`` (Eq. 15) and verdict ``performed`` on the last transition.
+    ``verdicts`` (optional) is the above's judgement of that same transition
+    for *every* command it could have given, so the level below can learn all
+    its evaluation functions from each transition."""
+
+    SPEC: ClassVar = {"tick": "tick", "command": "int", "r_g": "float", "performed": "bool", "verdicts": "bools"}
+    command: int
+    r_g: float
+    performed: bool
+    verdicts: list = field(default_factory=list)
+
+
+@message("report")
+@dataclass(frozen=True)
+class Report(Message):
+    """A level's cost for its transition into tick ``tick`` (r_e of the level above)."""
+
+    SPEC: ClassVar = {"tick": "tick", "cost": "float"}
+    cost: float
+
+
+@message("fault")
+@dataclass(frozen=True)
+class Fault(Message):
+    """Disable (``disabled=True``) or restore one actuator: ``direction`` is 'v' or 'h'."""
+
+    SPEC: ClassVar = {"tick": "tick", "leg": "int", "direction": "str", "disabled": "bool"}
+    leg: int
+    direction: str
+    disabled: bool
+
+    def __post_init__(self):
+        if not 0 <= self.leg <= 3:
+            raise CodecError(f"field 'leg': expected 0..3, got {self.leg}")
+        if self.direction not in ("v", "h"):
+            raise CodecError(f"field 'direction': expected 'v' or 'h', got {self.direction!r}")
+
+
+@message("reset")
+@dataclass(frozen=True)
+class Reset(Message):
+    SPEC: ClassVar = {"tick": "tick"}
+
+
+@message("telemetry")
+@dataclass(frozen=True)
+class Telemetry(Message):
+    SPEC: ClassVar = {"tick": "tick", "data": "map"}
+    data: dict
+
+
+@message("done")
+@dataclass(frozen=True)
+class Done(Message):
+    """The world ran its last tick; ``status`` 0 means success."""
+
+    SPEC: ClassVar = {"tick": "tick", "status": "int"}
+    status: int = 0
+
+
+def encode(msg: Message) -> bytes:
+    body = {"v": SCHEMA_VERSION, "t": msg.TYPE}
+    for name, _check, _required in _plan(type(msg))[0]:
+        body[name] = getattr(msg, name)
+    return msgpack.packb(body, use_bin_type=True)
+
+
+@functools.cache
+def _plan(cls: type[Message]) -> tuple[tuple, frozenset]:
+    """Per message type: (field, validator, required) and the allowed keys."""
+    plan = tuple((f.name, _VALIDATORS[cls.SPEC[f.name]], f.default is _MISSING and f.default_factory is _MISSING)
+                 for f in fields(cls))
+    return plan, frozenset({"v", "t"} | {p[0] for p in plan})
+
+
+def decode(data: bytes | bytearray | memoryview, expect: type[Message] | None = None) -> Message:
+    """Decode and validate; raise :class:`CodecError` on anything malformed."""
+    if not isinstance(data, (bytes, bytearray, memoryview)):
+        raise CodecError(f"payload must be bytes, got {type(data).__name__}")
+    if len(data) > MAX_PAYLOAD:
+        raise CodecError(f"payload of {len(data)} bytes exceeds {MAX_PAYLOAD}")
+    try:
+        body = msgpack.unpackb(bytes(data), raw=False, strict_map_key=True)
+    except Exception as e:  # msgpack raises a zoo of exception types
+        raise CodecError(f"not msgpack: {type(e).__name__}: {e}") from None
+    if not isinstance(body, dict):
+        raise CodecError(f"message must be a map, got {type(body).__name__}")
+    v = body.get("v")
+    if v != SCHEMA_VERSION:
+        raise CodecError(f"schema version {v!r} not supported (expected {SCHEMA_VERSION})")
+    t = body.get("t")
+    cls = _REGISTRY.get(t) if isinstance(t, str) else None
+    if cls is None:
+        raise CodecError(f"unknown message type {t!r}")
+    if expect is not None and cls is not expect:
+        raise CodecError(f"expected a {expect.TYPE!r} message, got {t!r}")
+    plan, allowed = _plan(cls)
+    kwargs = {}
+    for name, check, required in plan:
+        if name in body:
+            kwargs[name] = check(body[name], name)
+        elif required:
+            raise CodecError(f"{t}: missing field {name!r}")
+    if len(body) > len(kwargs) + 2 and not body.keys() <= allowed:
+        raise CodecError(f"{t}: unknown field(s) {sorted(set(body) - allowed)}")
+    try:
+        return cls(**kwargs)
+    except CodecError:
+        raise
+    except Exception as e:
+        raise CodecError(f"{t}: {e}") from None
+

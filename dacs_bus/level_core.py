@@ -1,0 +1,108 @@
+"""What every host of a level plugin does around ``plugin.step``: the trace
+file, periodic and per-phase checkpoints, and resume from a checkpoint.
+
+Shared by the bus runtime (``level_runtime``) and the in-process runner, so
+both write byte-identical traces for the same seed.
+"""
+from __future__ import annotations
+
+import csv
+import logging
+import os
+from pathlib import Path
+
+from .checkpoint import CheckpointError, load_checkpoint, save_checkpoint
+from .plugin import LevelInputs, LevelOutputs, LevelPlugin
+
+log = logging.getLogger("dacs")
+
+
+def format_value(v) -> str:
+    if isinstance(v, bool):
+        return "1" if v else "0"
+    if isinstance(v, float):
+        return repr(round(v, 9))
+    if isinstance(v, (list, tuple)):
+        return " ".join(format_value(x) for x in v)
+    return str(v)
+
+
+class TraceWriter:
+    """One CSV row per tick: ``tick,phase,<plugin.trace_fields>`` (appends on resume)."""
+
+    def __init__(self, path: Path, fields: tuple[str, ...]):
+        self.path, self.fields = Path(path), tuple(fields)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        new = not self.path.exists() or self.path.stat().st_size == 0
+        self._f = open(self.path, "a", newline="", buffering=1 << 16)
+        self._w = csv.writer(self._f, lineterminator="\n")
+        if new:
+            self._w.writerow(("tick", "phase") + self.fields)
+
+    def write(self, tick: int, phase: int, row: dict) -> None:
+        self._w.writerow([tick, phase] + [format_value(row.get(k, "")) for k in self.fields])
+
+    def flush(self) -> None:
+        self._f.flush()
+
+    def close(self) -> None:
+        if not self._f.closed:
+            self._f.close()
+
+
+class LevelCore:
+    """A plugin plus its files. ``out_dir=None`` keeps nothing on disk."""
+
+    def __init__(self, plugin: LevelPlugin, robot: str, level: str, out_dir: str | os.PathLike | None,
+                 checkpoint_every: int = 1000, resume: bool = True):
+        self.plugin, self.robot, self.level = plugin, robot, level
+        self.checkpoint_every = int(checkpoint_every)
+        self.out = Path(out_dir) if out_dir is not None else None
+        self.last_tick: int | None = None
+        self.phase: int | None = None
+        self.trace = None
+        if self.out is not None:
+            if resume and self.checkpoint_path.exists():
+                self.restore(self.checkpoint_path)
+            if plugin.trace_fields:
+                self.trace = TraceWriter(self.out / "trace" / f"{robot}.{level}.csv", plugin.trace_fields)
+
+    @property
+    def checkpoint_path(self) -> Path:
+        return self.out / "checkpoints" / f"{self.robot}.{self.level}.ckpt"
+
+    def restore(self, path: Path) -> None:
+        state, meta = load_checkpoint(path)
+        try:
+            self.plugin.load_state_dict(state["plugin"])
+        except Exception as e:
+            raise CheckpointError(f"{path}: field 'state.plugin': not loadable by "
+                                  f"{type(self.plugin).__name__}: {e}") from None
+        self.last_tick, self.phase = state.get("tick"), state.get("phase")
+        log.info("%s.%s: resumed from %s at tick %s", self.robot, self.level, path, self.last_tick)
+
+    def save(self, path: Path | None = None) -> None:
+        if self.out is None or self.last_tick is None:
+            return
+        if self.trace is not None:
+            self.trace.flush()
+        save_checkpoint(path or self.checkpoint_path,
+                        {"plugin": self.plugin.state_dict(), "tick": self.last_tick, "phase": self.phase},
+                        {"robot": self.robot, "level": self.level, "plugin": type(self.plugin).__name__})
+
+    def tick(self, inputs: LevelInputs) -> LevelOutputs:
+        if self.phase is not None and inputs.phase != self.phase and self.out is not None:
+            # the learned state at the end of each phase, for figures and comparison
+            self.save(self.out / "checkpoints" / f"{self.robot}.{self.level}.phase{self.phase}.ckpt")
+        outputs = self.plugin.step(inputs)
+        self.last_tick, self.phase = inputs.tick, inputs.phase
+        if self.trace is not None:
+            self.trace.write(inputs.tick, inputs.phase, outputs.telemetry)
+        if self.checkpoint_every > 0 and (inputs.tick + 1) % self.checkpoint_every == 0:
+            self.save()
+        return outputs
+
+    def close(self) -> None:
+        self.save()
+        if self.trace is not None:
+            self.trace.close()

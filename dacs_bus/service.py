@@ -1,0 +1,236 @@
+"""Service lifecycle: session, typed subscriptions, liveliness, health, clean close.
+
+A :class:`Service` owns one Zenoh session. Subscriptions decode in Zenoh's
+callback thread (microseconds) and hand typed messages to the service's main
+thread through one queue, so a slow service never stalls the session's
+receive path. A payload that fails to decode is rejected: counted per key,
+logged (rate-limited), dropped; nothing ever raises into Zenoh's threads.
+
+SIGTERM/SIGINT set :attr:`stopping`; the main loop sees it within one
+``poll`` timeout and :meth:`close` undeclares everything and closes the
+session, so a service never hangs at exit.
+"""
+from __future__ import annotations
+
+import logging
+import os
+import queue
+import signal
+import threading
+import time
+from collections import defaultdict
+from typing import Callable
+
+import msgpack
+import zenoh
+
+from . import keys
+from .codec import CodecError, Message, decode, encode
+from .config import BusConfig
+
+log = logging.getLogger("dacs")
+
+
+class RateLimitedLog:
+    """At most one log line per key per ``period`` seconds (plus a count of the suppressed)."""
+
+    def __init__(self, logger: logging.Logger, period: float = 5.0):
+        self.logger, self.period = logger, period
+        self._last: dict[str, float] = {}
+        self._suppressed: dict[str, int] = defaultdict(int)
+        self._lock = threading.Lock()
+
+    def warning(self, key: str, msg: str) -> None:
+        now = time.monotonic()
+        with self._lock:
+            if now - self._last.get(key, -1e9) < self.period:
+                self._suppressed[key] += 1
+                return
+            n, self._suppressed[key] = self._suppressed[key], 0
+            self._last[key] = now
+        self.logger.warning("%s%s", msg, f" ({n} similar suppressed)" if n else "")
+
+
+class Health:
+    """Counters a service exposes on its ``health`` queryable (thread-safe)."""
+
+    def __init__(self):
+        self._lock = threading.Lock()
+        self.messages: dict[str, int] = defaultdict(int)
+        self.rejects: dict[str, int] = defaultdict(int)
+        self.ticks = 0
+        self.started = time.time()
+
+    def count(self, key: str, rejected: bool = False) -> None:
+        with self._lock:
+            (self.rejects if rejected else self.messages)[key] += 1
+
+    def snapshot(self) -> dict:
+        with self._lock:
+            return {
+                "messages": dict(self.messages),
+                "rejects": dict(self.rejects),
+                "rejects_total": sum(self.rejects.values()),
+                "ticks": self.ticks,
+                "uptime_s": round(time.time() - self.started, 3),
+            }
+
+
+class Service:
+    """Base of every dacs process on the bus."""
+
+    def __init__(self, name: str, bus: BusConfig, robot: str = "", level: str = ""):
+        self.name = keys.check_service(name)
+        self.robot, self.level, self.bus = robot, level, bus
+        self.health = Health()
+        self.state = "starting"
+        self.inbox: "queue.SimpleQueue[tuple[str, Message]]" = queue.SimpleQueue()
+        self.stopping = threading.Event()
+        self._rlog = RateLimitedLog(log)
+        self._declared: list = []
+        self._publishers: dict[str, zenoh.Publisher] = {}
+        self.session: zenoh.Session | None = None
+
+    # --- lifecycle -------------------------------------------------------
+    def open(self) -> None:
+        self.session = zenoh.open(self.bus.to_zenoh())
+        self.queryable(keys.health(self.name), lambda _params: self.health_report())
+
+    def close(self) -> None:
+        self.state = "stopped"
+        for d in reversed(self._declared):
+            try:
+                d.undeclare()
+            except Exception:  # already gone with the session
+                pass
+        self._declared.clear()
+        self._publishers.clear()
+        if self.session is not None:
+            try:
+                self.session.close()
+            finally:
+                self.session = None
+
+    def install_signal_handlers(self) -> None:
+        def _stop(signum, _frame):
+            log.info("%s: signal %d, stopping", self.name, signum)
+            self.stopping.set()
+
+        signal.signal(signal.SIGTERM, _stop)
+        signal.signal(signal.SIGINT, _stop)
+
+    def run(self) -> int:
+        """Open, run :meth:`main`, close whatever happens; return the exit status."""
+        self.install_signal_handlers()
+        status = 1
+        try:
+            self.open()
+            status = int(self.main() or 0)
+        except Exception:
+            log.exception("%s: failed", self.name)
+            status = 1
+        finally:
+            try:
+                self.on_stop()
+            except Exception:
+                log.exception("%s: on_stop failed", self.name)
+            self.close()
+        return status
+
+    def main(self) -> int:  # pragma: no cover - overridden
+        raise NotImplementedError
+
+    def on_stop(self) -> None:
+        """Hook: last words before the session closes (final checkpoint...)."""
+
+    # --- declarations ----------------------------------------------------
+    def subscribe(self, key: str, expect: type[Message] | None = None,
+                  handler: Callable[[str, Message], None] | None = None) -> None:
+        """Decode messages on ``key``; queue them to :attr:`inbox` (or call ``handler``
+        in Zenoh's thread, for handlers that only store and return)."""
+
+        def cb(sample: zenoh.Sample) -> None:
+            k = str(sample.key_expr)
+            try:
+                msg = decode(sample.payload.to_bytes(), expect)
+            except CodecError as e:
+                self.reject(k, str(e))
+                return
+            except Exception as e:  # never raise into Zenoh's thread
+                self.reject(k, f"{type(e).__name__}: {e}")
+                return
+            self.health.count(k)
+            if handler is None:
+                self.inbox.put((k, msg))
+            else:
+                try:
+                    handler(k, msg)
+                except Exception as e:
+                    self.reject(k, f"handler: {type(e).__name__}: {e}")
+
+        self._declared.append(self.session.declare_subscriber(key, cb))
+
+    def reject(self, key: str, why: str) -> None:
+        self.health.count(key, rejected=True)
+        self._rlog.warning(key, f"{self.name}: rejected message on {key}: {why}")
+
+    def publisher(self, key: str, control: bool = True) -> zenoh.Publisher:
+        """Control traffic is reliable with BLOCK congestion control (never silently
+        dropped); telemetry uses DROP so a slow monitor cannot stall the lockstep."""
+        pub = self._publishers.get(key)
+        if pub is None:
+            pub = self.session.declare_publisher(
+                key,
+                congestion_control=zenoh.CongestionControl.BLOCK if control else zenoh.CongestionControl.DROP,
+                reliability=zenoh.Reliability.RELIABLE,
+                express=control,
+            )
+            self._publishers[key] = pub
+            self._declared.append(pub)
+        return pub
+
+    def publish(self, key: str, msg: Message, control: bool = True) -> None:
+        self.publisher(key, control).put(encode(msg))
+
+    def queryable(self, key: str, answer: Callable[[dict], dict]) -> None:
+        """Reply msgpack maps; a failing answer replies an error, never zero replies."""
+
+        def cb(query: zenoh.Query) -> None:
+            try:
+                params = dict(query.parameters) if query.parameters is not None else {}
+                query.reply(key, msgpack.packb(answer(params), use_bin_type=True))
+            except Exception as e:
+                self.reject(key, f"query failed: {type(e).__name__}: {e}")
+                try:
+                    query.reply_err(msgpack.packb({"error": f"{type(e).__name__}: {e}"}))
+                except Exception:
+                    pass
+
+        self._declared.append(self.session.declare_queryable(key, cb))
+
+    def declare_alive(self, key: str) -> None:
+        """Declare the liveliness token last, once every subscription is in place."""
+        self._declared.append(self.session.liveliness().declare_token(key))
+        self.state = "running"
+
+    def watch_alive(self, key_expr: str, on_change: Callable[[str, bool], None]) -> None:
+        """Follow liveliness tokens matching ``key_expr`` (with history)."""
+
+        def cb(sample: zenoh.Sample) -> None:
+            try:
+                on_change(str(sample.key_expr), sample.kind == zenoh.SampleKind.PUT)
+            except Exception:
+                log.exception("%s: liveliness callback", self.name)
+
+        self._declared.append(self.session.liveliness().declare_subscriber(key_expr, cb, history=True))
+
+    def health_report(self) -> dict:
+        return {"name": self.name, "robot": self.robot, "level": self.level, "pid": os.getpid(),
+                "state": self.state, **self.health.snapshot()}
+
+    # --- main-thread helpers ----------------------------------------------
+    def poll(self, timeout: float) -> tuple[str, Message] | None:
+        try:
+            return self.inbox.get(timeout=timeout)
+        except queue.Empty:
+            return None

@@ -1,0 +1,23 @@
+"""Benchmarks behind ``dacs bench NAME``: each returns one JSON-able dict of
+figures measured in one run (ratios, never timed assertions)."""
+from __future__ import annotations
+
+
+def run_benchmark(name: str, args) -> dict:
+    if name == "bus":
+        from .bus import bench_bus
+
+        return bench_bus(n=args.n)
+    if name == "world":
+        from .world import bench_world
+
+        return bench_world()
+    if name == "learn":
+        from .learn import bench_learn
+
+        return bench_learn(seeds=args.seeds, ticks=args.ticks)
+    if name == "overhead":
+        from .overhead import bench_overhead
+
+        return bench_overhead(ticks=args.ticks)
+    raise ValueError(f"unknown benchmark {name!r}")

@@ -1,0 +1,138 @@
+"""``dacs bench bus``: one lockstep tick round trip between two processes.
+
+*dacs*: this process is a world-like :class:`~dacs_bus.service.Service` that
+publishes ``sense(t)`` and waits for ``act(t)``; the other process is a real
+:class:`~dacs_bus.level_runtime.LevelService` hosting the scripted controller
+plugin. *raw*: the same exchange (the same msgpack messages, packed and unpacked, no
+validation) between two hand-written zenoh-python sessions, the echo
+publishing from a worker thread fed by the subscriber callback (the shape any
+service must have so as not to stall Zenoh's receive thread). Both through the same router, peers linking directly.
+"""
+from __future__ import annotations
+
+import json
+import queue
+import subprocess
+import sys
+import time
+
+import msgpack
+import numpy as np
+import zenoh
+
+from dacs_bus import keys
+from dacs_bus.codec import Act, Sense, encode
+from dacs_bus.config import BusConfig, router_config
+from dacs_bus.service import Service
+
+from ..netutil import free_port
+
+READINGS = {"motion": [0.0, 0.0, 0.0], "belly_contact": False, "force": [[1.0, 0.0]] * 4,
+            "force_q": [[1, 0]] * 4, "pos": [[0.01, 0.01]] * 4, "pos_q": [[1, 1]] * 4,
+            "pose": [0.0] * 6, "work": 0.5, "belly_force": 0.0}
+
+RAW_ECHO = r"""
+import sys, json, queue, threading, msgpack, zenoh
+conf = zenoh.Config()
+for k, v in json.loads(sys.argv[1]).items():
+    conf.insert_json5(k, json.dumps(v))
+s = zenoh.open(conf)
+pub = s.declare_publisher("bench/raw/act", congestion_control=zenoh.CongestionControl.BLOCK, express=True)
+q = queue.SimpleQueue()
+sub = s.declare_subscriber("bench/raw/sense", lambda smp: q.put(smp.payload.to_bytes()))
+tok = s.liveliness().declare_token("bench/raw/alive")
+while True:
+    data = q.get()
+    if data == b"stop":
+        break
+    sense = msgpack.unpackb(data)
+    pub.put(msgpack.packb({"v": 1, "t": "act", "tick": sense["tick"], "robot": sense["robot"],
+                           "action": [0, 0, 0, 0]}))
+tok.undeclare(); sub.undeclare(); pub.undeclare(); s.close()
+"""
+
+
+def _percentiles(us: list[float]) -> tuple[float, float]:
+    a = np.asarray(us)
+    return float(np.percentile(a, 50)), float(np.percentile(a, 99))
+
+
+def _wait_token(session: zenoh.Session, key: str, timeout: float = 30.0) -> None:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if any(r.ok for r in session.liveliness().get(key, timeout=0.5)):
+            return
+        time.sleep(0.05)
+    raise RuntimeError(f"benchmark peer {key} did not come up")
+
+
+def _bench_dacs(port: int, n: int, warmup: int) -> list[float]:
+    bus = BusConfig(mode="peer", connect=[f"tcp/127.0.0.1:{port}"])
+    spec = {"kind": "level", "name": "bench.ctl", "bus": bus.to_dict(), "log_level": "WARNING",
+            "level": {"robot": "bench", "level": "ctl", "plugin": "scripted", "params": {}, "seed": 0}}
+    child = subprocess.Popen([sys.executable, "-m", "deploy.launch", json.dumps(spec)])
+    svc = Service("bench.world", bus)
+    try:
+        svc.open()
+        svc.subscribe(keys.act("bench"), Act)
+        pub = svc.publisher(keys.sense("bench"))
+        _wait_token(svc.session, keys.alive("bench", "ctl"))
+        times = []
+        for t in range(n + warmup):
+            t0 = time.perf_counter()
+            pub.put(encode(Sense(tick=t, robot="bench", phase=0, readings=READINGS)))
+            while True:
+                item = svc.inbox.get(timeout=5.0)
+                if item[1].tick == t:
+                    break
+            if t >= warmup:
+                times.append((time.perf_counter() - t0) * 1e6)
+        return times
+    finally:
+        svc.close()
+        child.terminate()
+        child.wait(timeout=10)
+
+
+def _bench_raw(port: int, n: int, warmup: int) -> list[float]:
+    bus = BusConfig(mode="peer", connect=[f"tcp/127.0.0.1:{port}"])
+    conf = {"mode": "peer", "scouting/multicast/enabled": False, "connect/endpoints": bus.connect,
+            "listen/endpoints": bus.listen}
+    child = subprocess.Popen([sys.executable, "-c", RAW_ECHO, json.dumps(conf)])
+    s = zenoh.open(bus.to_zenoh())
+    try:
+        q: queue.SimpleQueue = queue.SimpleQueue()
+        sub = s.declare_subscriber("bench/raw/act", lambda smp: q.put(smp.payload.to_bytes()))
+        pub = s.declare_publisher("bench/raw/sense", congestion_control=zenoh.CongestionControl.BLOCK, express=True)
+        _wait_token(s, "bench/raw/alive")
+        times = []
+        for t in range(n + warmup):
+            t0 = time.perf_counter()
+            pub.put(msgpack.packb({"v": 1, "t": "sense", "tick": t, "robot": "bench", "phase": 0,
+                                   "readings": READINGS}))
+            msgpack.unpackb(q.get(timeout=5.0))
+            if t >= warmup:
+                times.append((time.perf_counter() - t0) * 1e6)
+        pub.put(b"stop")
+        sub.undeclare()
+        return times
+    finally:
+        s.close()
+        try:
+            child.wait(timeout=5)
+        except subprocess.TimeoutExpired:
+            child.kill()
+
+
+def bench_bus(n: int = 2000, warmup: int = 200) -> dict:
+    port = free_port()
+    router = zenoh.open(router_config(port).to_zenoh())
+    try:
+        raw = _bench_raw(port, n, warmup)
+        dacs = _bench_dacs(port, n, warmup)
+    finally:
+        router.close()
+    d50, d99 = _percentiles(dacs)
+    r50, r99 = _percentiles(raw)
+    return {"dacs_p50_us": round(d50, 1), "dacs_p99_us": round(d99, 1), "raw_p50_us": round(r50, 1),
+            "raw_p99_us": round(r99, 1), "ratio_p50": round(d50 / r50, 3), "round_trips": n}

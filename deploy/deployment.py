@@ -1,0 +1,304 @@
+"""Deployment files (TOML): what runs, for which robot, with which parameters.
+
+An invalid file stops with :class:`DeploymentError`, whose message names the
+file, the field and what was expected. See README "Deployment files" for the
+format; ``deploy/paper.toml`` is the full example.
+"""
+from __future__ import annotations
+
+import tomllib
+import zlib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from dacs_bus import keys
+from dacs_bus.config import DEFAULT_PORT
+from dacs_bus.plugin import PluginError, load_plugin_class
+
+RESTART_POLICIES = ("never", "on-failure", "always")
+
+
+class DeploymentError(ValueError):
+    """A deployment file that cannot be run."""
+
+
+@dataclass
+class RestartPolicy:
+    policy: str = "on-failure"
+    max_restarts: int = 3
+    backoff_s: float = 0.5
+
+
+@dataclass
+class LevelDecl:
+    name: str
+    plugin: str
+    params: dict = field(default_factory=dict)
+    seed: int | None = None
+    restart: RestartPolicy | None = None
+
+
+@dataclass
+class RobotDecl:
+    name: str
+    levels: list[LevelDecl]  # bottom first
+
+
+@dataclass
+class PhaseDecl:
+    name: str
+    ticks: int
+    faults: list[dict] = field(default_factory=list)
+
+
+@dataclass
+class Deployment:
+    path: Path
+    name: str
+    seed: int
+    job: str
+    checkpoint_every: int
+    out_base: str
+    port: int
+    bus_listen: list[str]
+    bus_connect: list[str]
+    restart: RestartPolicy
+    world_name: str
+    world_file: str | None
+    world_restart: RestartPolicy | None
+    resend_s: float
+    phases: list[PhaseDecl]
+    robots: list[RobotDecl]
+    report: dict
+
+    @property
+    def ticks(self) -> int:
+        return sum(p.ticks for p in self.phases)
+
+    def level_seed(self, robot: str, level: LevelDecl) -> int:
+        """A level's seed: its own if given, else derived from the run seed and its name."""
+        if level.seed is not None:
+            return level.seed
+        return (self.seed * 1_000_003 + zlib.crc32(f"{robot}.{level.name}".encode())) % (2**32)
+
+    def with_overrides(self, seed: int | None = None, ticks: int | None = None) -> "Deployment":
+        """``--seed`` replaces the run seed; ``--ticks`` scales every phase in proportion."""
+        import copy
+
+        d = copy.deepcopy(self)
+        if seed is not None:
+            d.seed = int(seed)
+        if ticks is not None:
+            total = self.ticks
+            if ticks < len(d.phases):
+                raise DeploymentError(f"--ticks {ticks}: expected at least one tick per phase ({len(d.phases)})")
+            acc = 0
+            for i, p in enumerate(d.phases):
+                if i == len(d.phases) - 1:
+                    p.ticks = ticks - acc
+                else:
+                    p.ticks = max(1, round(ticks * self.phases[i].ticks / total))
+                    acc += p.ticks
+        return d
+
+
+class _Reader:
+    """Typed access to a TOML table with errors naming file and field."""
+
+    def __init__(self, path: Path, table: dict, where: str):
+        self.path, self.t, self.where = path, table, where
+        self.used: set[str] = set()
+
+    def _name(self, key: str) -> str:
+        return f"{self.where}.{key}" if self.where else key
+
+    def fail(self, key: str, expected: str, got: Any = None) -> None:
+        g = "" if got is None else f", got {got!r}"
+        raise DeploymentError(f"{self.path}: field '{self._name(key)}': expected {expected}{g}")
+
+    def get(self, key: str, kind: type | tuple, default: Any = ..., expected: str | None = None):
+        self.used.add(key)
+        if key not in self.t:
+            if default is ...:
+                self.fail(key, f"{expected or _kind_name(kind)} (the field is required)")
+            return default
+        v = self.t[key]
+        ok = isinstance(v, kind) and not (isinstance(v, bool) and kind in (int, float, (int, float)))
+        if not ok:
+            self.fail(key, expected or _kind_name(kind), v)
+        return v
+
+    def table(self, key: str, required: bool = False) -> "_Reader":
+        v = self.get(key, dict, ... if required else {})
+        return _Reader(self.path, v, self._name(key))
+
+    def tables(self, key: str, required: bool = False) -> list["_Reader"]:
+        v = self.get(key, list, ... if required else [], expected="an array of tables")
+        out = []
+        for i, x in enumerate(v):
+            if not isinstance(x, dict):
+                self.fail(f"{key}[{i}]", "a table", x)
+            out.append(_Reader(self.path, x, f"{self._name(key)}[{i}]"))
+        return out
+
+    def done(self) -> None:
+        extra = sorted(set(self.t) - self.used)
+        if extra:
+            raise DeploymentError(f"{self.path}: field '{self._name(extra[0])}': unknown field "
+                                  f"(expected one of {sorted(self.used)})")
+
+
+def _kind_name(kind) -> str:
+    names = {str: "a string", int: "an integer", float: "a number", bool: "true or false",
+             dict: "a table", list: "an array"}
+    if isinstance(kind, tuple):
+        return "a number" if set(kind) == {int, float} else " or ".join(names[k] for k in kind)
+    return names.get(kind, kind.__name__)
+
+
+def _restart(r: _Reader) -> RestartPolicy:
+    policy = r.get("policy", str, "on-failure")
+    if policy not in RESTART_POLICIES:
+        r.fail("policy", f"one of {RESTART_POLICIES}", policy)
+    max_restarts = r.get("max_restarts", int, 3)
+    if max_restarts < 0:
+        r.fail("max_restarts", "an integer >= 0", max_restarts)
+    backoff = float(r.get("backoff_s", (int, float), 0.5))
+    if backoff < 0:
+        r.fail("backoff_s", "a number >= 0", backoff)
+    r.done()
+    return RestartPolicy(policy, max_restarts, backoff)
+
+
+def _name(r: _Reader, key: str, kind: str) -> str:
+    v = r.get(key, str)
+    try:
+        return keys.check_name(kind, v)
+    except keys.KeyError_ as e:
+        r.fail(key, str(e).split(": ", 1)[-1], v)
+
+
+def _check_plugin(r: _Reader, name: str, params: dict, bottom: bool) -> None:
+    """The plugin exists, sits at the right place and accepts its params."""
+    try:
+        cls = load_plugin_class(name)
+    except PluginError as e:
+        r.fail("plugin", f"an installed level plugin ({e})", name)
+    if cls.bottom != bottom:
+        where = "the bottom level (first in the list)" if cls.bottom else "a level above the bottom"
+        r.fail("plugin", f"a plugin fit for this place; {name!r} can only be {where}", name)
+    try:
+        cls(params, 0)
+    except (ValueError, TypeError, KeyError) as e:
+        r.fail("params", f"parameters accepted by plugin {name!r}: {e}")
+
+
+def load_deployment(path: str | Path) -> Deployment:
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise DeploymentError(f"{path}: no such deployment file") from None
+    except tomllib.TOMLDecodeError as e:
+        raise DeploymentError(f"{path}: not valid TOML: {e}") from None
+    top = _Reader(path, data, "")
+
+    run = top.table("run", required=True)
+    name = _name(run, "name", "deployment")
+    seed = run.get("seed", int, 0)
+    job = run.get("job", str, "world")
+    checkpoint_every = run.get("checkpoint_every", int, 1000)
+    if checkpoint_every < 0:
+        run.fail("checkpoint_every", "an integer >= 0 (0: only at the end)", checkpoint_every)
+    out_base = run.get("out", str, "results")
+    run.done()
+
+    bus = top.table("bus")
+    port = bus.get("port", int, DEFAULT_PORT)
+    if not 0 < port < 65536:
+        bus.fail("port", "a TCP port 1..65535", port)
+    listen = bus.get("listen", list, [])
+    connect = bus.get("connect", list, [])
+    for k, v in (("listen", listen), ("connect", connect)):
+        if not all(isinstance(e, str) and "/" in e for e in v):
+            bus.fail(k, "an array of Zenoh endpoints such as 'tcp/10.0.0.2:7447'", v)
+    bus.done()
+
+    restart = _restart(top.table("restart"))
+
+    world = top.table("world")
+    world_name = keys.check_name("world", world.get("name", str, "world"))
+    world_file = world.get("file", str, None)
+    if world_file is not None:
+        wf = (path.parent / world_file) if not Path(world_file).is_absolute() else Path(world_file)
+        if not wf.exists():
+            alt = Path(__file__).resolve().parent.parent / world_file
+            if not alt.exists():
+                world.fail("file", "an existing world file (relative to the deployment file)", world_file)
+            wf = alt
+        world_file = str(wf.resolve())
+    resend_s = float(world.get("resend_s", (int, float), 0.5))
+    world_restart = _restart(world.table("restart")) if "restart" in world.t else None
+    world.done()
+
+    robots: list[RobotDecl] = []
+    for rr in top.tables("robots", required=True):
+        rname = _name(rr, "name", "robot")
+        levels = []
+        for lr in rr.tables("levels", required=True):
+            lname = _name(lr, "name", "level")
+            if lname == keys.WORLD_LEVEL:
+                lr.fail("name", "a level name other than 'world'", lname)
+            plugin = lr.get("plugin", str)
+            params = lr.get("params", dict, {})
+            lseed = lr.get("seed", int, None)
+            lrestart = _restart(lr.table("restart")) if "restart" in lr.t else None
+            lr.done()
+            _check_plugin(lr, plugin, params, bottom=not levels)
+            levels.append(LevelDecl(lname, plugin, params, lseed, lrestart))
+        if not levels:
+            rr.fail("levels", "at least one level (bottom first)")
+        names = [lv.name for lv in levels]
+        if len(set(names)) != len(names):
+            rr.fail("levels", "distinct level names", names)
+        rr.done()
+        robots.append(RobotDecl(rname, levels))
+    rnames = [r.name for r in robots]
+    if len(set(rnames)) != len(rnames):
+        top.fail("robots", "distinct robot names", rnames)
+
+    phases: list[PhaseDecl] = []
+    for pr in top.tables("phases", required=True):
+        pname = pr.get("name", str)
+        ticks = pr.get("ticks", int)
+        if ticks < 1:
+            pr.fail("ticks", "an integer >= 1", ticks)
+        faults = []
+        for i, fr in enumerate(pr.tables("faults")):
+            robot = fr.get("robot", str)
+            if robot not in rnames:
+                fr.fail("robot", f"one of the robots {rnames}", robot)
+            leg = fr.get("leg", int)
+            if not 0 <= leg <= 3:
+                fr.fail("leg", "0..3 (0 front right, 1 front left, 2 rear left, 3 rear right)", leg)
+            direction = fr.get("direction", str)
+            if direction not in ("v", "h"):
+                fr.fail("direction", "'v' (vertical) or 'h' (horizontal)", direction)
+            disabled = fr.get("disabled", bool, True)
+            fr.done()
+            faults.append({"robot": robot, "leg": leg, "direction": direction, "disabled": disabled})
+        pr.done()
+        phases.append(PhaseDecl(pname, ticks, faults))
+    if not phases:
+        top.fail("phases", "at least one phase")
+
+    report = top.get("report", dict, {})
+    service_names = {world_name} | {f"{r.name}.{lv.name}" for r in robots for lv in r.levels}
+    if job not in service_names:
+        run.fail("job", f"one of the services {sorted(service_names)}", job)
+    top.done()
+    return Deployment(path=path, name=name, seed=seed, job=job, checkpoint_every=checkpoint_every,
+                      out_base=out_base, port=port, bus_listen=listen, bus_connect=connect, restart=restart,
+                      world_name=world_name, world_file=world_file, world_restart=world_restart,
+                      resend_s=resend_s, phases=phases, robots=robots, report=report)

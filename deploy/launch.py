@@ -1,0 +1,51 @@
+"""Entry of every service process: ``python -m deploy.launch SPEC_JSON``.
+
+The supervisor starts each service as a fresh interpreter running this module
+(never a fork of a process that has opened Zenoh). The child asks the kernel
+to SIGTERM it if the supervisor dies, so no service outlives its supervisor.
+"""
+from __future__ import annotations
+
+import ctypes
+import json
+import logging
+import signal
+import sys
+
+from dacs_bus.config import BusConfig
+
+
+def _die_with_parent() -> None:
+    try:
+        libc = ctypes.CDLL("libc.so.6", use_errno=True)
+        libc.prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+    except OSError:
+        pass
+
+
+def build_service(spec: dict):
+    bus = BusConfig.from_dict(spec["bus"])
+    if spec["kind"] == "world":
+        from world.service import Phase, WorldService, WorldServiceSpec
+
+        w = dict(spec["world"])
+        w["phases"] = [Phase(**p) for p in w["phases"]]
+        return WorldService(WorldServiceSpec(**w), bus)
+    if spec["kind"] == "level":
+        from dacs_bus.level_runtime import LevelService, LevelSpec
+
+        return LevelService(LevelSpec(**spec["level"]), bus)
+    raise SystemExit(f"unknown service kind {spec['kind']!r}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    spec = json.loads(argv[0])
+    _die_with_parent()
+    logging.basicConfig(level=spec.get("log_level", "INFO"),
+                        format=f"%(asctime)s {spec['name']} %(levelname)s %(message)s")
+    return build_service(spec).run()
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,278 @@
+"""The supervisor behind ``dacs up``: hosts the Zenoh router, starts every
+service of a deployment as its own process, restarts them per policy, shows
+progress, and stops everything in order.
+
+Start order: for each robot its levels bottom first, then the world (which
+waits for all of them before tick 0). Stop order: the world first (the clock
+stops), then the levels top-down, each with SIGTERM (they write their final
+checkpoint), SIGKILL for anything still there after the grace period. When
+the deployment's job (the world, by default) exits, the supervisor stops the
+rest and exits with the job's status.
+"""
+from __future__ import annotations
+
+import json
+import logging
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import zenoh
+
+from dacs_bus import keys
+from dacs_bus.codec import CodecError, Telemetry, decode
+from dacs_bus.config import BusConfig, router_config
+
+from .deployment import Deployment, RestartPolicy
+
+log = logging.getLogger("dacs.supervisor")
+STOP_GRACE_S = 3.0
+
+
+@dataclass
+class ServicePlan:
+    name: str
+    kind: str  # "world" | "level"
+    robot: str
+    level: str
+    spec: dict
+    restart: RestartPolicy
+    alive_key: str
+
+
+def plan_services(dep: Deployment, out_dir: Path, port: int, log_level: str = "INFO") -> list[ServicePlan]:
+    """The processes of a deployment, in start order."""
+    bus = BusConfig(mode="peer", connect=[f"tcp/127.0.0.1:{port}"]).to_dict()
+    plans: list[ServicePlan] = []
+    await_alive = []
+    for robot in dep.robots:
+        names = [lv.name for lv in robot.levels]
+        for i, lv in enumerate(robot.levels):
+            spec = {
+                "robot": robot.name, "level": lv.name, "plugin": lv.plugin, "params": lv.params,
+                "seed": dep.level_seed(robot.name, lv),
+                "above": names[i + 1] if i + 1 < len(names) else None,
+                "below": names[i - 1] if i > 0 else None,
+                "out_dir": str(out_dir), "checkpoint_every": dep.checkpoint_every,
+            }
+            name = f"{robot.name}.{lv.name}"
+            alive = keys.alive(robot.name, lv.name)
+            await_alive.append(alive)
+            plans.append(ServicePlan(name, "level", robot.name, lv.name,
+                                     {"kind": "level", "name": name, "bus": bus, "level": spec,
+                                      "log_level": log_level},
+                                     lv.restart or dep.restart, alive))
+    world = {
+        "name": dep.world_name, "robots": [r.name for r in dep.robots],
+        "controllers": {r.name: r.levels[0].name for r in dep.robots},
+        "phases": [{"name": p.name, "ticks": p.ticks, "faults": p.faults} for p in dep.phases],
+        "world_file": dep.world_file, "seed": dep.seed, "resend_s": dep.resend_s, "await_alive": await_alive,
+    }
+    plans.append(ServicePlan(dep.world_name, "world", "", "world",
+                             {"kind": "world", "name": dep.world_name, "bus": bus, "world": world,
+                              "log_level": log_level},
+                             dep.world_restart or dep.restart, keys.world_alive(dep.world_name)))
+    return plans
+
+
+@dataclass
+class Running:
+    plan: ServicePlan
+    proc: subprocess.Popen | None = None
+    restarts: int = 0
+    next_start: float = 0.0
+    exit_codes: list = field(default_factory=list)
+
+
+class Supervisor:
+    def __init__(self, dep: Deployment, out_dir: Path, port: int | None = None, progress: bool = True,
+                 ready_timeout_s: float = 60.0, log_level: str = "INFO"):
+        self.dep, self.out = dep, Path(out_dir)
+        self.port = dep.port if port is None else port
+        self.progress = progress
+        self.ready_timeout_s = ready_timeout_s
+        self.plans = plan_services(dep, self.out, self.port, log_level)
+        self.running = {p.name: Running(p) for p in self.plans}
+        self.alive: set[str] = set()
+        self.stop_requested = threading.Event()
+        self.telemetry: dict[str, tuple[int, dict]] = {}
+        self._lock = threading.Lock()
+        self.job_status: int | None = None
+        self.failed: str | None = None
+
+    # --- processes --------------------------------------------------------
+    def _spawn(self, r: Running) -> None:
+        logs = self.out / "logs"
+        logs.mkdir(parents=True, exist_ok=True)
+        f = open(logs / f"{r.plan.name}.log", "ab")
+        f.write(f"--- start {time.strftime('%H:%M:%S')} (restart {r.restarts})\n".encode())
+        f.flush()
+        r.proc = subprocess.Popen([sys.executable, "-m", "deploy.launch", json.dumps(r.plan.spec)],
+                                  stdout=f, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                                  start_new_session=True, env={**os.environ, "PYTHONUNBUFFERED": "1"})
+        f.close()
+        log.info("started %s (pid %d)", r.plan.name, r.proc.pid)
+
+    def _wait_alive(self, r: Running) -> bool:
+        deadline = time.monotonic() + self.ready_timeout_s
+        while time.monotonic() < deadline and not self.stop_requested.is_set():
+            if r.plan.alive_key in self.alive:
+                return True
+            if r.proc.poll() is not None:
+                return False
+            time.sleep(0.02)
+        return False
+
+    def _on_alive(self, sample: zenoh.Sample) -> None:
+        k = str(sample.key_expr)
+        with self._lock:
+            (self.alive.add if sample.kind == zenoh.SampleKind.PUT else self.alive.discard)(k)
+
+    def _on_telemetry(self, sample: zenoh.Sample) -> None:
+        try:
+            msg = decode(sample.payload.to_bytes(), Telemetry)
+        except CodecError:
+            return
+        with self._lock:
+            self.telemetry[str(sample.key_expr)] = (msg.tick, msg.data)
+
+    def _should_restart(self, r: Running, code: int) -> bool:
+        pol = r.plan.restart
+        if pol.policy == "never" or (pol.policy == "on-failure" and code == 0):
+            return False
+        return r.restarts < pol.max_restarts
+
+    def _check_children(self) -> bool:
+        """Handle exits; return False when the deployment is over."""
+        now = time.monotonic()
+        for r in self.running.values():
+            if r.proc is None:
+                if r.next_start and now >= r.next_start:
+                    r.next_start = 0.0
+                    self._spawn(r)
+                continue
+            code = r.proc.poll()
+            if code is None:
+                continue
+            r.exit_codes.append(code)
+            r.proc = None
+            if r.plan.name == self.dep.job:
+                self.job_status = code
+                log.info("job %s exited with %d", r.plan.name, code)
+                return False
+            if self._should_restart(r, code):
+                delay = r.plan.restart.backoff_s * (2 ** r.restarts)
+                r.restarts += 1
+                r.next_start = now + delay
+                log.warning("%s exited with %d; restart %d/%d in %.1fs", r.plan.name, code, r.restarts,
+                            r.plan.restart.max_restarts, delay)
+            elif code != 0:
+                self.failed = f"{r.plan.name} exited with {code} (restart policy {r.plan.restart.policy}, " \
+                              f"{r.restarts} restarts used)"
+                log.error("%s; stopping the deployment", self.failed)
+                return False
+        return True
+
+    def stop_all(self) -> None:
+        """World first, then levels top-down; SIGTERM, then SIGKILL after the grace."""
+        order = [self.running[self.dep.world_name]] + [self.running[p.name] for p in reversed(self.plans)
+                                                        if p.kind != "world"]
+        for r in order:
+            r.next_start = 0.0
+            if r.proc is not None and r.proc.poll() is None:
+                r.proc.send_signal(signal.SIGTERM)
+                if r is order[0]:  # let the clock stop before the levels go
+                    _wait(r.proc, 1.0)
+        deadline = time.monotonic() + STOP_GRACE_S
+        for r in order:
+            if r.proc is not None and not _wait(r.proc, max(0.0, deadline - time.monotonic())):
+                log.warning("%s did not stop in time; killing", r.plan.name)
+                r.proc.kill()
+                r.proc.wait()
+
+    # --- main -------------------------------------------------------------
+    def run(self) -> int:
+        def _stop(signum, _frame):
+            self.stop_requested.set()
+
+        old = {s: signal.signal(s, _stop) for s in (signal.SIGINT, signal.SIGTERM)}
+        router = zenoh.open(router_config(self.port, extra_listen=self.dep.bus_listen).to_zenoh()
+                            if not self.dep.bus_connect else _router_with_connect(self))
+        decls = [router.liveliness().declare_subscriber(keys.ALL_ALIVE, self._on_alive, history=True),
+                 router.declare_subscriber("dacs/*/*/telemetry", self._on_telemetry)]
+        t0 = time.monotonic()
+        try:
+            for p in self.plans:
+                r = self.running[p.name]
+                self._spawn(r)
+                if not self._wait_alive(r):
+                    if self.stop_requested.is_set():
+                        break
+                    self.failed = f"{p.name} did not become alive (see {self.out / 'logs' / (p.name + '.log')})"
+                    log.error(self.failed)
+                    break
+            else:
+                _say(f"dacs: {len(self.plans)} services alive on tcp/127.0.0.1:{self.port} "
+                     f"(logs in {self.out / 'logs'}); ready")
+                last = 0.0
+                while not self.stop_requested.is_set() and self._check_children():
+                    time.sleep(0.05)
+                    if self.progress and time.monotonic() - last >= 1.0:
+                        last = time.monotonic()
+                        self._print_progress(time.monotonic() - t0)
+        finally:
+            self.stop_all()
+            for d in decls:
+                d.undeclare()
+            router.close()
+            for s, h in old.items():
+                signal.signal(s, h)
+            if self.progress:
+                _say("")
+        self.wall_s = time.monotonic() - t0
+        if self.failed:
+            return 1
+        if self.job_status is None:  # interrupted
+            return 130 if self.stop_requested.is_set() else 1
+        return self.job_status
+
+    def _print_progress(self, elapsed: float) -> None:
+        with self._lock:
+            items = sorted(self.telemetry.items())
+        if not items:
+            return
+        tick = max(t for _, (t, _) in items)
+        parts = [f"tick {tick + 1}/{self.dep.ticks}", f"{(tick + 1) / max(elapsed, 1e-9):.0f} ticks/s"]
+        for key, (_, data) in items:
+            prog = data.get("progress")
+            if prog:
+                parts.append(f"{keys.parse(key).robot}.{keys.parse(key).level}: {prog}")
+        line = " | ".join(parts)
+        if sys.stdout.isatty():
+            sys.stdout.write("\r" + line[:200].ljust(120))
+            sys.stdout.flush()
+        elif int(elapsed) % 10 == 0:
+            print(line, flush=True)
+
+
+def _router_with_connect(sup: Supervisor) -> zenoh.Config:
+    cfg = router_config(sup.port, extra_listen=sup.dep.bus_listen)
+    cfg.connect = list(sup.dep.bus_connect)
+    return cfg.to_zenoh()
+
+
+def _wait(proc: subprocess.Popen, timeout: float) -> bool:
+    try:
+        proc.wait(timeout=timeout)
+        return True
+    except subprocess.TimeoutExpired:
+        return False
+
+
+def _say(msg: str) -> None:
+    print(msg, flush=True)

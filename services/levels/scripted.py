@@ -1,0 +1,74 @@
+"""Non-learning levels for tests, benchmarks and demos.
+
+* :class:`ScriptedController` (bottom): plays a cyclic script of actuator
+  actions, one per tick (params ``script``: list of 4-int actions; default a
+  trot-like forward cycle), ignoring any command.
+* :class:`FixedCommander` (top): commands one fixed command forever (params
+  ``command``, default 0) and reports its below's cost.
+"""
+from __future__ import annotations
+
+from dacs_bus.plugin import LevelInputs, LevelOutputs, LevelPlugin
+
+# hold=0 v_ex=1 v_rt=2 h_ex=3 h_rt=4; legs: 0 FR, 1 FL, 2 RL, 3 RR
+DEFAULT_SCRIPT = [
+    [2, 0, 2, 0],  # lift the FR/RL diagonal
+    [3, 4, 3, 4],  # swing it forward, push the other diagonal back
+    [1, 0, 1, 0],  # put it down
+    [0, 2, 0, 2],  # lift the FL/RR diagonal
+    [4, 3, 4, 3],  # swing it forward, push the first back
+    [0, 1, 0, 1],  # put it down
+]
+
+
+def _check_script(script) -> list[list[int]]:
+    if not isinstance(script, list) or not script:
+        raise ValueError("params.script: expected a non-empty list of 4-int actions")
+    for i, a in enumerate(script):
+        if not (isinstance(a, list) and len(a) == 4 and all(isinstance(x, int) and 0 <= x <= 4 for x in a)):
+            raise ValueError(f"params.script[{i}]: expected 4 ints in 0..4, got {a!r}")
+    return [list(a) for a in script]
+
+
+class ScriptedController(LevelPlugin):
+    commands = ("any",)
+    bottom = True
+    trace_fields = ("command", "action", "forward", "yaw", "belly")
+
+    def __init__(self, params: dict, seed: int) -> None:
+        super().__init__(params, seed)
+        self.script = _check_script(params.get("script", DEFAULT_SCRIPT))
+        self.n = 0
+
+    def step(self, inputs: LevelInputs) -> LevelOutputs:
+        motion = inputs.sense["motion"]
+        forward, yaw = float(motion[0]), float(motion[2])
+        belly = bool(inputs.sense["belly_contact"])
+        action = self.script[self.n % len(self.script)]
+        self.n += 1
+        row = {"command": inputs.command if inputs.command is not None else -1, "action": action,
+               "forward": forward, "yaw": yaw, "belly": belly}
+        return LevelOutputs(action=action, report=-1.0, telemetry=row)
+
+    def state_dict(self) -> dict:
+        return {"n": self.n}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.n = int(state["n"])
+
+
+class FixedCommander(LevelPlugin):
+    commands = ()
+    trace_fields = ("command", "report_below")
+
+    def __init__(self, params: dict, seed: int) -> None:
+        super().__init__(params, seed)
+        self.command = params.get("command", 0)
+        if not isinstance(self.command, int) or self.command < 0:
+            raise ValueError(f"params.command: expected an int >= 0, got {self.command!r}")
+
+    def step(self, inputs: LevelInputs) -> LevelOutputs:
+        rb = inputs.report_below
+        return LevelOutputs(action=self.command, r_g_below=0.0, performed_below=True,
+                            report=0.0 if rb is None else rb,
+                            telemetry={"command": self.command, "report_below": "" if rb is None else rb})

@@ -1,0 +1,87 @@
+from pathlib import Path
+
+import pytest
+
+from deploy.deployment import DeploymentError, load_deployment
+
+GOOD = """
+[run]
+name = "t"
+seed = 3
+[bus]
+port = 7500
+[restart]
+policy = "always"
+max_restarts = 2
+[[phases]]
+name = "a"
+ticks = 100
+[[phases]]
+name = "b"
+ticks = 300
+faults = [{ robot = "r0", leg = 0, direction = "h" }]
+[[robots]]
+name = "r0"
+[[robots.levels]]
+name = "ctl"
+plugin = "scripted"
+[[robots.levels]]
+name = "top"
+plugin = "commander"
+params = { command = 1 }
+restart = { policy = "never" }
+"""
+
+
+def write(tmp_path: Path, text: str) -> Path:
+    p = tmp_path / "d.toml"
+    p.write_text(text)
+    return p
+
+
+def test_good_file(tmp_path):
+    d = load_deployment(write(tmp_path, GOOD))
+    assert d.ticks == 400 and d.port == 7500 and d.restart.policy == "always"
+    assert [lv.name for lv in d.robots[0].levels] == ["ctl", "top"]
+    assert d.robots[0].levels[1].restart.policy == "never"
+    assert d.phases[1].faults == [{"robot": "r0", "leg": 0, "direction": "h", "disabled": True}]
+    s = d.with_overrides(seed=9, ticks=40)
+    assert s.seed == 9 and [p.ticks for p in s.phases] == [10, 30]
+    assert d.level_seed("r0", d.robots[0].levels[0]) != d.level_seed("r0", d.robots[0].levels[1])
+
+
+@pytest.mark.parametrize("old,new,field,expected", [
+    ('port = 7500', 'port = "x"', "bus.port", "an integer"),
+    ('port = 7500', 'port = 70000', "bus.port", "TCP port"),
+    ('policy = "always"', 'policy = "sometimes"', "restart.policy", "one of"),
+    ('ticks = 100', 'ticks = 0', "phases[0].ticks", ">= 1"),
+    ('leg = 0', 'leg = 5', "phases[1].faults[0].leg", "0..3"),
+    ('direction = "h"', 'direction = "x"', "phases[1].faults[0].direction", "'v'"),
+    ('robot = "r0", leg', 'robot = "r9", leg', "phases[1].faults[0].robot", "one of the robots"),
+    ('plugin = "scripted"', 'plugin = "nosuch"', "robots[0].levels[0].plugin", "installed level plugin"),
+    ('plugin = "scripted"', 'plugin = "commander"', "robots[0].levels[0].plugin", "bottom"),
+    ('params = { command = 1 }', 'params = { command = "x" }', "robots[0].levels[1].params", "command"),
+    ('name = "r0"', 'name = "r 0"', "robots[0].name", "letters"),
+    ('seed = 3', 'seed = 3\nbogus = 1', "run.bogus", "unknown field"),
+    ('[run]\nname = "t"', '[run]\nnamex = "t"', "run.name", "required"),
+])
+def test_bad_fields_name_file_field_expected(tmp_path, old, new, field, expected):
+    assert old in GOOD
+    p = write(tmp_path, GOOD.replace(old, new, 1))
+    with pytest.raises(DeploymentError) as e:
+        load_deployment(p)
+    msg = str(e.value)
+    assert str(p) in msg and f"'{field}'" in msg and expected in msg, msg
+
+
+def test_not_toml_and_missing(tmp_path):
+    with pytest.raises(DeploymentError, match="not valid TOML"):
+        load_deployment(write(tmp_path, "[run\n"))
+    with pytest.raises(DeploymentError, match="no such deployment file"):
+        load_deployment(tmp_path / "nope.toml")
+
+
+def test_shipped_deployments_load():
+    root = Path(__file__).resolve().parents[2]
+    for f in list((root / "deploy").glob("*.toml")) + list((root / "tests").rglob("deployments/*.toml")):
+        load_deployment(f)
