@@ -1,0 +1,205 @@
+"""The paper's figures and tables from a finished run (Figs. 6-9, Tables 1-2).
+
+* learning curves: cost per performed step against steps/20, one curve per
+  gait, per phase (Figs. 6, 7), and the whole run against ticks with the
+  crippling marked;
+* gait cycles: the learned greedy policy of a phase's checkpoint replayed in
+  a fresh world (with that phase's faults), its repeating cycle of leg
+  commands extracted, rendered as a frame strip (Figs. 8, 9) and tabulated
+  with each frame's r_e, r_g, r_s (Tables 1, 2);
+* report.md with the figures, the tables and the summary figures.
+"""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from dacs_bus.checkpoint import load_checkpoint  # noqa: E402
+from services.abm.actions import decode_action  # noqa: E402
+from services.levels.gait_drive import DEFAULTS as DRIVE_DEFAULTS, MODES, judge  # noqa: E402
+from services.levels.locomotion import LocomotionLevel  # noqa: E402
+
+from .analysis import analyse  # noqa: E402
+from .deployment import Deployment  # noqa: E402
+
+LEG_ACTIONS = ("hold", "v_ex", "v_rt", "h_ex", "h_rt")
+COLOURS = {"forward": "tab:blue", "backward": "tab:orange", "left": "tab:green", "right": "tab:red"}
+
+
+def _binned(costs: list[float], size: int = 20) -> tuple[np.ndarray, np.ndarray]:
+    n = len(costs) // size
+    if n == 0:
+        return np.array([]), np.array([])
+    a = np.asarray(costs[: n * size]).reshape(n, size).mean(axis=1)
+    return np.arange(1, n + 1), a
+
+
+def plot_learning(steps: list[dict], dep: Deployment, summary: dict, out: Path) -> list[str]:
+    files = []
+    for i, p in enumerate(dep.phases):
+        fig, ax = plt.subplots(figsize=(7, 4))
+        for m in MODES:
+            x, y = _binned([s["cost"] for s in steps if s["phase"] == i and s["command"] == m])
+            if len(x):
+                ax.plot(x, y, label=m, color=COLOURS[m])
+        ax.set_xlabel("steps / 20")
+        ax.set_ylabel("cost per step (sum of -r_t)")
+        faults = ", ".join(f"leg{f['leg']} {f['direction']} off" for f in p.faults) or "intact"
+        ax.set_title(f"phase '{p.name}' ({faults}), seed {dep.seed}")
+        ax.legend()
+        ax.grid(alpha=0.3)
+        name = f"learning_{p.name}.png"
+        fig.tight_layout()
+        fig.savefig(out / name, dpi=110)
+        plt.close(fig)
+        files.append(name)
+    fig, ax = plt.subplots(figsize=(9, 4))
+    for m in MODES:
+        mine = [s for s in steps if s["command"] == m]
+        if len(mine) >= 20:
+            t = np.array([s["tick"] for s in mine])
+            c = np.convolve([s["cost"] for s in mine], np.ones(20) / 20, mode="valid")
+            ax.plot(t[19:], c, label=m, color=COLOURS[m], lw=1)
+    start = 0
+    for p in dep.phases[:-1]:
+        start += p.ticks
+        ax.axvline(start, color="k", ls="--", lw=1)
+        ax.text(start, ax.get_ylim()[1] * 0.95, " crippled", va="top")
+    ax.set_xlabel("tick")
+    ax.set_ylabel("cost per step (mean of 20)")
+    ax.set_title("whole run")
+    ax.legend()
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(out / "learning_run.png", dpi=110)
+    plt.close(fig)
+    files.append("learning_run.png")
+    return files
+
+
+def replay_cycle(dep: Deployment, ckpt: Path, command: int, faults: list[dict], settle: int = 40,
+                 max_cycle: int = 12, render: bool = True):
+    """Greedy replay of a checkpoint's policy for ``command``: returns the
+    repeating cycle as a list of frames {action, r_e, r_g, r_s, image}."""
+    from world import Simulation, load_world_file
+
+    robot = dep.robots[0]
+    lv = robot.levels[0]
+    level = LocomotionLevel(lv.params, 0)
+    state, _ = load_checkpoint(ckpt)
+    level.load_state_dict(state["plugin"])
+    drive_params = {**DRIVE_DEFAULTS, **next((x.params for x in robot.levels if x.plugin == "gait"), {})}
+    sim = Simulation(load_world_file(dep.world_file) if dep.world_file else None, robots=(robot.name,))
+    try:
+        for f in faults:
+            if f["robot"] == robot.name:
+                sim.set_fault(robot.name, f["leg"], f["direction"], f["disabled"])
+        sense = sim.readings(robot.name)
+        history = []
+        for t in range(settle + 3 * max_cycle):
+            s = level.classify(sense)
+            u = level.learner.greedy(command, s)
+            legs = list(decode_action(u))
+            nxt = sim.step({robot.name: legs})[robot.name]
+            r_e, r_s = level.reinforcement(nxt)
+            ok = judge(command, nxt["motion"], bool(nxt["belly_contact"]), drive_params)
+            history.append({"state": s, "action": legs, "r_e": r_e, "r_g": 0.0 if ok else -drive_params["R_g"],
+                            "r_s": r_s, "performed": ok, "pre_image": sim.render(robot.name) if render else None})
+            sense = nxt
+        # the shortest period in the greedy (state, action) sequence after settling
+        seq = [(h["state"], tuple(h["action"])) for h in history[settle:]]
+        period = next((p for p in range(1, max_cycle + 1) if all(seq[i] == seq[i + p] for i in range(len(seq) - p))),
+                      None)
+        cyc = history[settle: settle + (period or 4)]
+        return period, cyc
+    finally:
+        sim.close()
+
+
+def strip(frames: list[dict], path: Path, title: str) -> None:
+    n = len(frames)
+    fig, axes = plt.subplots(1, n, figsize=(2.6 * n, 2.6))
+    axes = np.atleast_1d(axes)
+    for i, (ax, f) in enumerate(zip(axes, frames)):
+        ax.imshow(f["pre_image"])
+        ax.set_axis_off()
+        ax.set_title(f"frame {i + 1}\n" + " ".join(LEG_ACTIONS[a] for a in f["action"]), fontsize=7)
+    fig.suptitle(title, fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def gait_table(frames: list[dict]) -> str:
+    lines = ["| frame | leg0 (FR) | leg1 (FL) | leg2 (RL) | leg3 (RR) | r_e | r_g | r_s |",
+             "|---|---|---|---|---|---|---|---|"]
+    for i, f in enumerate(frames):
+        legs = " | ".join(LEG_ACTIONS[a] for a in f["action"])
+        lines.append(f"| {i + 1} | {legs} | {f['r_e']:g} | {f['r_g']:g} | {f['r_s']:g} |")
+    return "\n".join(lines)
+
+
+def build_report(dep: Deployment, out: Path, wall_s: float | None = None) -> dict:
+    out = Path(out)
+    summary = analyse(dep, out, wall_s)
+    from .analysis import read_trace, steps_from_trace
+
+    robot = dep.robots[0].name
+    steps = steps_from_trace(read_trace(out / "trace" / f"{robot}.locomotion.csv"))
+    figures = plot_learning(steps, dep, summary, out)
+    sections = []
+    ck = out / "checkpoints"
+    for i, p in enumerate(dep.phases):
+        path = ck / f"{robot}.locomotion.phase{i}.ckpt"
+        if not path.exists():
+            path = ck / f"{robot}.locomotion.ckpt"
+        if not path.exists():
+            continue
+        faults = [f for ph in dep.phases[: i + 1] for f in ph.faults]
+        for mode in ("forward", "right"):
+            period, frames = replay_cycle(dep, path, MODES.index(mode), faults)
+            name = f"gait_{mode}_{p.name}.png"
+            label = "limping" if faults else "intact"
+            strip(frames, out / name, f"learned {mode} gait, {label} (phase '{p.name}'), "
+                                      f"cycle of {period or '?'} frames")
+            figures.append(name)
+            sections.append((p.name, mode, period, frames, name))
+    (out / "figures.json").write_text(json.dumps(figures) + "\n")
+    write_markdown(dep, out, summary, figures, sections)
+    return summary
+
+
+def write_markdown(dep: Deployment, out: Path, summary: dict, figures: list[str], sections: list) -> None:
+    L = [f"# DACS run '{dep.name}', seed {dep.seed}", "",
+         f"{summary['ticks']} ticks, {summary['steps']} performed steps, wall {summary['wall_s']} s "
+         f"({summary['ticks_per_s']} ticks/s).", ""]
+    L += ["## Convergence", "", "| phase | gait | steps | converged at tick (from phase start) | final cost/step |",
+          "|---|---|---|---|---|"]
+    for pname, ph in summary["phases"].items():
+        for g, v in ph["gaits"].items():
+            L.append(f"| {pname} | {g} | {v['steps']} | {v['converged_at_tick']} | {v['final_cost_per_step']} |")
+    L.append("")
+    for pname, ph in summary["phases"].items():
+        tr = ph["transitions"]
+        L.append(f"- phase {pname}: transitions {tr['count']}, mean cost early {tr['early_mean_cost']}, "
+                 f"late {tr['late_mean_cost']}; all gaits converged: {ph['all_converged']}")
+    L += ["", "## Learning curves", ""]
+    L += [f"![{f}]({f})" for f in figures if f.startswith("learning_")]
+    L += ["", "## Learned gaits (greedy replay of each phase's checkpoint)", ""]
+    for pname, mode, period, frames, img in sections:
+        L += [f"### {mode}, phase {pname}: cycle of {period if period else 'no clean'} frames", "", f"![{img}]({img})",
+              "", gait_table(frames), ""]
+    L += ["## Reading", ""]
+    verdict = []
+    for pname, ph in summary["phases"].items():
+        conv = [g for g, v in ph["gaits"].items() if v["converged_at_tick"] is not None]
+        verdict.append(f"in phase '{pname}' {len(conv)} of 4 gaits converged ({', '.join(conv) or 'none'})")
+    L.append("This run: " + "; ".join(verdict) + ". Costs are per performed step as defined in the README; "
+             "a gait whose cycle the replay could not find is shown by its first frames only.")
+    (out / "report.md").write_text("\n".join(L) + "\n")

@@ -1,0 +1,105 @@
+"""The gait drive: the non-adaptive level above locomotion (paper Sec. III-IV).
+
+It is the robot's drive to move: it commands locomotion modes in turn on a
+fixed schedule, so the locomotion ABM learns every gait *and* the transitions
+between them, and it judges from the body's motion (its own sensors) whether
+the last transition performed the command it gave:
+
+* forward:  ``dx >= forward_min_m`` and ``|dyaw| <= yaw_tol_rad``
+* backward: ``dx <= -forward_min_m`` and ``|dyaw| <= yaw_tol_rad``
+* left:     ``dyaw >= yaw_min_rad`` (counter-clockwise) and ``|dx| <= turn_dx_tol_m``
+* right:    ``dyaw <= -yaw_min_rad`` and ``|dx| <= turn_dx_tol_m``
+
+(``dx`` forward and ``dyaw`` over one tick, in the body frame, from the
+world's ``motion`` reading; a transition with the belly on the ground never
+counts). r_g = 0 if performed, else -R_g (Eq. 15). It also gives its verdict
+for every mode (``verdicts_below``), so the level below may learn all its
+evaluation functions from each transition.
+
+Schedule: mode ``order[(tick // period_ticks) % len(order)]``, a pure
+function of the tick (a restarted drive resumes the schedule exactly).
+"""
+from __future__ import annotations
+
+from dacs_bus.plugin import LevelInputs, LevelOutputs, LevelPlugin
+
+MODES = ("forward", "backward", "left", "right")
+
+DEFAULTS = {
+    "order": list(MODES),
+    "period_ticks": 200,
+    "R_g": 1.0,
+    "forward_min_m": 0.02,
+    "yaw_tol_rad": 0.05,
+    "yaw_min_rad": 0.05,
+    "turn_dx_tol_m": 0.03,
+}
+
+
+def judge(mode: int, motion, belly: bool, p: dict) -> bool:
+    """Was the transition with body ``motion`` = (dx, dy, dyaw) a step of ``mode``?"""
+    if belly:
+        return False
+    dx, _dy, dyaw = float(motion[0]), float(motion[1]), float(motion[2])
+    name = MODES[mode]
+    if name == "forward":
+        return dx >= p["forward_min_m"] and abs(dyaw) <= p["yaw_tol_rad"]
+    if name == "backward":
+        return dx <= -p["forward_min_m"] and abs(dyaw) <= p["yaw_tol_rad"]
+    if name == "left":
+        return dyaw >= p["yaw_min_rad"] and abs(dx) <= p["turn_dx_tol_m"]
+    return dyaw <= -p["yaw_min_rad"] and abs(dx) <= p["turn_dx_tol_m"]
+
+
+class GaitDriveLevel(LevelPlugin):
+    commands = ()
+    adaptive = False
+    trace_fields = ("command", "judged", "performed", "r_g", "dx", "dyaw", "report_below")
+
+    def __init__(self, params: dict, seed: int) -> None:
+        super().__init__(params, seed)
+        unknown = set(params) - set(DEFAULTS)
+        if unknown:
+            raise ValueError(f"unknown gait drive parameter(s) {sorted(unknown)}; expected {sorted(DEFAULTS)}")
+        p = {**DEFAULTS, **params}
+        if not p["order"] or any(m not in MODES for m in p["order"]):
+            raise ValueError(f"order: expected a non-empty list of {MODES}, got {p['order']!r}")
+        if not isinstance(p["period_ticks"], int) or p["period_ticks"] < 1:
+            raise ValueError(f"period_ticks: expected an int >= 1, got {p['period_ticks']!r}")
+        for k in ("R_g", "forward_min_m", "yaw_tol_rad", "yaw_min_rad", "turn_dx_tol_m"):
+            if isinstance(p[k], bool) or not isinstance(p[k], (int, float)) or p[k] < 0:
+                raise ValueError(f"{k}: expected a number >= 0, got {p[k]!r}")
+        self.p = p
+        self.order = [MODES.index(m) for m in p["order"]]
+        self.last: tuple[int, int] | None = None  # (tick, command) of the last command given
+
+    def scheduled(self, tick: int) -> int:
+        return self.order[(tick // self.p["period_ticks"]) % len(self.order)]
+
+    def step(self, inputs: LevelInputs) -> LevelOutputs:
+        motion, belly = inputs.sense["motion"], bool(inputs.sense["belly_contact"])
+        verdicts = tuple(judge(m, motion, belly, self.p) for m in range(len(MODES)))
+        judged = -1
+        performed, r_g = False, 0.0
+        if self.last is not None and self.last[0] == inputs.tick - 1 and not inputs.sense.get("reset", False):
+            judged = self.last[1]
+            performed = verdicts[judged]
+            r_g = 0.0 if performed else -float(self.p["R_g"])  # Eq. 15
+        command = self.scheduled(inputs.tick)
+        self.last = (inputs.tick, command)
+        rb = inputs.report_below
+        row = {"command": command, "judged": judged, "performed": performed, "r_g": r_g,
+               "dx": float(motion[0]), "dyaw": float(motion[2]), "report_below": "" if rb is None else rb}
+        return LevelOutputs(action=command, r_g_below=r_g, performed_below=performed, verdicts_below=verdicts,
+                            report=0.0, telemetry=row)
+
+    def state_dict(self) -> dict:
+        return {"last": list(self.last) if self.last else None}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.last = tuple(state["last"]) if state.get("last") else None
+
+    def policy(self, query: dict) -> dict:
+        return {"adaptive": False, "modes": list(MODES), "order": self.p["order"],
+                "period_ticks": self.p["period_ticks"], "thresholds": {k: self.p[k] for k in DEFAULTS
+                                                                       if k not in ("order", "period_ticks")}}

@@ -1,0 +1,174 @@
+"""The locomotion ABM of the quadruped (paper Sec. III, Eqs. 10-18).
+
+* Commands (Eq. 10): the modes of body motion the gait drive can sense:
+  0 forward, 1 backward, 2 left turn, 3 right turn.
+* Actions (Eqs. 11-12): one of hold, v_ex, v_rt, h_ex, h_rt per leg;
+  ``u = sum_i a_i * 5**i`` (leg0 least significant), 625 in all.
+* State (Eq. 18): per leg and direction the quantized foot force (Eq. 13)
+  and position (Eq. 14): the 16-vector is the class (idealized
+  classification), or an ART2-A category of the raw readings.
+* Reinforcement (Eq. 1): ``r_t = a_e r_e + a_g r_g + a_s r_s`` with
+  r_g from the gait drive (Eq. 15: 0 performed, -R_g not), r_e = -R_low
+  for easy operation and -R_high for difficult (Eq. 16: difficult when the
+  tick's actuator work exceeds ``difficult_work_j``), r_s = -R_s when the
+  belly touches (Eq. 17). Paper values R_g = 1, R_low = 1, R_high = 2, R_s = 4.
+* Learning: TD (Eqs. 3-8) on the transition into this tick. With
+  ``learn_all_commands`` (default) the drive's verdicts for every mode
+  update every command's evaluations from each transition (off-policy, the
+  same Eq. 4-8 rule; each command still has its own Q^c); off, only the
+  commanded one learns, the paper's plain scheme.
+* Report up: this tick's cost ``a_e r_e + a_s r_s`` (the level above's r_e).
+"""
+from __future__ import annotations
+
+from dacs_bus.plugin import LevelInputs, LevelOutputs, LevelPlugin
+
+from ..abm.actions import decode_action, encode_action
+from ..abm.classifier import make_classifier
+from ..abm.learner import TDLearner
+from .costs import StepCounter
+from .gait_drive import MODES
+
+DEFAULTS = {
+    "R_low": 1.0,
+    "R_high": 2.0,
+    "R_s": 4.0,
+    "difficult_work_j": 0.5,
+    "learn_all_commands": True,
+    "classifier": "ideal",
+    "classifier_params": {},
+    "learner": {},
+}
+SHORT = {"forward": "fwd", "backward": "back", "left": "left", "right": "right"}
+
+
+def quantized_state(sense: dict) -> tuple[int, ...]:
+    """Eq. 18: per leg (force_v, force_h, pos_v, pos_h), quantized (Eqs. 13-14)."""
+    fq, pq = sense["force_q"], sense["pos_q"]
+    if len(fq) != 4 or len(pq) != 4:
+        raise ValueError("force_q / pos_q: expected 4 legs")
+    out = []
+    for leg in range(4):
+        out += [int(fq[leg][0]), int(fq[leg][1]), int(pq[leg][0]), int(pq[leg][1])]
+    return tuple(out)
+
+
+def raw_features(sense: dict) -> list[float]:
+    """Raw sensor vector for ART2-A: forces (N) and positions (scaled to cm)."""
+    v = []
+    for leg in range(4):
+        v += [float(sense["force"][leg][0]), float(sense["force"][leg][1]),
+              100.0 * float(sense["pos"][leg][0]), 100.0 * float(sense["pos"][leg][1])]
+    return v
+
+
+class LocomotionLevel(LevelPlugin):
+    commands = MODES
+    adaptive = True
+    bottom = True
+    trace_fields = ("command", "state", "action", "judged", "r_e", "r_g", "r_s", "r_t", "performed", "work")
+
+    def __init__(self, params: dict, seed: int) -> None:
+        super().__init__(params, seed)
+        unknown = set(params) - set(DEFAULTS)
+        if unknown:
+            raise ValueError(f"unknown locomotion parameter(s) {sorted(unknown)}; expected {sorted(DEFAULTS)}")
+        p = {**DEFAULTS, **params}
+        for k in ("R_low", "R_high", "R_s", "difficult_work_j"):
+            if isinstance(p[k], bool) or not isinstance(p[k], (int, float)) or p[k] < 0:
+                raise ValueError(f"{k}: expected a number >= 0, got {p[k]!r}")
+        self.p = p
+        lp = dict(p["learner"])
+        lp.setdefault("seed", seed)
+        self.learner = TDLearner(n_actions=5 ** 4, **lp)
+        self.classifier = make_classifier(p["classifier"], **p["classifier_params"])
+        self.prev: tuple | None = None  # (tick, state, action, command)
+        self.steps = StepCounter()
+        self.recent: dict[int, list[float]] = {c: [] for c in range(len(MODES))}
+
+    def classify(self, sense: dict):
+        if self.p["classifier"] == "ideal":
+            return self.classifier(quantized_state(sense))
+        return self.classifier(raw_features(sense))
+
+    def reinforcement(self, sense: dict) -> tuple[float, float]:
+        """(r_e, r_s) of the transition into this tick (Eqs. 16, 17)."""
+        r_e = -self.p["R_high"] if float(sense["work"]) > self.p["difficult_work_j"] else -self.p["R_low"]
+        r_s = -self.p["R_s"] if sense["belly_contact"] else 0.0
+        return r_e, r_s
+
+    def step(self, inputs: LevelInputs) -> LevelOutputs:
+        sense = inputs.sense
+        w = self.classify(sense)
+        r_e, r_s = self.reinforcement(sense)
+        wts = self.learner.weights
+        judged, r_g, r_t, performed = -1, 0.0, 0.0, False
+        if self.prev is not None and self.prev[0] == inputs.tick - 1 and not sense.get("reset", False):
+            _, s, u, c = self.prev
+            judged, r_g, performed = c, float(inputs.r_g), bool(inputs.performed)
+            r_t = wts.total(r_e, r_g, r_s)  # Eq. 1
+            if self.p["learn_all_commands"] and len(inputs.verdicts) == len(MODES):
+                self.learner.update_shared(s, u, w, r_e, r_s,
+                                           achieved_by={k: bool(v) for k, v in enumerate(inputs.verdicts)})
+            else:
+                self.learner.update_parts(c, s, u, w, r_e, r_s, r_g, performed)
+            step = self.steps.feed(inputs.tick, c, r_t, performed)
+            if step is not None:
+                rec = self.recent[c]
+                rec.append(step.cost)
+                del rec[:-20]
+        command = 0 if inputs.command is None else int(inputs.command)
+        if not 0 <= command < len(MODES):
+            raise ValueError(f"command {command} not in 0..{len(MODES) - 1}")
+        u = self.learner.act(command, w)
+        self.prev = (inputs.tick, w, u, command)
+        row = {"command": command, "state": list(w) if isinstance(w, tuple) else [w],
+               "action": list(decode_action(u)), "judged": judged, "r_e": r_e, "r_g": r_g, "r_s": r_s,
+               "r_t": r_t, "performed": performed, "work": float(sense["work"]), "progress": self.progress()}
+        return LevelOutputs(action=list(decode_action(u)), report=wts.a_e * r_e + wts.a_s * r_s, telemetry=row)
+
+    def progress(self) -> str:
+        return " ".join(f"{SHORT[m]} {sum(v) / len(v):.1f}" if (v := self.recent[c]) else f"{SHORT[m]} -"
+                        for c, m in enumerate(MODES))
+
+    def state_dict(self) -> dict:
+        prev = None
+        if self.prev is not None:
+            t, s, u, c = self.prev
+            prev = [t, list(s) if isinstance(s, tuple) else s, u, c]
+        return {"learner": self.learner.state_dict(), "classifier": self.classifier.state_dict(),
+                "prev": prev, "steps": self.steps.state_dict(), "recent": {str(k): v for k, v in self.recent.items()}}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.learner.load_state_dict(state["learner"])
+        self.classifier.load_state_dict(state["classifier"])
+        prev = state["prev"]
+        if prev is not None:
+            t, s, u, c = prev
+            prev = (t, tuple(s) if isinstance(s, list) else s, u, c)
+        self.prev = prev
+        self.steps.load_state_dict(state["steps"])
+        self.recent = {int(k): list(v) for k, v in state["recent"].items()}
+
+    def policy(self, query: dict) -> dict:
+        """Evaluations and greedy actions: one state (``state=i,j,...``) or all visited."""
+        commands = [int(query["command"])] if "command" in query else list(range(len(MODES)))
+        out = {"adaptive": True, "commands": list(MODES), "policy": {}}
+        for c in commands:
+            if "state" in query:
+                s = tuple(int(x) for x in str(query["state"]).split(","))
+                states = [s]
+            else:
+                states = self.learner.visited_states(c)
+            rows = []
+            for s in states:
+                q = self.learner.evaluations(c, s)
+                g = self.learner.greedy(c, s)
+                rows.append({"state": list(s) if isinstance(s, tuple) else s, "greedy": list(decode_action(g)),
+                             "value": float(q[g]), "visits": self.learner.visits(c, s),
+                             **({"q": [float(x) for x in q]} if "state" in query else {})})
+            out["policy"][MODES[c]] = rows
+        return out
+
+
+__all__ = ["LocomotionLevel", "quantized_state", "encode_action"]
