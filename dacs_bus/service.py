@@ -234,3 +234,19 @@ class Service:
             return self.inbox.get(timeout=timeout)
         except queue.Empty:
             return None
+
+
+def open_client(connect: str | None = None, timeout: float = 3.0) -> zenoh.Session:
+    """A tool's session (``dacs ps``, tests): a *client* of the router, so it sees
+    every token and queryable through the router at once (a peer would first
+    have to link to every other peer); returns once the router is reached."""
+    from .config import default_endpoint
+
+    s = zenoh.open(BusConfig(mode="client", connect=[connect or default_endpoint()]).to_zenoh())
+    deadline = time.monotonic() + timeout
+    while not list(s.info.routers_zid()):
+        if time.monotonic() > deadline:
+            s.close()
+            raise ConnectionError(f"no Zenoh router reachable at {connect or default_endpoint()}")
+        time.sleep(0.02)
+    return s

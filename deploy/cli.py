@@ -54,11 +54,12 @@ def cmd_run(args) -> int:
 
 
 def _session(connect: str | None):
-    import zenoh
+    from dacs_bus.service import open_client
 
-    from dacs_bus.config import peer_config
-
-    return zenoh.open(peer_config(connect).to_zenoh())
+    try:
+        return open_client(connect)
+    except ConnectionError as e:
+        raise SystemExit(f"dacs: {e}") from None
 
 
 def list_services(connect: str | None = None, timeout: float = 2.0) -> list[dict]:

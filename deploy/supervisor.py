@@ -27,6 +27,7 @@ import zenoh
 from dacs_bus import keys
 from dacs_bus.codec import CodecError, Telemetry, decode
 from dacs_bus.config import BusConfig, router_config
+from dacs_bus.lockstep import phase_at
 
 from .deployment import Deployment, RestartPolicy
 
@@ -247,7 +248,11 @@ class Supervisor:
         if not items:
             return
         tick = max(t for _, (t, _) in items)
-        parts = [f"tick {tick + 1}/{self.dep.ticks}", f"{(tick + 1) / max(elapsed, 1e-9):.0f} ticks/s"]
+        last_t, last_tick = getattr(self, "_rate_mark", (elapsed, tick))
+        rate = (tick - last_tick) / (elapsed - last_t) if elapsed > last_t else 0.0
+        self._rate_mark = (elapsed, tick)
+        phase = self.dep.phases[phase_at([p.ticks for p in self.dep.phases], tick)].name
+        parts = [f"{phase}", f"tick {tick + 1}/{self.dep.ticks}", f"{rate:.0f} ticks/s"]
         for key, (_, data) in items:
             prog = data.get("progress")
             if prog:
@@ -256,7 +261,8 @@ class Supervisor:
         if sys.stdout.isatty():
             sys.stdout.write("\r" + line[:200].ljust(120))
             sys.stdout.flush()
-        elif int(elapsed) % 10 == 0:
+        elif elapsed - getattr(self, "_printed", -1e9) >= 10.0:
+            self._printed = elapsed
             print(line, flush=True)
 
 

@@ -7,10 +7,9 @@ import time
 
 import msgpack
 import pytest
-import zenoh
 
 from dacs_bus import keys
-from dacs_bus.config import peer_config
+from dacs_bus.service import open_client
 
 from .conftest import HERE, dacs, pid_alive, wait_for
 
@@ -20,7 +19,7 @@ SERVICES = {"world", "r0.ctl", "r0.top"}
 
 
 def health(endpoint: str, name: str) -> dict:
-    with zenoh.open(peer_config(endpoint).to_zenoh()) as s:
+    with open_client(endpoint) as s:
         for rep in s.get(keys.health(name), timeout=3.0):
             if rep.ok:
                 return msgpack.unpackb(rep.ok.payload.to_bytes(), raw=False)
@@ -54,7 +53,7 @@ def test_lifecycle_restart_rejects_and_clean_stop(up_factory):
     before = {n: health(up.endpoint, n)["rejects"] for n in listened}
     bad = [b"\x00garbage", msgpack.packb({"v": 1, "t": "act", "tick": 0}), msgpack.packb([1, 2, 3]),
            msgpack.packb({"v": 7, "t": "cmd"})]
-    with zenoh.open(peer_config(up.endpoint).to_zenoh()) as s:
+    with open_client(up.endpoint) as s:
         time.sleep(0.5)
         for ks in listened.values():
             for k in ks:
