@@ -52,7 +52,8 @@ def plot_learning(steps: list[dict], dep: Deployment, summary: dict, out: Path) 
         ax.set_ylabel("cost per step (sum of -r_t)")
         faults = ", ".join(f"leg{f['leg']} {f['direction']} off" for f in p.faults) or "intact"
         ax.set_title(f"phase '{p.name}' ({faults}), seed {dep.seed}")
-        ax.legend()
+        if ax.lines:
+            ax.legend()
         ax.grid(alpha=0.3)
         name = f"learning_{p.name}.png"
         fig.tight_layout()
@@ -74,7 +75,8 @@ def plot_learning(steps: list[dict], dep: Deployment, summary: dict, out: Path) 
     ax.set_xlabel("tick")
     ax.set_ylabel("cost per step (mean of 20)")
     ax.set_title("whole run")
-    ax.legend()
+    if ax.lines:
+        ax.legend()
     ax.grid(alpha=0.3)
     fig.tight_layout()
     fig.savefig(out / "learning_run.png", dpi=110)
@@ -91,7 +93,7 @@ def replay_cycle(dep: Deployment, ckpt: Path, command: int, faults: list[dict], 
 
     robot = dep.robots[0]
     lv = robot.levels[0]
-    level = LocomotionLevel(lv.params, 0)
+    level = LocomotionLevel(lv.params, dep.level_seed(robot.name, lv))
     state, _ = load_checkpoint(ckpt)
     level.load_state_dict(state["plugin"])
     drive_params = {**DRIVE_DEFAULTS, **next((x.params for x in robot.levels if x.plugin == "gait"), {})}

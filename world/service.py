@@ -21,8 +21,7 @@ from dacs_bus.config import BusConfig
 from dacs_bus.lockstep import Deadline, phase_at
 from dacs_bus.service import Service
 
-from .sim import ACTIONS, Simulation
-from .landscape import load_world_file
+from . import ACTIONS, Simulation, load_world_file
 
 log = logging.getLogger("dacs")
 HOLD = [0, 0, 0, 0]

@@ -7,6 +7,9 @@
 * State (Eq. 18): per leg and direction the quantized foot force (Eq. 13)
   and position (Eq. 14): the 16-vector is the class (idealized
   classification), or an ART2-A category of the raw readings.
+  ``state_features = "contact"`` drops the horizontal foot force (12-vector).
+* ``prune_equivalent``: evaluate only actions with no redundant leg command
+  (81 of 625; see :func:`effective_actions`).
 * Reinforcement (Eq. 1): ``r_t = a_e r_e + a_g r_g + a_s r_s`` with
   r_g from the gait drive (Eq. 15: 0 performed, -R_g not), r_e = -R_low
   for easy operation and -R_high for difficult (Eq. 16: difficult when the
@@ -20,6 +23,10 @@
 * Report up: this tick's cost ``a_e r_e + a_s r_s`` (the level above's r_e).
 """
 from __future__ import annotations
+
+import itertools
+
+import numpy as np
 
 from dacs_bus.plugin import LevelInputs, LevelOutputs, LevelPlugin
 
@@ -36,21 +43,44 @@ DEFAULTS = {
     "difficult_work_j": 0.5,
     "learn_all_commands": True,
     "classifier": "ideal",
+    "state_features": "paper",
+    "prune_equivalent": False,
     "classifier_params": {},
     "learner": {},
 }
 SHORT = {"forward": "fwd", "backward": "back", "left": "left", "right": "right"}
 
 
-def quantized_state(sense: dict) -> tuple[int, ...]:
-    """Eq. 18: per leg (force_v, force_h, pos_v, pos_h), quantized (Eqs. 13-14)."""
+STATE_FEATURES = {
+    # Eq. 18: per leg (force_v, force_h, pos_v, pos_h)
+    "paper": lambda fq, pq, leg: (int(fq[leg][0]), int(fq[leg][1]), int(pq[leg][0]), int(pq[leg][1])),
+    # the same without the horizontal foot force, whose sign flickers with the
+    # dynamics and multiplies the states visited ~8x (measured: ~2,800 vs ~370)
+    "contact": lambda fq, pq, leg: (int(fq[leg][0]), int(pq[leg][0]), int(pq[leg][1])),
+}
+
+
+def quantized_state(sense: dict, features: str = "paper") -> tuple[int, ...]:
+    """The quantized sensor vector (Eqs. 13-14, 18); each leg's block ends with
+    (pos_v, pos_h)."""
     fq, pq = sense["force_q"], sense["pos_q"]
     if len(fq) != 4 or len(pq) != 4:
         raise ValueError("force_q / pos_q: expected 4 legs")
-    out = []
+    f = STATE_FEATURES[features]
+    return tuple(x for leg in range(4) for x in f(fq, pq, leg))
+
+
+def effective_actions(state: tuple[int, ...]) -> np.ndarray:
+    """Actions with no redundant leg command: a command that drives an actuator
+    to the end it already sits at does what ``hold`` does (an actuator driven
+    to an end stays there), so per leg only hold, the vertical move away from
+    its end and the horizontal move away from its end remain: 3^4 = 81 of 625."""
+    block = len(state) // 4
+    per_leg = []
     for leg in range(4):
-        out += [int(fq[leg][0]), int(fq[leg][1]), int(pq[leg][0]), int(pq[leg][1])]
-    return tuple(out)
+        pv, ph = state[leg * block + block - 2], state[leg * block + block - 1]
+        per_leg.append((0, 2 if pv > 0 else 1, 4 if ph > 0 else 3))  # hold, v_rt|v_ex, h_rt|h_ex
+    return np.array(sorted(encode_action(c) for c in itertools.product(*per_leg)))
 
 
 def raw_features(sense: dict) -> list[float]:
@@ -77,10 +107,15 @@ class LocomotionLevel(LevelPlugin):
         for k in ("R_low", "R_high", "R_s", "difficult_work_j"):
             if isinstance(p[k], bool) or not isinstance(p[k], (int, float)) or p[k] < 0:
                 raise ValueError(f"{k}: expected a number >= 0, got {p[k]!r}")
+        if p["state_features"] not in STATE_FEATURES:
+            raise ValueError(f"state_features: expected one of {sorted(STATE_FEATURES)}, got {p['state_features']!r}")
+        if p["prune_equivalent"] and p["classifier"] != "ideal":
+            raise ValueError("prune_equivalent needs classifier = 'ideal' (it reads positions from the state)")
         self.p = p
         lp = dict(p["learner"])
         lp.setdefault("seed", seed)
-        self.learner = TDLearner(n_actions=5 ** 4, **lp)
+        allowed = effective_actions if p["prune_equivalent"] else None
+        self.learner = TDLearner(n_actions=5 ** 4, allowed_fn=allowed, **lp)
         self.classifier = make_classifier(p["classifier"], **p["classifier_params"])
         self.prev: tuple | None = None  # (tick, state, action, command)
         self.steps = StepCounter()
@@ -88,7 +123,7 @@ class LocomotionLevel(LevelPlugin):
 
     def classify(self, sense: dict):
         if self.p["classifier"] == "ideal":
-            return self.classifier(quantized_state(sense))
+            return self.classifier(quantized_state(sense, self.p["state_features"]))
         return self.classifier(raw_features(sense))
 
     def reinforcement(self, sense: dict) -> tuple[float, float]:
@@ -171,4 +206,3 @@ class LocomotionLevel(LevelPlugin):
         return out
 
 
-__all__ = ["LocomotionLevel", "quantized_state", "encode_action"]
