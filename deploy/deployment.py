@@ -43,6 +43,11 @@ class LevelDecl:
 class RobotDecl:
     name: str
     levels: list[LevelDecl]  # bottom first
+    external_controller: str | None = None  # lowest level run outside the deployment (user's own)
+
+    @property
+    def controller(self) -> str:
+        return self.external_controller or self.levels[0].name
 
 
 @dataclass
@@ -246,7 +251,7 @@ def load_deployment(path: str | Path) -> Deployment:
     for rr in top.tables("robots", required=True):
         rname = _name(rr, "name", "robot")
         levels = []
-        for lr in rr.tables("levels", required=True):
+        for lr in rr.tables("levels"):
             lname = _name(lr, "name", "level")
             if lname == keys.WORLD_LEVEL:
                 lr.fail("name", "a level name other than 'world'", lname)
@@ -257,13 +262,18 @@ def load_deployment(path: str | Path) -> Deployment:
             lr.done()
             _check_plugin(lr, plugin, params, bottom=not levels)
             levels.append(LevelDecl(lname, plugin, params, lseed, lrestart))
-        if not levels:
-            rr.fail("levels", "at least one level (bottom first)")
+        external = rr.get("external_controller", str, None)
+        if external is not None:
+            external = _name(rr, "external_controller", "level")
+            if levels:
+                rr.fail("levels", "no levels for a robot with an external_controller")
+        elif not levels:
+            rr.fail("levels", "at least one level (bottom first), or external_controller")
         names = [lv.name for lv in levels]
         if len(set(names)) != len(names):
             rr.fail("levels", "distinct level names", names)
         rr.done()
-        robots.append(RobotDecl(rname, levels))
+        robots.append(RobotDecl(rname, levels, external))
     rnames = [r.name for r in robots]
     if len(set(rnames)) != len(rnames):
         top.fail("robots", "distinct robot names", rnames)

@@ -22,6 +22,8 @@ def build_cores(dep: Deployment, out: Path | None) -> dict[str, list[LevelCore]]
     """Per robot, its levels' cores, bottom first."""
     cores = {}
     for robot in dep.robots:
+        if robot.external_controller:
+            raise ValueError(f"robot {robot.name}: an external controller needs the bus (dacs up)")
         cores[robot.name] = [
             LevelCore(load_plugin_class(lv.plugin)(lv.params, dep.level_seed(robot.name, lv)), robot.name, lv.name,
                       out, dep.checkpoint_every)

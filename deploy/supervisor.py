@@ -70,9 +70,10 @@ def plan_services(dep: Deployment, out_dir: Path, port: int, log_level: str = "I
                                      lv.restart or dep.restart, alive))
     world = {
         "name": dep.world_name, "robots": [r.name for r in dep.robots],
-        "controllers": {r.name: r.levels[0].name for r in dep.robots},
+        "controllers": {r.name: r.controller for r in dep.robots},
         "phases": [{"name": p.name, "ticks": p.ticks, "faults": p.faults} for p in dep.phases],
         "world_file": dep.world_file, "seed": dep.seed, "resend_s": dep.resend_s, "await_alive": await_alive,
+        "out_dir": str(out_dir),
     }
     plans.append(ServicePlan(dep.world_name, "world", "", "world",
                              {"kind": "world", "name": dep.world_name, "bus": bus, "world": world,

@@ -11,8 +11,10 @@ phase schedule (applied at a phase's first tick) or from ``fault`` messages.
 """
 from __future__ import annotations
 
+import json
 import logging
 import time
+from pathlib import Path
 from dataclasses import dataclass, field
 
 from dacs_bus import keys
@@ -44,7 +46,9 @@ class WorldServiceSpec:
     seed: int = 0
     resend_s: float = 0.5
     start_timeout_s: float = 60.0
-    await_alive: list = field(default_factory=list)  # liveliness keys to see before tick 0
+    await_alive: list = field(default_factory=list)  # liveliness keys to see before tick 0 (besides one
+    # controller at least); a robot whose controller is not alive holds still
+    out_dir: str | None = None  # where world_stats.json goes (ticks, lockstep wall time)
 
     @property
     def ticks(self) -> int:
@@ -97,10 +101,10 @@ class WorldService(Service):
                 (self.alive_controllers.add if alive else self.alive_controllers.discard)(r)
 
     def _await_start(self) -> bool:
-        need = set(self.spec.await_alive) | {self.controller_key(r) for r in self.spec.robots}
+        need = set(self.spec.await_alive)
         deadline = Deadline(self.spec.start_timeout_s)
         while not self.stopping.is_set():
-            if need <= self.alive_keys:
+            if need <= self.alive_keys and self.alive_controllers:
                 return True
             if deadline.expired():
                 log.error("%s: services not alive after %.0fs: %s", self.name, self.spec.start_timeout_s,
@@ -149,6 +153,7 @@ class WorldService(Service):
         spec = self.spec
         readings = {r: self.sim.readings(r) for r in spec.robots}
         last_phase = -1
+        t_start = time.monotonic()
         while self.tick < spec.ticks and not self.stopping.is_set():
             phase, p = spec.phase_at(self.tick)
             if phase != last_phase:
@@ -177,10 +182,16 @@ class WorldService(Service):
             readings = self.sim.step(acts)
             self.tick += 1
             self.health.ticks = self.tick
-        finished = self.tick >= spec.ticks
-        if finished:
+        wall = time.monotonic() - t_start
+        if spec.out_dir:
+            stats = {"ticks": self.tick, "lockstep_wall_s": round(wall, 3),
+                     "ticks_per_s": round(self.tick / wall, 1) if wall > 0 else None,
+                     "finished": self.tick >= spec.ticks, "rejects": self.health.snapshot()["rejects_total"]}
+            Path(spec.out_dir).mkdir(parents=True, exist_ok=True)
+            (Path(spec.out_dir) / "world_stats.json").write_text(json.dumps(stats) + "\n")
+        if self.tick >= spec.ticks:
             self.publish(keys.world_done(spec.name), Done(tick=self.tick, status=0))
-            log.info("%s: finished %d ticks", self.name, self.tick)
+            log.info("%s: finished %d ticks in %.2fs", self.name, self.tick, wall)
         return 0
 
     def on_stop(self) -> None:

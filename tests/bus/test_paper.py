@@ -1,0 +1,71 @@
+"""The paper deployment, shortened: over the bus through the supervisor and in
+one process, the same seed giving the same trace; outputs present and
+consistent; a level killed mid-run resumes from its checkpoint."""
+from __future__ import annotations
+
+import csv
+import json
+import os
+import signal
+from pathlib import Path
+
+import pytest
+
+from .conftest import dacs, wait_for
+
+pytestmark = pytest.mark.bus
+PAPER = Path(__file__).resolve().parents[2] / "deploy" / "paper.toml"
+TICKS = 400
+
+
+def check_outputs(out: Path) -> dict:
+    for f in ["steps.csv", "transitions.csv", "summary.json", "report.md", "learning_run.png",
+              "learning_intact.png", "learning_crippled.png", "gait_forward_intact.png", "gait_right_crippled.png",
+              "checkpoints/r0.locomotion.ckpt", "checkpoints/r0.locomotion.phase0.ckpt", "checkpoints/r0.gait.ckpt"]:
+        assert (out / f).exists() and (out / f).stat().st_size > 0, f
+    summary = json.loads((out / "summary.json").read_text())
+    steps = list(csv.DictReader(open(out / "steps.csv")))
+    assert list(steps[0].keys()) == ["tick", "phase", "command", "cost", "ticks"]
+    assert summary["steps"] == len(steps)
+    names = list(summary["phases"])
+    for i, (pname, ph) in enumerate(summary["phases"].items()):
+        for gait, g in ph["gaits"].items():
+            assert g["steps"] == sum(1 for s in steps if int(s["phase"]) == i and s["command"] == gait)
+        assert ph["transitions"]["count"] == sum(
+            1 for s in csv.DictReader(open(out / "transitions.csv")) if int(s["phase"]) == i)
+    assert names == ["intact", "crippled"]
+    assert summary["ticks"] == sum(ph["ticks"] for ph in summary["phases"].values())
+    assert all(0 <= int(s["tick"]) < summary["ticks"] and float(s["cost"]) > 0 and int(s["ticks"]) >= 1
+               for s in steps)
+    return summary
+
+
+def test_paper_short_over_bus_equals_in_process(up_factory, tmp_path):
+    a = tmp_path / "inproc"
+    r = dacs("run", PAPER, "--ticks", TICKS, "--out", a, "--quiet", "--seed", 3, timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    up = up_factory(PAPER, "--ticks", TICKS, "--seed", 3, name="bus")
+    assert up.proc.wait(timeout=300) == 0, up.output()[-3000:]
+    b = up.out
+    sa, sb = check_outputs(a), check_outputs(b)
+    assert sa["ticks"] == sb["ticks"] == TICKS and sa["seed"] == sb["seed"] == 3
+    for f in sorted((a / "trace").iterdir()):
+        assert f.read_bytes() == (b / "trace" / f.name).read_bytes(), f"trace {f.name} differs"
+    assert (a / "steps.csv").read_bytes() == (b / "steps.csv").read_bytes()
+    rows = (a / "trace" / "r0.locomotion.csv").read_text().splitlines()
+    assert len(rows) == TICKS + 1
+
+
+def test_level_killed_mid_run_resumes_from_checkpoint(up_factory):
+    up = up_factory(PAPER, "--ticks", 2400, name="killed")
+    wait_for(lambda: "ready" in up.output(), 60, what="ready")
+    wait_for(lambda: (up.by_name().get("world") or {}).get("ticks", 0) > 700, 120, what="700 ticks")
+    pid = up.by_name()["r0.locomotion"]["pid"]
+    os.kill(pid, signal.SIGKILL)
+    assert up.proc.wait(timeout=300) == 0, up.output()[-3000:]
+    log = (up.out / "logs" / "r0.locomotion.log").read_text()
+    assert "resumed from" in log and "restart 1" in log
+    summary = check_outputs(up.out)
+    assert summary["ticks"] == 2400
+    ticks = [int(r.split(",")[0]) for r in (up.out / "trace" / "r0.locomotion.csv").read_text().splitlines()[1:]]
+    assert max(ticks) == 2399
