@@ -27,17 +27,17 @@ can lock into a short loop (e.g. step forward, step back: goal every second
 tick). Escaping needs untried actions to be tried however bad they look; with
 several near-equal tried actions the maximum of their random bonuses almost
 always beats a far-behind untried one, so ``random_bonus`` stays stuck, while
-epsilon-greedy tries it with probability ``eps/n_allowed`` per visit. On the
-toy ring of :mod:`services.abm.toy` (goal = every forward step, 2 commands,
-6 states) ``random_bonus`` (z0 1-16, n0 10-200) stayed in such loops on
-nearly every seed; ``epsilon_greedy`` (1.0, 50) converged on all seeds tried
-with 8, 16 and 32 actions. Boltzmann scales badly with many actions: 600
-pessimistic untried actions together outweigh one good one.
-- ``"boltzmann"``: softmax over ``Q / tau``, ``tau = max(tau_min, tau0 * d(n))``.
-- ``"greedy"``: ``zeta = 0``.
-
-Exact ties of the maximum are always broken uniformly by the learner's seeded
-RNG (which is passed in; strategies hold no state of their own).
+epsilon-greedy tries it with probability ``eps/n_allowed`` per visit. Measured
+on the toy ring of :mod:`services.abm.toy` (goal = every forward step, 6 states,
+2 commands judged together): ``random_bonus`` (z0 = 1, 8, 12; n0 10-200) stayed in
+such loops on 9-10 of 10 seeds with 8 actions; ``epsilon_greedy(eps0=1, n0=50)``
+learned both cycles on 5/5 seeds with 8, 16 and 32 actions, td and dyna
+(20/20 with 8). Inverse ``n0=20`` and exponential ``rate=0.99`` failed on 4/5 and
+3/5 seeds with 32 actions (td); exponential ``rate=0.995`` did not fail and was
+faster on that ring but slower on the sparse-goal ring. The inverse decay keeps
+``sum eps(n)`` divergent (every action keeps being tried, ever more rarely).
+Boltzmann scales badly with many actions: 600 pessimistic untried actions
+together outweigh one good one unless tau is small.
 """
 from __future__ import annotations
 

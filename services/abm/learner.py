@@ -32,6 +32,11 @@ gait drive's judgement is a pure function of the body motion) and updates all
 commands' ``Q^c`` from it; with ``"dyna"`` the transition and ``r_e, r_s``
 are stored once and shared, ``r_g`` / goal achieved per command.
 
+The exploration index ``n`` of (c, s) counts real updates of ``Q^c[s, .]``, so
+with :meth:`TDLearner.update_shared` it grows for every judged command.
+Restrictions on actions that should also bound the ``max_u`` of Eq. 5 must be
+given as ``allowed_fn`` (a pure function of the state), not only per call.
+
 All randomness comes from one seeded PCG64 generator whose state is part of
 :meth:`TDLearner.state_dict`; restoring it continues exactly as if the run had
 never stopped.
@@ -143,7 +148,7 @@ class TDLearner:
         planning: str = "prioritized",
         planning_eta: float | None = None,
         priority_threshold: float = 1e-3,
-        model_forget: float = 0.0,
+        model_forget: float = 0.05,
         seed: int = 0,
         allowed_fn: Callable[[Key], Allowed] | None = None,
     ):
@@ -519,6 +524,7 @@ class TDLearner:
         if self.method == "dyna":
             model = SharedModel(forget=self.model_forget)
             model.load_state_dict(d["model"])
+            model.forget = self.model_forget       # (differs only with strict=False)
         prio = {(key_from_wire(c), key_from_wire(s), int(u)): (float(p), int(n))
                 for c, s, u, p, n in d["queue"]["entries"]}
         self._tables, self.rng, self.model, self._prio = tables, rng, model, prio

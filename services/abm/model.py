@@ -14,8 +14,16 @@ Both parts are kept as exponentially forgotten empirical statistics per
 ``1 - forget``. ``forget=0`` keeps plain counts (a stationary stochastic
 model), ``forget=1`` keeps only the last outcome (the deterministic last-seen
 model of Dyna-Q); values in between track a changing world (e.g. an actuator
-malfunction) while still averaging noise. Entries whose weight falls below
-``prune`` are dropped.
+malfunction) while still averaging noise (memory about ``1/forget``
+observations). Entries whose weight falls below ``prune`` are dropped.
+
+Measured on the sparse-goal toy ring (:mod:`services.abm.toy`, 8 seeds, 2
+commands judged together; a "malfunction" moves the forward action of two
+states after 5000 ticks): ticks to relearn both cycles were 2391 (one seed
+not within 3000) with ``forget=0``, 245 with 0.02, 118 with 0.05, 57 with 0.2,
+21 with 1 (plain TD: 18). With 20 % of actions slipping (no effect) the
+greedy policy was right in 99.8-99.9 % of ticks for ``forget`` 0.02-0.05,
+98 % for 0.2, 61 % for 1 (plain TD 96-97.5 %). The learner's default is 0.05.
 
 A per-command record normally stores ``r_g`` (the shared ``r_e, r_s`` are
 added at planning time); a record made from a plain total ``r_t`` (no parts
@@ -45,7 +53,7 @@ class _Node:
 class SharedModel:
     """``(s, u) -> w`` statistics shared by all commands, plus per-command judgements."""
 
-    def __init__(self, forget: float = 0.0, prune: float = 1e-6):
+    def __init__(self, forget: float = 0.05, prune: float = 1e-6):
         if not 0.0 <= forget <= 1.0:
             raise ValueError("forget must be in [0, 1]")
         self.forget, self.prune = float(forget), float(prune)

@@ -72,6 +72,7 @@ class RingRun:
     lap_costs: dict[int, list[float]] = field(default_factory=lambda: {FORWARD: [], BACKWARD: []})
     lap_ticks: dict[int, list[int]] = field(default_factory=lambda: {FORWARD: [], BACKWARD: []})
     cycle_since: dict[int, int | None] = field(default_factory=lambda: {FORWARD: None, BACKWARD: None})
+    cycle_ticks: dict[int, int] = field(default_factory=lambda: {FORWARD: 0, BACKWARD: 0})
     ticks: int = 0
 
 
@@ -83,8 +84,9 @@ def run_ring(task: RingTask, learner, ticks: int, commands=(FORWARD,), switch_ev
     (0: never). ``shared``: judge every transition for all ``commands`` at once
     (:meth:`TDLearner.update_shared`), else only for the current one
     (:meth:`TDLearner.update_parts`). Records per-command lap costs (sum of -r_t
-    from one completed lap to the next) and the first tick from which the greedy
-    policy formed the command's cycle without breaking again."""
+    from one completed lap to the next), the first tick from which the greedy
+    policy formed the command's cycle without breaking again, and the number of
+    ticks at which it formed the cycle."""
     out = RingRun()
     s, k, laps_in_cmd = start, 0, 0
     cost, progress = 0.0, 0
@@ -110,6 +112,7 @@ def run_ring(task: RingTask, learner, ticks: int, commands=(FORWARD,), switch_ev
                 k, laps_in_cmd = (k + 1) % len(commands), 0
         for cc in commands:
             ok = task.greedy_forms_cycle(learner, cc)
+            out.cycle_ticks[cc] += ok
             if not ok:
                 out.cycle_since[cc] = None
             elif out.cycle_since[cc] is None:

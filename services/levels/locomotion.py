@@ -20,6 +20,11 @@
   update every command's evaluations from each transition (off-policy, the
   same Eq. 4-8 rule; each command still has its own Q^c); off, only the
   commanded one learns, the paper's plain scheme.
+* ``learner_kind``: ``"td"`` the paper's tabular TD (:class:`TDLearner`,
+  Eqs. 3-8), ``"hybrid"`` (default) the joint table of Eqs. 3-8 with a
+  learned per-leg factored prior for untried actions and a per-pair decaying
+  step size (:class:`services.abm.hybrid.HybridLearner`); ``learner`` params
+  go to the chosen class.
 * Report up: this tick's cost ``a_e r_e + a_s r_s`` (the level above's r_e).
 """
 from __future__ import annotations
@@ -32,6 +37,7 @@ from dacs_bus.plugin import LevelInputs, LevelOutputs, LevelPlugin
 
 from ..abm.actions import decode_action, encode_action
 from ..abm.classifier import make_classifier
+from ..abm.hybrid import HybridLearner
 from ..abm.learner import TDLearner
 from .costs import StepCounter
 from .gait_drive import MODES
@@ -47,7 +53,9 @@ DEFAULTS = {
     "prune_equivalent": False,
     "classifier_params": {},
     "learner": {},
+    "learner_kind": "hybrid",
 }
+LEARNERS = {"td": TDLearner, "hybrid": HybridLearner}
 SHORT = {"forward": "fwd", "backward": "back", "left": "left", "right": "right"}
 
 
@@ -115,7 +123,9 @@ class LocomotionLevel(LevelPlugin):
         lp = dict(p["learner"])
         lp.setdefault("seed", seed)
         allowed = effective_actions if p["prune_equivalent"] else None
-        self.learner = TDLearner(n_actions=5 ** 4, allowed_fn=allowed, **lp)
+        if p["learner_kind"] not in LEARNERS:
+            raise ValueError(f"learner_kind: expected one of {sorted(LEARNERS)}, got {p['learner_kind']!r}")
+        self.learner = LEARNERS[p["learner_kind"]](n_actions=5 ** 4, allowed_fn=allowed, **lp)
         self.classifier = make_classifier(p["classifier"], **p["classifier_params"])
         self.prev: tuple | None = None  # (tick, state, action, command)
         self.steps = StepCounter()
@@ -143,8 +153,9 @@ class LocomotionLevel(LevelPlugin):
             judged, r_g, performed = c, float(inputs.r_g), bool(inputs.performed)
             r_t = wts.total(r_e, r_g, r_s)  # Eq. 1
             if self.p["learn_all_commands"] and len(inputs.verdicts) == len(MODES):
+                extra = {"commanded": c} if isinstance(self.learner, HybridLearner) else {}
                 self.learner.update_shared(s, u, w, r_e, r_s,
-                                           achieved_by={k: bool(v) for k, v in enumerate(inputs.verdicts)})
+                                           achieved_by={k: bool(v) for k, v in enumerate(inputs.verdicts)}, **extra)
             else:
                 self.learner.update_parts(c, s, u, w, r_e, r_s, r_g, performed)
             step = self.steps.feed(inputs.tick, c, r_t, performed)

@@ -60,6 +60,18 @@ def test_level_killed_mid_run_resumes_from_checkpoint(up_factory):
     up = up_factory(PAPER, "--ticks", 2400, name="killed")
     wait_for(lambda: "ready" in up.output(), 60, what="ready")
     wait_for(lambda: (up.by_name().get("world") or {}).get("ticks", 0) > 700, 120, what="700 ticks")
+    # introspection while it runs: the policy query and the echo tool
+    r = dacs("policy", "r0", "locomotion", "--command", 0, "--connect", up.endpoint)
+    assert r.returncode == 0, r.stderr
+    pol = json.loads(r.stdout)["policy"]["forward"]
+    assert pol and all(len(row["greedy"]) == 4 and row["value"] <= 0 for row in pol)
+    one = ",".join(map(str, pol[0]["state"]))
+    r = dacs("policy", "r0", "locomotion", "--command", 0, "--state", one, "--connect", up.endpoint)
+    assert len(json.loads(r.stdout)["policy"]["forward"][0]["q"]) == 625
+    r = dacs("echo", "dacs/r0/locomotion/telemetry", "--count", 3, "--json", "--connect", up.endpoint)
+    lines = [json.loads(x) for x in r.stdout.splitlines()]
+    assert len(lines) == 3 and all(x["type"] == "telemetry" and "r_t" in x["data"] for x in lines)
+
     pid = up.by_name()["r0.locomotion"]["pid"]
     os.kill(pid, signal.SIGKILL)
     assert up.proc.wait(timeout=300) == 0, up.output()[-3000:]

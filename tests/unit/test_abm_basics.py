@@ -1,11 +1,15 @@
-"""Eq. 1 (reinforcement), Eqs. 11-12 (joint leg actions)."""
+"""Eq. 1 (reinforcement), Eqs. 11-12 (joint leg actions), state keys."""
 import itertools
 
+import msgpack
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 from services.abm.actions import N_ACTIONS, action_names, decode_action, encode_action
 from services.abm.reinforcement import (ReinforcementWeights, goal_reinforcement,
                                         total_reinforcement)
+from services.abm.statekeys import key_from_wire, key_to_wire, norm_key
 
 
 def test_eq1_total_reinforcement_default_weights():
@@ -48,3 +52,18 @@ def test_actions_round_trip_and_range():
     with pytest.raises(ValueError):
         encode_action([5, 0, 0, 0])
     assert decode_action(encode_action([2, 1], n_options=3), n_legs=2, n_options=3) == (2, 1)
+
+
+keys = st.recursive(st.integers(-2**62, 2**62) | st.text(max_size=5),
+                    lambda inner: st.tuples(inner, inner) | st.tuples(inner), max_leaves=8)
+
+
+@given(keys)
+def test_state_keys_survive_msgpack(k):
+    wire = msgpack.unpackb(msgpack.packb(key_to_wire(norm_key(k))), raw=False)
+    assert key_from_wire(wire) == k
+
+
+@given(st.lists(st.integers(0, 4), min_size=1, max_size=6))
+def test_encode_decode_property(legs):
+    assert decode_action(encode_action(legs), n_legs=len(legs)) == tuple(legs)

@@ -214,3 +214,15 @@ def test_load_rejects_foreign_state():
     d = TDLearner(4).state_dict()
     with pytest.raises(ValueError):
         TDLearner(5).load_state_dict(d, strict=False)
+
+
+def test_exploration_decays_with_adaptation_count():
+    L = TDLearner(4, seed=0)                  # default: epsilon-greedy, eps = 1/(1 + n/50)
+    L.update(0, A, 3, -1.0, B, True)
+    early = sum(L.act(0, A) != 3 for _ in range(2000)) / 2000
+    for _ in range(5000):
+        L.update(0, A, 3, -1.0, B, True)
+    late = sum(L.act(0, A) != 3 for _ in range(2000)) / 2000
+    assert L.visits(0, A) == 5001
+    assert early == pytest.approx(0.75 / (1 + 1 / 50), abs=0.04)
+    assert late < 0.02
