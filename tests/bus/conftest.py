@@ -1,6 +1,7 @@
 """Helpers for bus-level tests: real processes on a real Zenoh bus (loopback)."""
 from __future__ import annotations
 
+import ctypes
 import json
 import os
 import signal
@@ -15,6 +16,12 @@ from deploy.netutil import free_port
 
 HERE = Path(__file__).parent
 DACS = [sys.executable, "-m", "deploy.cli"]
+
+
+def _die_with_parent() -> None:
+    """The supervisor gets SIGTERM if the test process dies (a killed test run
+    leaves nothing behind: the supervisor stops its services in turn)."""
+    ctypes.CDLL("libc.so.6").prctl(1, signal.SIGTERM)
 
 
 def dacs(*args, timeout=60, **kw) -> subprocess.CompletedProcess:
@@ -52,7 +59,8 @@ class Up:
         self.log = open(out.parent / f"{out.name}.supervisor.log", "w")
         self.proc = subprocess.Popen(DACS + ["up", str(file), "--out", str(out), "--port", str(self.port),
                                              "--quiet", *map(str, extra)],
-                                     stdout=self.log, stderr=subprocess.STDOUT, start_new_session=True)
+                                     stdout=self.log, stderr=subprocess.STDOUT, start_new_session=True,
+                                     preexec_fn=_die_with_parent)
 
     def ps(self) -> list[dict]:
         r = dacs("ps", "--json", "--connect", self.endpoint)

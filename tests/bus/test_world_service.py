@@ -83,7 +83,7 @@ def test_lockstep_invalid_action_fault_and_dead_controller(up_factory):
         assert health(c.s, "world")["rejects"].get(keys.act("r1"), 0) == before + 2
 
         # our controller disappears: r1 holds still while r0 goes on
-        pose = s.readings["pose"]
+        pose, legs = s.readings["pose"], s.readings["pos"]
         c.token.undeclare()
         t0 = c.r0_tick()
         wait_for(lambda: c.r0_tick() > t0 + 50, 20, what="r0 ticking without r1's controller")
@@ -91,7 +91,11 @@ def test_lockstep_invalid_action_fault_and_dead_controller(up_factory):
         while time.monotonic() < deadline:  # the world goes on sensing r1 every tick
             latest = decode(c.q.get(timeout=5.0), Sense)
         assert latest is not None and latest.tick > s.tick + 50
-        assert latest.readings["pose"][:3] == pytest.approx(pose[:3], abs=5e-3)
+        # its actuators hold; the body only creeps on its sideways-skidding feet (walking
+        # those ticks would have carried it about 2 m)
+        assert [x for leg in latest.readings["pos"] for x in leg] == pytest.approx(
+            [x for leg in legs for x in leg], abs=2e-3)
+        assert latest.readings["pose"][:3] == pytest.approx(pose[:3], abs=0.03)
         assert health(c.s, "r0.locomotion")["state"] == "running"
 
         # back again: the world resends sense to r1 and waits for it once more
