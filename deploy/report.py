@@ -12,6 +12,7 @@
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 import matplotlib
@@ -22,7 +23,7 @@ import numpy as np  # noqa: E402
 
 from dacs_bus.checkpoint import load_checkpoint  # noqa: E402
 from services.abm.actions import decode_action  # noqa: E402
-from services.levels.gait_drive import DEFAULTS as DRIVE_DEFAULTS, MODES, judge  # noqa: E402
+from services.levels.gait_drive import MODES, GaitDriveLevel  # noqa: E402
 from services.levels.locomotion import LocomotionLevel  # noqa: E402
 
 from .analysis import analyse  # noqa: E402
@@ -96,7 +97,7 @@ def replay_cycle(dep: Deployment, ckpt: Path, command: int, faults: list[dict], 
     level = LocomotionLevel(lv.params, dep.level_seed(robot.name, lv))
     state, _ = load_checkpoint(ckpt)
     level.load_state_dict(state["plugin"])
-    drive_params = {**DRIVE_DEFAULTS, **next((x.params for x in robot.levels if x.plugin == "gait"), {})}
+    drive = GaitDriveLevel(next((x.params for x in robot.levels if x.plugin == "gait"), {}), 0)
     sim = Simulation(load_world_file(dep.world_file) if dep.world_file else None, robots=(robot.name,))
     try:
         for f in faults:
@@ -110,8 +111,8 @@ def replay_cycle(dep: Deployment, ckpt: Path, command: int, faults: list[dict], 
             legs = list(decode_action(u))
             nxt = sim.step({robot.name: legs})[robot.name]
             r_e, r_s = level.reinforcement(nxt)
-            ok = judge(command, nxt["motion"], bool(nxt["belly_contact"]), drive_params)
-            history.append({"state": s, "action": legs, "r_e": r_e, "r_g": 0.0 if ok else -drive_params["R_g"],
+            ok = drive.judge_transition(nxt["motion"], bool(nxt["belly_contact"]))[command]
+            history.append({"state": s, "action": legs, "r_e": r_e, "dx": nxt["motion"][0], "dyaw": nxt["motion"][2], "r_g": 0.0 if ok else -drive.p["R_g"],
                             "r_s": r_s, "performed": ok, "pre_image": sim.render(robot.name) if render else None})
             sense = nxt
         # the shortest period in the greedy (state, action) sequence after settling
@@ -139,11 +140,12 @@ def strip(frames: list[dict], path: Path, title: str) -> None:
 
 
 def gait_table(frames: list[dict]) -> str:
-    lines = ["| frame | leg0 (FR) | leg1 (FL) | leg2 (RL) | leg3 (RR) | r_e | r_g | r_s |",
-             "|---|---|---|---|---|---|---|---|"]
+    lines = ["| frame | leg0 (FR) | leg1 (FL) | leg2 (RL) | leg3 (RR) | r_e | r_g | r_s | dx (cm) | dyaw (deg) |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for i, f in enumerate(frames):
         legs = " | ".join(LEG_ACTIONS[a] for a in f["action"])
-        lines.append(f"| {i + 1} | {legs} | {f['r_e']:g} | {f['r_g']:g} | {f['r_s']:g} |")
+        lines.append(f"| {i + 1} | {legs} | {f['r_e']:g} | {f['r_g']:g} | {f['r_s']:g} | {f['dx'] * 100:+.1f} | "
+                     f"{math.degrees(f['dyaw']):+.1f} |")
     return "\n".join(lines)
 
 
@@ -168,8 +170,9 @@ def build_report(dep: Deployment, out: Path, wall_s: float | None = None) -> dic
             period, frames = replay_cycle(dep, path, MODES.index(mode), faults)
             name = f"gait_{mode}_{p.name}.png"
             label = "limping" if faults else "intact"
+            net = f"net {sum(f['dx'] for f in frames) * 100:+.1f} cm, {math.degrees(sum(f['dyaw'] for f in frames)):+.0f} deg"
             strip(frames, out / name, f"learned {mode} gait, {label} (phase '{p.name}'), "
-                                      f"cycle of {period or '?'} frames")
+                                      f"cycle of {period or '?'} frames: {net} per cycle")
             figures.append(name)
             sections.append((p.name, mode, period, frames, name))
     (out / "figures.json").write_text(json.dumps(figures) + "\n")

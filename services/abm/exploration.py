@@ -6,38 +6,49 @@ unreadable. Here ``k`` is read as ``n``, the number of real adaptations
 (TD updates) of ``Q^c[s, .]`` so far, i.e. the per-(command, state) visit
 count kept by the learner, and every strategy is scaled by a decay ``d(n)``:
 
-- ``"inverse"``:      ``d(n) = 1 / (1 + n / n0)``
+- ``"inverse"``:      ``d(n) = 1 / (1 + n / n0)`` (default)
 - ``"exponential"``:  ``d(n) = rate ** n``
 - ``"constant"``:     ``d(n) = 1``
 
 Strategies (select by name with :func:`make_exploration`):
 
-- ``"epsilon_greedy"`` (**default**, ``eps0=1, n0=50``): with probability
+- ``"random_bonus"`` (**default**, ``z0=1, n0=10``): ``zeta_u ~ U(0, z0 * d(n))``
+  drawn independently for every allowed action, then ``argmax_u (Q + zeta)``:
+  the paper's literal form (Q plus a random valued function). Its effect is
+  relative: only actions within about ``z0*d(n)`` of the best compete; with
+  the pessimistic ``q_init`` it is the initialisation that drives the
+  (systematic) trying of untried actions where everything tried is worse.
+- ``"epsilon_greedy"`` (``eps0=1, n0=50``): with probability
   ``max(eps_min, eps0 * d(n))`` a uniformly random allowed action, else the
-  greedy one. Read as Eq. 3, zeta is 0 for all actions except one random
-  action that gets +inf.
-- ``"random_bonus"`` (``z0=1, n0=10``): ``zeta_u ~ U(0, z0 * d(n))`` drawn
-  independently for every allowed action, then ``argmax_u (Q + zeta)``: the
-  paper's literal form (Q plus a random valued function). Its effect is
-  relative: only actions within about ``z0*d(n)`` of the best compete.
+  greedy one (as Eq. 3: zeta = +inf on one random action, 0 elsewhere).
+- ``"boltzmann"``: softmax over ``Q / tau``, ``tau = max(tau_min, tau0 * d(n))``.
+- ``"greedy"``: ``zeta = 0``.
 
-Why epsilon-greedy is the default: with pessimistic ``q_init`` (-8) an untried
-action looks worse than a tried one that leads near a goal, so the learner
-can lock into a short loop (e.g. step forward, step back: goal every second
-tick). Escaping needs untried actions to be tried however bad they look; with
-several near-equal tried actions the maximum of their random bonuses almost
-always beats a far-behind untried one, so ``random_bonus`` stays stuck, while
-epsilon-greedy tries it with probability ``eps/n_allowed`` per visit. Measured
-on the toy ring of :mod:`services.abm.toy` (goal = every forward step, 6 states,
-2 commands judged together): ``random_bonus`` (z0 = 1, 8, 12; n0 10-200) stayed in
-such loops on 9-10 of 10 seeds with 8 actions; ``epsilon_greedy(eps0=1, n0=50)``
-learned both cycles on 5/5 seeds with 8, 16 and 32 actions, td and dyna
-(20/20 with 8). Inverse ``n0=20`` and exponential ``rate=0.99`` failed on 4/5 and
-3/5 seeds with 32 actions (td); exponential ``rate=0.995`` did not fail and was
-faster on that ring but slower on the sparse-goal ring. The inverse decay keeps
-``sum eps(n)`` divergent (every action keeps being tried, ever more rarely).
-Boltzmann scales badly with many actions: 600 pessimistic untried actions
-together outweigh one good one unless tau is small.
+Exact ties of the maximum are always broken uniformly by the learner's seeded
+RNG (which is passed in; strategies hold no state of their own).
+
+Choosing (measured):
+
+- Locomotion (``deploy/paper.toml`` intact phase: 4 gaits, shared judgements,
+  pruned actions; 8000 ticks, ``TDLearner`` "td", seeds 1-3): final cost per
+  performed step 4.6-10.9 with ``random_bonus`` (1, 10) against 19-80 with
+  ``epsilon_greedy`` (1, 50), whose ``eps = 1/(1 + n/50)`` decays too slowly
+  for that many states; ``epsilon_greedy`` (0.1, 50) gave 4.6-11.2. Hence the
+  default (the paper's literal form, no worse there).
+- Toy ring of :mod:`services.abm.toy` with goal = every forward step (6
+  states, 2 commands judged together): the pessimistic ``q_init`` makes an
+  untried action look worse than a tried one leading next to a goal, so the
+  learner can lock into a short loop (step forward, step back: goal every
+  second tick). Escaping needs untried actions tried however bad they look.
+  With several near-equal tried actions the largest of their bonuses nearly
+  always beats a far-behind untried one: the default stayed in such loops on
+  16-20 of 20 seeds (8 actions; td or dyna; 1 or 2 commands), larger z0 (8,
+  12) with n0 50-200 on 9-10 of 10, while
+  ``epsilon_greedy(1, n0=50)`` learned both cycles on 5/5 seeds with 8, 16 and
+  32 actions, td and dyna (20/20 with 8). Use it where such traps matter and
+  states are few.
+- Boltzmann scales badly with many actions: 600 pessimistic untried actions
+  together outweigh one good one unless tau is small.
 """
 from __future__ import annotations
 
@@ -194,7 +205,7 @@ class Greedy(Exploration):
 STRATEGIES: dict[str, type[Exploration]] = {
     c.name: c for c in (RandomBonus, EpsilonGreedy, Boltzmann, Greedy)
 }
-DEFAULT_EXPLORATION = "epsilon_greedy"
+DEFAULT_EXPLORATION = "random_bonus"
 
 
 def make_exploration(spec: str | Mapping | Exploration | None = None, **params) -> Exploration:

@@ -134,13 +134,7 @@ class HybridLearner:
         if not 0.0 <= self.eta_f <= 1.0:
             raise ValueError("need 0 <= eta_f <= 1")
         self.exploration = make_exploration(exploration, **dict(exploration_params or {}))
-        if weights is None:
-            weights = ReinforcementWeights()
-        elif isinstance(weights, Mapping):
-            weights = ReinforcementWeights(**weights)
-        elif not isinstance(weights, ReinforcementWeights):
-            weights = ReinforcementWeights(*weights)
-        self.weights = weights
+        self.weights = ReinforcementWeights.coerce(weights)
         self.R_g = float(R_g)
         self.count = count
         if stick < 0:

@@ -163,13 +163,7 @@ class TDLearner:
         self.n_actions = int(n_actions)
         self.gamma, self.eta, self.q_init = float(gamma), float(eta), float(q_init)
         self.exploration = make_exploration(exploration, **dict(exploration_params or {}))
-        if weights is None:
-            weights = ReinforcementWeights()
-        elif isinstance(weights, Mapping):
-            weights = ReinforcementWeights(**weights)
-        elif not isinstance(weights, ReinforcementWeights):
-            weights = ReinforcementWeights(*weights)
-        self.weights = weights
+        self.weights = ReinforcementWeights.coerce(weights)
         self.R_g = float(R_g)
         self.method = method
         self.planning_steps = int(planning_steps)

@@ -17,10 +17,11 @@ model of Dyna-Q); values in between track a changing world (e.g. an actuator
 malfunction) while still averaging noise (memory about ``1/forget``
 observations). Entries whose weight falls below ``prune`` are dropped.
 
-Measured on the sparse-goal toy ring (:mod:`services.abm.toy`, 8 seeds, 2
-commands judged together; a "malfunction" moves the forward action of two
-states after 5000 ticks): ticks to relearn both cycles were 2391 (one seed
-not within 3000) with ``forget=0``, 245 with 0.02, 118 with 0.05, 57 with 0.2,
+Measured on the sparse-goal toy ring (:mod:`services.abm.toy`, 6 states, 8
+actions, 8 seeds, 2 commands judged together, epsilon-greedy(1, 50); a
+"malfunction" moves the forward action of two states after 5000 ticks):
+ticks to relearn both cycles were 2391 (one seed not within 3000) with
+``forget=0``, 245 with 0.02, 118 with 0.05, 57 with 0.2,
 21 with 1 (plain TD: 18). With 20 % of actions slipping (no effect) the
 greedy policy was right in 99.8-99.9 % of ticks for ``forget`` 0.02-0.05,
 98 % for 0.2, 61 % for 1 (plain TD 96-97.5 %). The learner's default is 0.05.

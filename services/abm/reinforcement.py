@@ -7,6 +7,7 @@ level's own sensors); the ``a``'s are relative importances (default 1, 1, 1).
 """
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass
 
 
@@ -28,6 +29,17 @@ class ReinforcementWeights:
 
     def to_dict(self) -> dict:
         return asdict(self)
+
+    @classmethod
+    def coerce(cls, w) -> "ReinforcementWeights":
+        """From None (defaults), a mapping ``{a_e, a_g, a_s}``, a sequence, or itself."""
+        if w is None:
+            return cls()
+        if isinstance(w, cls):
+            return w
+        if isinstance(w, Mapping):
+            return cls(**w)
+        return cls(*w)
 
 
 def total_reinforcement(

@@ -3,16 +3,22 @@
 It is the robot's drive to move: it commands locomotion modes in turn on a
 fixed schedule, so the locomotion ABM learns every gait *and* the transitions
 between them, and it judges from the body's motion (its own sensors) whether
-the last transition performed the command it gave:
+the last transition performed the command it gave. It judges *net progress*:
+per mode it sums the body's motion (``dx`` forward, ``dyaw``, in the body
+frame, from the world's ``motion`` reading) since that mode's last performed
+step, or since the last gait switch, and the transition performs a step of
 
-* forward:  ``dx >= forward_min_m`` and ``|dyaw| <= yaw_tol_rad``
-* backward: ``dx <= -forward_min_m`` and ``|dyaw| <= yaw_tol_rad``
-* left:     ``dyaw >= yaw_min_rad`` (counter-clockwise) and ``|dx| <= turn_dx_tol_m``
-* right:    ``dyaw <= -yaw_min_rad`` and ``|dx| <= turn_dx_tol_m``
+* forward:  when ``sum dx >= forward_min_m`` and ``|sum dyaw| <= yaw_tol_rad``
+* backward: when ``sum dx <= -forward_min_m`` and ``|sum dyaw| <= yaw_tol_rad``
+* left:     when ``sum dyaw >= yaw_min_rad`` (counter-clockwise) and ``|sum dx| <= turn_dx_tol_m``
+* right:    when ``sum dyaw <= -yaw_min_rad`` and ``|sum dx| <= turn_dx_tol_m``
 
-(``dx`` forward and ``dyaw`` over one tick, in the body frame, from the
-world's ``motion`` reading; a transition with the belly on the ground never
-counts). r_g = 0 if performed, else -R_g (Eq. 15). It also gives its verdict
+then that mode's sums restart. A transition with the belly on the ground
+never counts. Judging single transitions instead is easy to fool: a
+learner found that pushing all four legs back and then forward again, feet
+on the ground, rocks the body 4 cm forward and back, a "step" every other
+tick with no progress at all (measured). r_g = 0 if performed, else -R_g
+(Eq. 15). It also gives its verdict
 for every mode (``verdicts_below``), so the level below may learn all its
 evaluation functions from each transition.
 
@@ -37,7 +43,7 @@ DEFAULTS = {
 
 
 def judge(mode: int, motion, belly: bool, p: dict) -> bool:
-    """Was the transition with body ``motion`` = (dx, dy, dyaw) a step of ``mode``?"""
+    """Is body ``motion`` = (dx, dy, dyaw) (net, since the mode's last step) a step of ``mode``?"""
     if belly:
         return False
     dx, _dy, dyaw = float(motion[0]), float(motion[1]), float(motion[2])
@@ -72,20 +78,38 @@ class GaitDriveLevel(LevelPlugin):
         self.p = p
         self.order = [MODES.index(m) for m in p["order"]]
         self.last: tuple[int, int] | None = None  # (tick, command) of the last command given
+        self.acc = [[0.0, 0.0] for _ in MODES]  # per mode: (sum dx, sum dyaw) since its last step
+
+    def reset_progress(self) -> None:
+        self.acc = [[0.0, 0.0] for _ in MODES]
+
+    def judge_transition(self, motion, belly: bool) -> tuple[bool, ...]:
+        """Add one transition's motion to every mode's progress; the verdict per mode."""
+        for a in self.acc:
+            a[0] += float(motion[0])
+            a[1] += float(motion[2])
+        verdicts = tuple(judge(m, (a[0], 0.0, a[1]), belly, self.p) for m, a in enumerate(self.acc))
+        for m, v in enumerate(verdicts):
+            if v:
+                self.acc[m] = [0.0, 0.0]
+        return verdicts
 
     def scheduled(self, tick: int) -> int:
         return self.order[(tick // self.p["period_ticks"]) % len(self.order)]
 
     def step(self, inputs: LevelInputs) -> LevelOutputs:
         motion, belly = inputs.sense["motion"], bool(inputs.sense["belly_contact"])
-        verdicts = tuple(judge(m, motion, belly, self.p) for m in range(len(MODES)))
         judged = -1
         performed, r_g = False, 0.0
+        verdicts: tuple = ()
         if self.last is not None and self.last[0] == inputs.tick - 1 and not inputs.sense.get("reset", False):
+            verdicts = self.judge_transition(motion, belly)
             judged = self.last[1]
             performed = verdicts[judged]
             r_g = 0.0 if performed else -float(self.p["R_g"])  # Eq. 15
         command = self.scheduled(inputs.tick)
+        if self.last is None or command != self.last[1]:
+            self.reset_progress()  # a gait switch: progress counts afresh
         self.last = (inputs.tick, command)
         rb = inputs.report_below
         row = {"command": command, "judged": judged, "performed": performed, "r_g": r_g,
@@ -94,10 +118,11 @@ class GaitDriveLevel(LevelPlugin):
                             report=0.0, telemetry=row)
 
     def state_dict(self) -> dict:
-        return {"last": list(self.last) if self.last else None}
+        return {"last": list(self.last) if self.last else None, "acc": [list(a) for a in self.acc]}
 
     def load_state_dict(self, state: dict) -> None:
         self.last = tuple(state["last"]) if state.get("last") else None
+        self.acc = [list(a) for a in state["acc"]]
 
     def policy(self, query: dict) -> dict:
         return {"adaptive": False, "modes": list(MODES), "order": self.p["order"],

@@ -81,7 +81,7 @@ def test_allowed_restricts_choice():
 
 
 def test_make_exploration():
-    assert isinstance(make_exploration(), EpsilonGreedy)
+    assert isinstance(make_exploration(), RandomBonus)
     rb = make_exploration("random_bonus", z0=3.0, n0=7)
     assert rb.z0 == 3.0 and rb.decay.n0 == 7
     again = make_exploration(rb.config())

@@ -180,7 +180,7 @@ def same_learned_state(L1, L2):
 
 @pytest.mark.parametrize("kw,shared", [
     ({"method": "td"}, False),
-    ({"method": "td", "exploration": "random_bonus"}, True),
+    ({"method": "td", "exploration": "epsilon_greedy"}, True),
     ({"method": "dyna"}, True),
     ({"method": "dyna", "planning": "random", "model_forget": 0.3}, False),
     ({"method": "dyna", "exploration": "boltzmann"}, True),
@@ -217,7 +217,7 @@ def test_load_rejects_foreign_state():
 
 
 def test_exploration_decays_with_adaptation_count():
-    L = TDLearner(4, seed=0)                  # default: epsilon-greedy, eps = 1/(1 + n/50)
+    L = TDLearner(4, seed=0, exploration="epsilon_greedy")   # eps = 1/(1 + n/50)
     L.update(0, A, 3, -1.0, B, True)
     early = sum(L.act(0, A) != 3 for _ in range(2000)) / 2000
     for _ in range(5000):

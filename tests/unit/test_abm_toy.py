@@ -8,9 +8,11 @@ from services.abm.learner import TDLearner
 from services.abm.toy import BACKWARD, FORWARD, RingTask, run_ring
 
 
-def learn(goal, method, commands, shared, seed, ticks=6000):
+def learn(goal, method, commands, shared, seed, ticks=6000, exploration="epsilon_greedy"):
+    # epsilon-greedy: the 'step' ring has forward/back loops that the default
+    # random bonus does not escape (see services.abm.exploration)
     task = RingTask(6, 8, goal=goal, seed=seed)
-    L = TDLearner(8, method=method, seed=seed)
+    L = TDLearner(8, method=method, seed=seed, exploration=exploration)
     run = run_ring(task, L, ticks, commands=commands, switch_every=2 if len(commands) > 1 else 0,
                    shared=shared)
     return task, L, run
@@ -29,7 +31,7 @@ def test_learns_the_cycle(method, goal, commands, shared):
             opt = task.optimal_lap_cost()
             assert len(costs) >= 25
             assert np.mean(costs[:3]) > np.mean(costs[-20:])            # improved
-            # converged (the default exploration has decayed to eps = 1/(1 + n/50) ~ 0.05)
+            # converged (exploration has decayed to eps = 1/(1 + n/50) ~ 0.05)
             assert np.median(costs[-20:]) == opt
             assert greedy_lap_cost(task, L, c) == opt                   # the policy itself
 
@@ -70,3 +72,22 @@ def test_shared_judgement_speeds_up_learning_two_commands():
             out.append(max(run.cycle_since.values()))
         return np.median(out)
     assert ticks(True) < ticks(False)
+
+
+@pytest.mark.parametrize("method", ["td", "dyna"])
+def test_default_exploration_solves_sparse_goal_ring(method):
+    for seed in (0, 1):
+        task, L, run = learn("lap", method, (FORWARD, BACKWARD), True, seed, 3000,
+                             exploration=None)
+        assert L.exploration.name == "random_bonus"
+        for c in (FORWARD, BACKWARD):
+            assert run.cycle_since[c] is not None
+            assert greedy_lap_cost(task, L, c) == task.optimal_lap_cost()
+            assert np.median(run.lap_costs[c][-20:]) == task.optimal_lap_cost()
+
+
+def test_default_exploration_can_lock_into_a_loop():
+    """Documents the trap: with the random bonus the 'step' ring's greedy policy
+    does not form both cycles (seed 0), epsilon-greedy does (test above)."""
+    task, L, run = learn("step", "td", (FORWARD, BACKWARD), True, 0, 3000, exploration=None)
+    assert None in run.cycle_since.values()

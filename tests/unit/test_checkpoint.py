@@ -4,12 +4,14 @@ import subprocess
 import sys
 from pathlib import Path
 
+import zlib
+
 import msgpack
 import numpy as np
 import pytest
 
-from services.abm import checkpoint as ck
-from services.abm.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
+from dacs_bus import checkpoint as ck
+from dacs_bus.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from services.abm.learner import TDLearner
 
 STATE = {"q": b"\x00\x01" * 100, "n": 3, "nested": {"a": [1, 2.5, None]}, 7: "int key"}
@@ -57,7 +59,7 @@ def test_crash_before_rename_keeps_old_file(tmp_path):
     save_checkpoint(p, {"v": "old"}, {"tick": 1})
     code = (
         "import os, sys\n"
-        "from services.abm import checkpoint as ck\n"
+        "from dacs_bus import checkpoint as ck\n"
         "ck.os.replace = lambda *a: os._exit(3)\n"
         f"ck.save_checkpoint({str(p)!r}, {{'v': 'new'}}, {{'tick': 2}})\n"
     )
@@ -90,7 +92,7 @@ def test_corruption_wrong_format_and_version(tmp_path):
     (tmp_path / "foreign").write_bytes(msgpack.packb({"format": "other", "version": 1}))
     with pytest.raises(CheckpointError, match="not a"):
         load_checkpoint(tmp_path / "foreign")
-    body = msgpack.packb({"meta": {}, "state": {}})
+    body = zlib.compress(msgpack.packb({"meta": {}, "state": {}}))
     header = msgpack.packb({"format": ck.FORMAT, "version": 99, "length": len(body),
                             "crc32": 0})
     (tmp_path / "v99").write_bytes(header + body)
