@@ -68,6 +68,7 @@ class Deployment:
     port: int
     bus_listen: list[str]
     bus_connect: list[str]
+    bus_mode: str
     restart: RestartPolicy
     world_name: str
     world_file: str | None
@@ -223,6 +224,9 @@ def load_deployment(path: str | Path) -> Deployment:
     port = bus.get("port", int, DEFAULT_PORT)
     if not 0 < port < 65536:
         bus.fail("port", "a TCP port 1..65535", port)
+    bus_mode = bus.get("mode", str, "peer")
+    if bus_mode not in ("peer", "client"):
+        bus.fail("mode", "'peer' (services link directly) or 'client' (everything through the router)", bus_mode)
     listen = bus.get("listen", list, [])
     connect = bus.get("connect", list, [])
     for k, v in (("listen", listen), ("connect", connect)):
@@ -309,6 +313,7 @@ def load_deployment(path: str | Path) -> Deployment:
         run.fail("job", f"one of the services {sorted(service_names)}", job)
     top.done()
     return Deployment(path=path, name=name, seed=seed, job=job, checkpoint_every=checkpoint_every,
-                      out_base=out_base, port=port, bus_listen=listen, bus_connect=connect, restart=restart,
+                      out_base=out_base, port=port, bus_listen=listen, bus_connect=connect, bus_mode=bus_mode,
+                      restart=restart,
                       world_name=world_name, world_file=world_file, world_restart=world_restart,
                       resend_s=resend_s, phases=phases, robots=robots, report=report)

@@ -48,7 +48,7 @@ class ServicePlan:
 
 def plan_services(dep: Deployment, out_dir: Path, port: int, log_level: str = "INFO") -> list[ServicePlan]:
     """The processes of a deployment, in start order."""
-    bus = BusConfig(mode="peer", connect=[f"tcp/127.0.0.1:{port}"]).to_dict()
+    bus = BusConfig(mode=dep.bus_mode, connect=[f"tcp/127.0.0.1:{port}"]).to_dict()
     plans: list[ServicePlan] = []
     await_alive = []
     for robot in dep.robots:

@@ -118,6 +118,12 @@ class HybridLearner:
         R_g: float = 1.0,
         seed: int = 0,
         allowed_fn: Callable[[Key], Any] | None = None,
+        bonus: float = 0.0,
+        bonus_power: float = 0.5,
+        replay: int = 0,
+        replay_size: int = 4000,
+        replay_eta: float = 0.1,
+        untried_floor: float | None = None,
     ):
         if n_actions != N_OPTIONS ** N_LEGS:
             raise ValueError(f"HybridLearner factors {N_LEGS} legs x {N_OPTIONS} options: n_actions must be 625")
@@ -141,6 +147,13 @@ class HybridLearner:
             raise ValueError("stick must be >= 0")
         self.stick = float(stick)
         self.seed = int(seed)
+        if bonus < 0 or bonus_power < 0 or replay < 0 or replay_size < 1 or not 0 < replay_eta <= 1:
+            raise ValueError("need bonus, bonus_power, replay >= 0, replay_size >= 1, 0 < replay_eta <= 1")
+        self.bonus, self.bonus_power = float(bonus), float(bonus_power)
+        self.replay, self.replay_size, self.replay_eta = int(replay), int(replay_size), float(replay_eta)
+        self.untried_floor = None if untried_floor is None else float(untried_floor)
+        self._buf: list[tuple] = []     # replay memory: (s, u, w, r_e, r_s, ((c, achieved, r_g), ...))
+        self._buf_next = 0
         self.allowed_fn = allowed_fn
         self._allowed_cache: dict[Key, np.ndarray] = {}
         u = np.arange(n_actions)
@@ -153,7 +166,10 @@ class HybridLearner:
         return {"n_actions": self.n_actions, "gamma": self.gamma, "eta": self.eta,
                 "eta_min": self.eta_min, "eta_power": self.eta_power, "eta_f": self.eta_f,
                 "q_init": self.q_init, "exploration": self.exploration.config(), "count": self.count,
-                "stick": self.stick, "weights": self.weights.to_dict(), "R_g": self.R_g, "seed": self.seed}
+                "stick": self.stick, "weights": self.weights.to_dict(), "R_g": self.R_g, "seed": self.seed,
+                "bonus": self.bonus, "bonus_power": self.bonus_power, "replay": self.replay,
+                "replay_size": self.replay_size, "replay_eta": self.replay_eta,
+                "untried_floor": self.untried_floor}
 
     # ---- helpers -------------------------------------------------------
     def _allowed(self, s: Key) -> np.ndarray:
@@ -181,7 +197,10 @@ class HybridLearner:
         """S^c(s, u) over ``idx`` (default all actions)."""
         u = np.arange(self.n_actions) if idx is None else idx
         j = t.qj[r, u]
-        return np.where(np.isnan(j), self._fsum(t.qf[r], u), j)
+        f = self._fsum(t.qf[r], u)
+        if self.untried_floor is not None:
+            f = np.maximum(f, self.untried_floor)
+        return np.where(np.isnan(j), f, j)
 
     def _vmax(self, c: Key, w: Key) -> float:
         """Eq. 5: ``max_u S^c(w, u)`` over allowed u (q_init if w unvisited)."""
@@ -198,6 +217,8 @@ class HybridLearner:
         r = t.row(s)
         idx = self._allowed(s)
         sc = self._sticky(t, r, idx)
+        if self.bonus > 0.0:                 # directed (count-based) exploration bonus
+            sc = sc + self.bonus / (1.0 + t.kj[r, idx]) ** self.bonus_power
         u = self.exploration.select(sc, int(t.visits[r]), self.rng, None)
         return int(idx[u])
 
@@ -217,7 +238,8 @@ class HybridLearner:
         return sc
 
     # ---- Eqs. 4-8 ------------------------------------------------------
-    def _td(self, c: Key, s: Key, u: int, r_t: float, w: Key, achieved: bool, count: bool) -> float:
+    def _td(self, c: Key, s: Key, u: int, r_t: float, w: Key, achieved: bool, count: bool,
+            replayed: bool = False) -> float:
         if not 0 <= u < self.n_actions:
             raise ValueError(f"action {u} not in 0..{self.n_actions - 1}")
         t = self._table(c)
@@ -229,6 +251,9 @@ class HybridLearner:
             cur = f
         e = target - cur                                                       # Eq. 4
         k = int(t.kj[r, u])
+        if replayed:                       # a replayed transition: fixed step, counts untouched
+            t.qj[r, u] = cur + self.replay_eta * e
+            return float(e)
         eta = max(self.eta_min, self.eta / (1.0 + k) ** self.eta_power) if self.eta_power else self.eta
         t.qj[r, u] = cur + eta * e                                             # Eqs. 7-8
         t.kj[r, u] = k + 1
@@ -239,6 +264,25 @@ class HybridLearner:
             t.visits[r] += 1
         self.real_updates += 1
         return float(e)
+
+    def _remember(self, item: tuple) -> None:
+        if len(self._buf) < self.replay_size:
+            self._buf.append(item)
+        else:
+            self._buf[self._buf_next] = item
+        self._buf_next = (self._buf_next + 1) % self.replay_size
+
+    def _replay(self) -> None:
+        """Experience replay (Dyna with the sample model of past transitions):
+        ``replay`` remembered transitions, drawn uniformly, backed up again by
+        the same Eqs. 4-8 (joint table only, step ``replay_eta``)."""
+        n = len(self._buf)
+        if not n:
+            return
+        for i in self.rng.integers(n, size=self.replay):
+            s, u, w, r_e, r_s, judged = self._buf[int(i)]
+            for c, ach, r_g in judged:
+                self._td(c, s, u, self.weights.total(r_e, r_g, r_s), w, ach, False, replayed=True)
 
     def _counts(self, c: Key, commanded: Key | None, first: bool) -> bool:
         if self.count == "updates":
@@ -254,7 +298,11 @@ class HybridLearner:
     def update_parts(self, command: Key, s: Key, u: int, w: Key, r_e: float, r_s: float,
                      r_g: float, goal_achieved: bool) -> float:
         c, s, w = norm_key(command), norm_key(s), norm_key(w)
-        return self._td(c, s, int(u), self.weights.total(r_e, r_g, r_s), w, bool(goal_achieved), True)
+        e = self._td(c, s, int(u), self.weights.total(r_e, r_g, r_s), w, bool(goal_achieved), True)
+        if self.replay:
+            self._remember((s, int(u), w, float(r_e), float(r_s), ((c, bool(goal_achieved), float(r_g)),)))
+            self._replay()
+        return e
 
     def update_shared(self, s: Key, u: int, w: Key, r_e: float, r_s: float,
                       achieved_by: Mapping[Key, bool],
@@ -265,12 +313,16 @@ class HybridLearner:
         (None: counts for all)."""
         s, w, u = norm_key(s), norm_key(w), int(u)
         cm = None if commanded is None else norm_key(commanded)
-        errors = {}
+        errors, judged = {}, []
         for i, (command, ach) in enumerate(achieved_by.items()):
             c, ach = norm_key(command), bool(ach)
             r_g = float(r_g_by[command]) if r_g_by is not None else goal_reinforcement(ach, self.R_g)
             errors[c] = self._td(c, s, u, self.weights.total(r_e, r_g, r_s), w, ach,
                                  self._counts(c, cm, i == 0))
+            judged.append((c, ach, r_g))
+        if self.replay:
+            self._remember((s, u, w, float(r_e), float(r_s), tuple(judged)))
+            self._replay()
         return errors
 
     # ---- introspection -------------------------------------------------
@@ -329,7 +381,10 @@ class HybridLearner:
                            "inc": t.inc[:n].astype("<i8").tobytes()})
         return {"format": STATE_FORMAT, "version": STATE_VERSION, "config": self.config(),
                 "rng": _rng_state_to_wire(self.rng.bit_generator.state), "tables": tables,
-                "stats": {"real_updates": self.real_updates}}
+                "stats": {"real_updates": self.real_updates},
+                "replay": {"next": self._buf_next, "items": [
+                    [key_to_wire(s), u, key_to_wire(w), re, rs, [[key_to_wire(c), a, g] for c, a, g in j]]
+                    for s, u, w, re, rs, j in self._buf]}}
 
     def load_state_dict(self, d: Mapping[str, Any], strict: bool = True) -> None:
         if d.get("format") != STATE_FORMAT or d.get("version") != STATE_VERSION:
@@ -370,6 +425,11 @@ class HybridLearner:
         rng.bit_generator.state = _rng_state_from_wire(d["rng"])
         self._tables, self.rng = tables, rng
         self.real_updates = int(d["stats"]["real_updates"])
+        rp = d.get("replay") or {"next": 0, "items": []}
+        self._buf = [(key_from_wire(s), int(u), key_from_wire(w), float(re), float(rs),
+                      tuple((key_from_wire(c), bool(a), float(g)) for c, a, g in j))
+                     for s, u, w, re, rs, j in rp["items"]]
+        self._buf_next = int(rp["next"])
         self._allowed_cache.clear()
 
 

@@ -39,6 +39,7 @@ from ..abm.actions import decode_action, encode_action
 from ..abm.classifier import make_classifier
 from ..abm.hybrid import HybridLearner
 from ..abm.learner import TDLearner
+from ..abm.planner import PlanningLearner
 from .costs import StepCounter
 from .gait_drive import MODES
 
@@ -55,7 +56,7 @@ DEFAULTS = {
     "learner": {},
     "learner_kind": "hybrid",
 }
-LEARNERS = {"td": TDLearner, "hybrid": HybridLearner}
+LEARNERS = {"td": TDLearner, "hybrid": HybridLearner, "plan": PlanningLearner}
 SHORT = {"forward": "fwd", "backward": "back", "left": "left", "right": "right"}
 
 
@@ -65,6 +66,8 @@ STATE_FEATURES = {
     # the same without the horizontal foot force, whose sign flickers with the
     # dynamics and multiplies the states visited ~8x (measured: ~2,800 vs ~370)
     "contact": lambda fq, pq, leg: (int(fq[leg][0]), int(pq[leg][0]), int(pq[leg][1])),
+    # posture only (pos_v, pos_h per leg): at most 2^8 = 256 states
+    "posture": lambda fq, pq, leg: (int(pq[leg][0]), int(pq[leg][1])),
 }
 
 

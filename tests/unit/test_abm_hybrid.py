@@ -77,3 +77,24 @@ def test_toy_cycle_solved():
     _drive(L, 3000)
     for s in range(3):
         assert L.greedy(0, (s,)) % 5 == 1
+
+
+def test_options_off_by_default_and_round_trip_with_replay():
+    base = HybridLearner(seed=2)
+    assert base.bonus == 0.0 and base.replay == 0 and base.untried_floor is None
+    kw = dict(seed=5, bonus=2.0, replay=5, replay_size=50, untried_floor=-6.0)
+    a = HybridLearner(**kw)
+    s = _drive(a, 150)
+    assert len(a._buf) == 50
+    b = HybridLearner(**kw)
+    b.load_state_dict(msgpack.unpackb(msgpack.packb(a.state_dict())))
+    assert _drive(a, 60, s) == _drive(b, 60, s)
+    np.testing.assert_array_equal(a.evaluations(0, (2,)), b.evaluations(0, (2,)))
+
+
+def test_untried_floor_and_bonus():
+    L = HybridLearner(seed=0, q_init=-8.0, untried_floor=-3.0, bonus=1.0)
+    L.update_parts(0, (0,), 7, (1,), -10.0, 0.0, -1.0, False)     # drags the factored prior down
+    q = L.evaluations(0, (0,))
+    assert q[8] == pytest.approx(-3.0)              # untried: max(F, floor)
+    assert q[7] < -3.0                               # tried: its joint value
