@@ -11,7 +11,7 @@ import msgpack
 import pytest
 
 from dacs_bus import keys
-from dacs_bus.codec import Act, CodecError, Fault, Sense, decode, encode
+from dacs_bus.codec import Act, Fault, Sense, decode, encode
 from dacs_bus.service import open_client
 
 from .conftest import HERE, wait_for

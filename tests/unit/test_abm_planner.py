@@ -33,7 +33,7 @@ def test_posture_model_predicts_untried_and_plans():
     s = (1, 1) * 4
     for a in range(5):                            # every option seen on every leg from s
         u = encode_action((a,) * 4)
-        L.update_shared(s, u, _step(s, u), -1.0, 0.0, {0: False})
+        L.update_shared(s, u, _step(s, u), -1.0, 0.0, {0: a == 4})
     u = encode_action((4, 0, 2, 3))               # untried: predicted from the per-leg model
     assert L.tried(0, s)[u] == 0
     assert L._leg_predict(s, u) == _step(s, u)

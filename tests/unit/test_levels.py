@@ -6,7 +6,7 @@ import pytest
 from dacs_bus.plugin import LevelInputs
 from services.abm.actions import decode_action
 from services.levels.costs import StepCounter, converged_at
-from services.levels.gait_drive import MODES, GaitDriveLevel
+from services.levels.gait_drive import GaitDriveLevel
 from services.levels.locomotion import LocomotionLevel, effective_actions, quantized_state
 
 FWD, BACK, LEFT, RIGHT = range(4)
