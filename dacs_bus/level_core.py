@@ -91,6 +91,7 @@ class LevelCore:
                         {"robot": self.robot, "level": self.level, "plugin": type(self.plugin).__name__})
 
     def tick(self, inputs: LevelInputs) -> LevelOutputs:
+        """The plugin's decision for this tick (publish it, then call :meth:`finish`)."""
         if self.phase is not None and inputs.phase != self.phase and self.out is not None:
             # the learned state at the end of each phase, for figures and comparison
             self.save(self.out / "checkpoints" / f"{self.robot}.{self.level}.phase{self.phase}.ckpt")
@@ -98,9 +99,13 @@ class LevelCore:
         self.last_tick, self.phase = inputs.tick, inputs.phase
         if self.trace is not None:
             self.trace.write(inputs.tick, inputs.phase, outputs.telemetry)
+        return outputs
+
+    def finish(self, inputs: LevelInputs) -> None:
+        """After the outputs went out: the plugin's learning, then the periodic checkpoint."""
+        self.plugin.learn()
         if self.checkpoint_every > 0 and (inputs.tick + 1) % self.checkpoint_every == 0:
             self.save()
-        return outputs
 
     def close(self) -> None:
         self.save()

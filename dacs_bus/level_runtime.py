@@ -146,6 +146,8 @@ class LevelService(Service):
         self.health.ticks += 1
         self._last = (t, out)
         self._publish(t, out)
+        with self._lock:
+            self.core.finish(inputs)
 
     def _publish(self, t: int, out: LevelOutputs) -> None:
         s = self.spec

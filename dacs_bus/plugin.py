@@ -69,7 +69,13 @@ class LevelPlugin(ABC):
 
     @abstractmethod
     def step(self, inputs: LevelInputs) -> LevelOutputs:
-        """Advance one tick: learn from the last transition, choose the next action."""
+        """Advance one tick: judge the last transition, choose the next action."""
+
+    def learn(self) -> None:
+        """Called after :meth:`step`'s outputs are published: work that the level
+        below need not wait for (a learner's update from the last transition), so
+        that it overlaps the world's physics step. Both runners call it at the same
+        point, so the trace is the same in one process or many."""
 
     def state_dict(self) -> dict:
         """Everything needed to resume exactly (msgpack-able)."""

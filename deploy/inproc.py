@@ -63,6 +63,7 @@ def run_inproc(dep: Deployment, out: Path | None, progress: bool = False, sim=No
                                          verdicts=() if cmd is None else cmd[3],
                                          report_below=reports[robot.name].get(below) if below else None)
                     o = levels[i].tick(inputs)
+                    levels[i].finish(inputs)
                     now[levels[i].level] = float(o.report)
                     if i == 0:
                         acts[robot.name] = [int(a) for a in o.action]
