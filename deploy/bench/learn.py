@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import copy
 import statistics
+import sys
 import tempfile
 from concurrent.futures import ProcessPoolExecutor
 from multiprocessing import get_context
@@ -40,8 +41,12 @@ def _one(args) -> dict:
 
 def bench_learn(seeds: int = 5, ticks: int | None = None, path: Path = PAPER, workers: int = 2) -> dict:
     jobs = [(str(path), s, ticks) for s in range(1, seeds + 1)]
+    runs = []
     with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")) as ex:
-        runs = list(ex.map(_one, jobs))
+        for r in ex.map(_one, jobs):  # progress on stderr: stdout's last line stays the JSON
+            runs.append(r)
+            print(f"bench learn: seed {r['seed']} ({len(runs)}/{len(jobs)}): all four converged at "
+                  f"{r['converged_all_at_tick']}; per gait {r['gaits']}", file=sys.stderr, flush=True)
     t = [r["converged_all_at_tick"] for r in runs]
     done = [x for x in t if x is not None]
     return {"ticks_to_converge": t, "median": statistics.median(done) if len(done) == len(t) else None,

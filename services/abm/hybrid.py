@@ -45,6 +45,19 @@ out of s (the same for all commands), ``"commanded"`` only those made while c
 was commanded (the action was chosen for c), so exploration of c in s decays
 with c's own use of s.
 
+Optional, all off by default (measured on the locomotion intact phase, seed
+1, 8000 ticks, honest net-progress judge; none made real gaits):
+
+* ``bonus`` / ``bonus_power``: directed exploration, ``act`` adds
+  ``bonus / (1 + k_su) ** bonus_power`` (k_su = tries of the pair) to the
+  score; bonus 5 (contact state): steps per gait 14/17/27/35 vs 35/26/38/30.
+* ``replay`` (per real transition), ``replay_size``, ``replay_eta``:
+  experience replay (Dyna with the sample model) of remembered transitions by
+  Eqs. 4-8 on the joint table; replay 20: 36/19/31/39, costs 41-77 per step.
+* ``untried_floor``: an untried pair scores ``max(F, untried_floor)`` (the
+  paper's optimistic constant as a floor under the factored prior); -8:
+  28/12/30/26, costs 70-141.
+
 All randomness comes from one seeded PCG64 generator kept in
 :meth:`state_dict`; restoring continues identically.
 """

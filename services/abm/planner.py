@@ -177,27 +177,52 @@ class PlanningLearner(HybridLearner):
         return e
 
     # ---- planning --------------------------------------------------------
+    def _leg_table(self) -> np.ndarray:
+        """(leg, posture code 0..3, option) -> predicted posture code, -1 unknown;
+        code = 2 * (pos_v > 0) + (pos_h > 0)."""
+        T = np.full((N_LEGS, 4, N_OPTIONS), -1, dtype=np.int64)
+        for leg, L in enumerate(self._legs):
+            for (pv, ph, a), d in L.items():
+                if d:
+                    ov, oh = max(d, key=d.get)
+                    T[leg, 2 * (pv > 0) + (ph > 0), a] = 2 * (ov > 0) + (oh > 0)
+        return T
+
     def _refresh(self, c: Key) -> None:
         """Allowed actions and posture-model successors of every row (adds rows
         for predicted states, up to closure)."""
         t = self._table(c)
+        T = self._leg_table() if self.posture_block == 2 else None
         i = 0
         allowed, pred = [], []
         while i < len(t.states):
             s = t.states[i]
             a = self._allowed(s)
             allowed.append(a)
-            p = []
-            for u in a:
-                w = self._leg_predict(s, int(u))
-                p.append(-1 if w is None else t.row(w))
-            pred.append(p)
+            ps = self._posture(s) if T is not None else None
+            if ps is None:
+                pred.append(np.full(len(a), -1, dtype=np.int64))
+            else:
+                nxt = [T[leg, 2 * (ps[leg][0] > 0) + (ps[leg][1] > 0), self._digits[leg][a]] for leg in range(N_LEGS)]
+                ok = np.all(np.stack(nxt) >= 0, axis=0)
+                code = sum(nxt[leg] * 4 ** leg for leg in range(N_LEGS))
+                rows = {}
+                p = np.full(len(a), -1, dtype=np.int64)
+                for j in np.flatnonzero(ok):
+                    cd = int(code[j])
+                    r = rows.get(cd)
+                    if r is None:
+                        w = tuple(x for leg in range(N_LEGS)
+                                  for x in ((1 if (cd >> (2 * leg + 1)) & 1 else -1), (1 if (cd >> (2 * leg)) & 1 else -1)))
+                        r = rows[cd] = t.row(w)
+                    p[j] = r
+                pred.append(p)
             i += 1
         m = self._model(c)
         k = max((len(a) for a in allowed), default=0)
         if any(len(a) != k for a in allowed):      # pad with the first allowed action
+            pred = [np.concatenate([p, np.full(k - len(p), p[0])]) for p in pred]
             allowed = [np.concatenate([a, np.full(k - len(a), a[0])]) for a in allowed]
-            pred = [p + [p[0]] * (k - len(p)) for p in pred]
         m.allowed = np.array(allowed, dtype=np.int64).reshape(len(allowed), k)
         m.pred = np.array(pred, dtype=np.int64).reshape(len(pred), k)
 

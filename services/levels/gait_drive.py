@@ -6,7 +6,8 @@ between them, and it judges from the body's motion (its own sensors) whether
 the last transition performed the command it gave. It judges *net progress*:
 per mode it sums the body's motion (``dx`` forward, ``dyaw``, in the body
 frame, from the world's ``motion`` reading) since that mode's last performed
-step, or since the last gait switch, and the transition performs a step of
+step, or since the last gait switch (see :meth:`GaitDriveLevel.judge_transition`
+for debts and drift), and the transition performs a step of
 
 * forward:  when ``sum dx >= forward_min_m`` and ``|sum dyaw| <= yaw_tol_rad``
 * backward: when ``sum dx <= -forward_min_m`` and ``|sum dyaw| <= yaw_tol_rad``
@@ -42,21 +43,6 @@ DEFAULTS = {
 }
 
 
-def judge(mode: int, motion, belly: bool, p: dict) -> bool:
-    """Is body ``motion`` = (dx, dy, dyaw) (net, since the mode's last step) a step of ``mode``?"""
-    if belly:
-        return False
-    dx, _dy, dyaw = float(motion[0]), float(motion[1]), float(motion[2])
-    name = MODES[mode]
-    if name == "forward":
-        return dx >= p["forward_min_m"] and abs(dyaw) <= p["yaw_tol_rad"]
-    if name == "backward":
-        return dx <= -p["forward_min_m"] and abs(dyaw) <= p["yaw_tol_rad"]
-    if name == "left":
-        return dyaw >= p["yaw_min_rad"] and abs(dx) <= p["turn_dx_tol_m"]
-    return dyaw <= -p["yaw_min_rad"] and abs(dx) <= p["turn_dx_tol_m"]
-
-
 class GaitDriveLevel(LevelPlugin):
     commands = ()
     adaptive = False
@@ -84,15 +70,33 @@ class GaitDriveLevel(LevelPlugin):
         self.acc = [[0.0, 0.0] for _ in MODES]
 
     def judge_transition(self, motion, belly: bool) -> tuple[bool, ...]:
-        """Add one transition's motion to every mode's progress; the verdict per mode."""
-        for a in self.acc:
-            a[0] += float(motion[0])
-            a[1] += float(motion[2])
-        verdicts = tuple(judge(m, (a[0], 0.0, a[1]), belly, self.p) for m, a in enumerate(self.acc))
-        for m, v in enumerate(verdicts):
-            if v:
-                self.acc[m] = [0.0, 0.0]
-        return verdicts
+        """Add one transition's motion to every mode's progress; the verdict per mode.
+
+        A mode's progress is (along, across): forward/backward count ``dx``
+        along and ``dyaw`` across; turns count ``dyaw`` along and ``dx``
+        across. Going the wrong way leaves a debt, kept down to
+        ``-2 * minimum`` (so rocking back and forth earns nothing, while one
+        slip does not cost a whole gait period); drifting across beyond the
+        tolerance starts the count afresh (a step must be made on course).
+        """
+        dx, dyaw = float(motion[0]), float(motion[2])
+        p = self.p
+        verdicts = []
+        for m, a in enumerate(self.acc):
+            sign = -1.0 if MODES[m] in ("backward", "right") else 1.0
+            straight = MODES[m] in ("forward", "backward")
+            along, across = (dx, dyaw) if straight else (dyaw, dx)
+            minimum = p["forward_min_m"] if straight else p["yaw_min_rad"]
+            tol = p["yaw_tol_rad"] if straight else p["turn_dx_tol_m"]
+            a[0] = max(a[0] + sign * along, -2.0 * minimum)
+            a[1] += across
+            if abs(a[1]) > tol:
+                a[0], a[1] = min(a[0], 0.0), 0.0
+            ok = not belly and a[0] >= minimum and abs(a[1]) <= tol
+            if ok:
+                a[0], a[1] = 0.0, 0.0
+            verdicts.append(ok)
+        return tuple(verdicts)
 
     def scheduled(self, tick: int) -> int:
         return self.order[(tick // self.p["period_ticks"]) % len(self.order)]

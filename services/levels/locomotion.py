@@ -25,6 +25,15 @@
   learned per-leg factored prior for untried actions and a per-pair decaying
   step size (:class:`services.abm.hybrid.HybridLearner`); ``learner`` params
   go to the chosen class.
+* ``state_features = "posture"``: only (pos_v, pos_h) per leg (<= 256 states);
+  needed by ``learner_kind = "plan"`` (:class:`services.abm.planner.PlanningLearner`,
+  a per-leg posture model + planning sweeps).
+* ``progress_state``: append one flag per mode, "the mode's net motion since
+  its last performed step / the last switch is already off course" (tracked
+  here from the body's motion reading and the drive's verdicts) — measured
+  (seed 1): 82-86 % of commanded ticks are in that condition under the
+  net-progress judge, a hidden state; as a feature it made learning worse
+  (steps 8/8/35/30, more states).
 * Report up: this tick's cost ``a_e r_e + a_s r_s`` (the level above's r_e).
 """
 from __future__ import annotations
@@ -41,7 +50,7 @@ from ..abm.hybrid import HybridLearner
 from ..abm.learner import TDLearner
 from ..abm.planner import PlanningLearner
 from .costs import StepCounter
-from .gait_drive import MODES
+from .gait_drive import DEFAULTS as DRIVE, MODES
 
 DEFAULTS = {
     "R_low": 1.0,
@@ -55,6 +64,7 @@ DEFAULTS = {
     "classifier_params": {},
     "learner": {},
     "learner_kind": "hybrid",
+    "progress_state": False,
 }
 LEARNERS = {"td": TDLearner, "hybrid": HybridLearner, "plan": PlanningLearner}
 SHORT = {"forward": "fwd", "backward": "back", "left": "left", "right": "right"}
@@ -126,6 +136,8 @@ class LocomotionLevel(LevelPlugin):
         lp = dict(p["learner"])
         lp.setdefault("seed", seed)
         allowed = effective_actions if p["prune_equivalent"] else None
+        if allowed is not None and p["progress_state"]:
+            allowed = lambda s: effective_actions(s[:-len(MODES)])  # noqa: E731 (flags appended)
         if p["learner_kind"] not in LEARNERS:
             raise ValueError(f"learner_kind: expected one of {sorted(LEARNERS)}, got {p['learner_kind']!r}")
         self.learner = LEARNERS[p["learner_kind"]](n_actions=5 ** 4, allowed_fn=allowed, **lp)
@@ -133,10 +145,42 @@ class LocomotionLevel(LevelPlugin):
         self.prev: tuple | None = None  # (tick, state, action, command)
         self.steps = StepCounter()
         self.recent: dict[int, list[float]] = {c: [] for c in range(len(MODES))}
+        self.acc = [[0.0, 0.0] for _ in MODES]  # progress_state: net motion per mode
+        self.acc_cmd: int | None = None
+
+    def _track_progress(self, sense: dict, verdicts: tuple, command: int) -> None:
+        """Net body motion per mode since that mode's last performed step or the
+        last command switch, from the body's own motion reading and the verdicts
+        the level above reports (the same bookkeeping its judge describes)."""
+        m = sense.get("motion", (0.0, 0.0, 0.0))
+        for k, a in enumerate(self.acc):
+            a[0] += float(m[0])
+            a[1] += float(m[2])
+            if k < len(verdicts) and verdicts[k]:
+                a[0] = a[1] = 0.0
+        if command != self.acc_cmd or sense.get("reset", False):
+            self.acc = [[0.0, 0.0] for _ in MODES]
+            self.acc_cmd = command
+
+    def progress_flags(self) -> tuple[int, ...]:
+        """Per mode 1 if its net motion so far is off course (wrong-signed or
+        over-tolerance drift that one good push will not make up), else 0."""
+        d = DRIVE
+        out = []
+        for k, (ax, ay) in enumerate(self.acc):
+            if k < 2:
+                bad = abs(ay) > d["yaw_tol_rad"] or (ax < -0.01 if k == 0 else ax > 0.01)
+            else:
+                bad = abs(ax) > d["turn_dx_tol_m"] or (ay < -0.05 if k == 2 else ay > 0.05)
+            out.append(int(bad))
+        return tuple(out)
 
     def classify(self, sense: dict):
         if self.p["classifier"] == "ideal":
-            return self.classifier(quantized_state(sense, self.p["state_features"]))
+            q = quantized_state(sense, self.p["state_features"])
+            if self.p["progress_state"]:
+                q = q + self.progress_flags()
+            return self.classifier(q)
         return self.classifier(raw_features(sense))
 
     def reinforcement(self, sense: dict) -> tuple[float, float]:
@@ -147,6 +191,9 @@ class LocomotionLevel(LevelPlugin):
 
     def step(self, inputs: LevelInputs) -> LevelOutputs:
         sense = inputs.sense
+        if self.p["progress_state"]:
+            self._track_progress(sense, tuple(inputs.verdicts),
+                                 0 if inputs.command is None else int(inputs.command))
         w = self.classify(sense)
         r_e, r_s = self.reinforcement(sense)
         wts = self.learner.weights
