@@ -143,6 +143,7 @@ class LocomotionLevel(LevelPlugin):
         self.learner = LEARNERS[p["learner_kind"]](n_actions=5 ** 4, allowed_fn=allowed, **lp)
         self.classifier = make_classifier(p["classifier"], **p["classifier_params"])
         self.prev: tuple | None = None  # (tick, state, action, command)
+        self._pending: tuple | None = None  # the transition learn() will learn from
         self.steps = StepCounter()
         self.recent: dict[int, list[float]] = {c: [] for c in range(len(MODES))}
         self.acc = [[0.0, 0.0] for _ in MODES]  # progress_state: net motion per mode
@@ -202,12 +203,7 @@ class LocomotionLevel(LevelPlugin):
             _, s, u, c = self.prev
             judged, r_g, performed = c, float(inputs.r_g), bool(inputs.performed)
             r_t = wts.total(r_e, r_g, r_s)  # Eq. 1
-            if self.p["learn_all_commands"] and len(inputs.verdicts) == len(MODES):
-                extra = {"commanded": c} if isinstance(self.learner, HybridLearner) else {}
-                self.learner.update_shared(s, u, w, r_e, r_s,
-                                           achieved_by={k: bool(v) for k, v in enumerate(inputs.verdicts)}, **extra)
-            else:
-                self.learner.update_parts(c, s, u, w, r_e, r_s, r_g, performed)
+            self._pending = (s, u, w, c, r_e, r_s, r_g, performed, tuple(inputs.verdicts))
             step = self.steps.feed(inputs.tick, c, r_t, performed)
             if step is not None:
                 rec = self.recent[c]
@@ -222,6 +218,22 @@ class LocomotionLevel(LevelPlugin):
                "action": list(decode_action(u)), "judged": judged, "r_e": r_e, "r_g": r_g, "r_s": r_s,
                "r_t": r_t, "performed": performed, "work": float(sense["work"]), "progress": self.progress()}
         return LevelOutputs(action=list(decode_action(u)), report=wts.a_e * r_e + wts.a_s * r_s, telemetry=row)
+
+    def learn(self) -> None:
+        """Eqs. 4-8 for the transition into this tick, once the action is out: the
+        update overlaps the world's physics step. (So the action of tick t is
+        chosen on the evaluations before the update from t-1 -> t: a one-tick
+        delay, the same in one process or many.)"""
+        if self._pending is None:
+            return
+        s, u, w, c, r_e, r_s, r_g, performed, verdicts = self._pending
+        self._pending = None
+        if self.p["learn_all_commands"] and len(verdicts) == len(MODES):
+            extra = {"commanded": c} if isinstance(self.learner, HybridLearner) else {}
+            self.learner.update_shared(s, u, w, r_e, r_s, achieved_by={k: bool(v) for k, v in enumerate(verdicts)},
+                                       **extra)
+        else:
+            self.learner.update_parts(c, s, u, w, r_e, r_s, r_g, performed)
 
     def progress(self) -> str:
         return " ".join(f"{SHORT[m]} {sum(v) / len(v):.1f}" if (v := self.recent[c]) else f"{SHORT[m]} -"

@@ -86,8 +86,12 @@ def test_locomotion_reinforcements_eqs_16_17():
 
 def test_locomotion_step_reports_cost_and_resumes_identically():
     a = LocomotionLevel({"state_features": "contact", "prune_equivalent": True}, 7)
-    outs = [a.step(LevelInputs(tick=t, phase=0, sense=sense(work=0.6), command=t % 4, r_g=-1.0,
-                               verdicts=(False,) * 4)) for t in range(5)]
+    outs = []
+    for t in range(5):
+        outs.append(a.step(LevelInputs(tick=t, phase=0, sense=sense(work=0.6), command=t % 4, r_g=-1.0,
+                                       verdicts=(False,) * 4)))
+        a.learn()
+    assert a.learner.visits(1, quantized_state(sense(), "contact")) > 0  # learn() did update
     assert outs[1].report == -2.0 and outs[1].telemetry["r_t"] == -3.0 and outs[0].telemetry["judged"] == -1
     b = LocomotionLevel({"state_features": "contact", "prune_equivalent": True}, 7)
     b.load_state_dict(a.state_dict())
@@ -95,6 +99,8 @@ def test_locomotion_step_reports_cost_and_resumes_identically():
         i = LevelInputs(tick=t, phase=0, sense=sense(dx=0.01 * (t % 3)), command=t % 4, r_g=0.0, performed=True,
                         verdicts=(True, False, True, False))
         assert a.step(i).action == b.step(i).action
+        a.learn()
+        b.learn()
 
 
 def test_step_counter():
