@@ -12,6 +12,7 @@ session, so a service never hangs at exit.
 """
 from __future__ import annotations
 
+import faulthandler
 import logging
 import os
 import queue
@@ -115,6 +116,8 @@ class Service:
         def _stop(signum, _frame):
             log.info("%s: signal %d, stopping", self.name, signum)
             self.stopping.set()
+            # if stopping hangs, the log says where (the supervisor kills after its grace)
+            faulthandler.dump_traceback_later(2.0, exit=False)
 
         signal.signal(signal.SIGTERM, _stop)
         signal.signal(signal.SIGINT, _stop)

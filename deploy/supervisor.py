@@ -32,7 +32,7 @@ from dacs_bus.lockstep import phase_at
 from .deployment import Deployment, RestartPolicy
 
 log = logging.getLogger("dacs.supervisor")
-STOP_GRACE_S = 3.0
+STOP_GRACE_S = 3.5  # after the world's 1 s: everything is down within 5 s
 
 
 @dataclass
