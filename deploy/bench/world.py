@@ -69,6 +69,7 @@ def _over_bus(ticks: int) -> float:
 
 
 def bench_world(ticks: int = 2000) -> dict:
+    _physics(1, 200)  # warm-up: the first simulation in a process runs slower
     physics = _physics(1, ticks)
     rt = {str(n): round(_physics(n, max(200, ticks // n)), 1) for n in (1, 4, 8)}
     bus = _over_bus(ticks)
