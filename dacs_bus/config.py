@@ -54,11 +54,3 @@ class BusConfig:
 def router_config(port: int = DEFAULT_PORT, host: str = "127.0.0.1", extra_listen: list[str] | None = None) -> BusConfig:
     """The supervisor's router: listens on loopback (plus any multi-host endpoints)."""
     return BusConfig(mode="router", connect=[], listen=[f"tcp/{host}:{port}"] + list(extra_listen or []))
-
-
-def peer_config(connect: str | list[str] | None = None) -> BusConfig:
-    if connect is None:
-        connect = [default_endpoint()]
-    elif isinstance(connect, str):
-        connect = [connect]
-    return BusConfig(mode="peer", connect=list(connect))

@@ -14,7 +14,6 @@ Scheme (``<robot>`` and ``<level>`` are chunks of ``[A-Za-z0-9_-]``)::
     dacs/_world/<world>/alive       liveliness token of a world service
     dacs/_world/<world>/done        the world finished its run
     dacs/_svc/<service>/health      queryable: a service's health counters
-    dacs/_svc/<service>/alive       liveliness token of a tool service
 
 Services that belong to no robot (the world, recorders) use the reserved
 robot chunk ``_world`` / ``_svc``; user robots may not start with ``_``.
@@ -113,11 +112,6 @@ def health(service: str) -> str:
     return f"{ROOT}/_svc/{check_service(service)}/health"
 
 
-def service_alive(service: str) -> str:
-    """Liveliness token of a service that is neither a level nor a world (tools)."""
-    return f"{ROOT}/_svc/{check_service(service)}/alive"
-
-
 ALL_ALIVE = f"{ROOT}/**/alive"
 ALL_HEALTH = f"{ROOT}/_svc/*/health"
 
@@ -137,7 +131,7 @@ def parse(key: str) -> ParsedKey:
     _, robot, level, topic = parts
     if robot in ("_world", "_svc"):
         check_service(level)
-        allowed = ("alive", "done") if robot == "_world" else ("health", "alive")
+        allowed = ("alive", "done") if robot == "_world" else ("health",)
         if topic not in allowed:
             raise KeyError_(f"key {key!r}: topic {topic!r} not one of {allowed}")
         return ParsedKey(robot, level, topic)

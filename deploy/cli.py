@@ -80,11 +80,12 @@ def list_services(connect: str | None = None, timeout: float = 2.0) -> list[dict
                     continue
     out = []
     for k in alive:
-        p = keys.parse(k)
+        try:
+            p = keys.parse(k)
+        except keys.KeyError_:
+            continue  # a token outside the dacs scheme
         if p.robot == "_world":
             name, robot, level = p.level, "", "world"
-        elif p.robot == "_svc":
-            name, robot, level = p.level, "", ""
         else:
             name, robot, level = f"{p.robot}.{p.level}", p.robot, p.level
         h = health.get(name, {})
