@@ -138,9 +138,14 @@ class LevelService(Service):
             with self._lock:
                 out = self.core.tick(inputs)
         except (ValueError, KeyError, TypeError, IndexError) as e:
-            # readings the plugin cannot use: reject this tick's sense, go on
-            self.reject(keys.sense(s.robot), f"plugin rejected readings of tick {t}: {type(e).__name__}: {e}")
+            # inputs the plugin cannot use: reject them, and keep the lockstep going with
+            # a safe output (hold at the bottom, the last command above)
+            self.reject(keys.sense(s.robot), f"plugin rejected the inputs of tick {t}: {type(e).__name__}: {e}")
+            last = self._last[1].action if self._last is not None and s.below is not None else 0
+            out = LevelOutputs(action=[0, 0, 0, 0] if s.below is None else last)
             box.finish(t)
+            self._last = (t, out)
+            self._publish(t, out)
             return
         box.finish(t)
         self.health.ticks += 1
