@@ -37,7 +37,7 @@ DEFAULTS = {
     "period_ticks": 200,
     "R_g": 1.0,
     "forward_min_m": 0.02,
-    "yaw_tol_rad": 0.05,
+    "yaw_tol_rad": 0.1,  # a trot veers up to ~2 deg a cycle; 0.05 lost many real steps (measured)
     "yaw_min_rad": 0.05,
     "turn_dx_tol_m": 0.03,
 }
