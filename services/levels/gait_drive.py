@@ -30,6 +30,8 @@ from __future__ import annotations
 
 from dacs_bus.plugin import LevelInputs, LevelOutputs, LevelPlugin
 
+from .params import merged_params
+
 MODES = ("forward", "backward", "left", "right")
 
 DEFAULTS = {
@@ -50,17 +52,12 @@ class GaitDriveLevel(LevelPlugin):
 
     def __init__(self, params: dict, seed: int) -> None:
         super().__init__(params, seed)
-        unknown = set(params) - set(DEFAULTS)
-        if unknown:
-            raise ValueError(f"unknown gait drive parameter(s) {sorted(unknown)}; expected {sorted(DEFAULTS)}")
-        p = {**DEFAULTS, **params}
+        p = merged_params("gait drive", params, DEFAULTS,
+                          ("R_g", "forward_min_m", "yaw_tol_rad", "yaw_min_rad", "turn_dx_tol_m"))
         if not p["order"] or any(m not in MODES for m in p["order"]):
             raise ValueError(f"order: expected a non-empty list of {MODES}, got {p['order']!r}")
         if not isinstance(p["period_ticks"], int) or p["period_ticks"] < 1:
             raise ValueError(f"period_ticks: expected an int >= 1, got {p['period_ticks']!r}")
-        for k in ("R_g", "forward_min_m", "yaw_tol_rad", "yaw_min_rad", "turn_dx_tol_m"):
-            if isinstance(p[k], bool) or not isinstance(p[k], (int, float)) or p[k] < 0:
-                raise ValueError(f"{k}: expected a number >= 0, got {p[k]!r}")
         self.p = p
         self.order = [MODES.index(m) for m in p["order"]]
         self.last: tuple[int, int] | None = None  # (tick, command) of the last command given

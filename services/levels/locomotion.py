@@ -50,6 +50,7 @@ from ..abm.hybrid import HybridLearner
 from ..abm.learner import TDLearner
 from ..abm.planner import PlanningLearner
 from .costs import StepCounter
+from .params import merged_params
 from .gait_drive import DEFAULTS as DRIVE, MODES
 
 DEFAULTS = {
@@ -121,13 +122,7 @@ class LocomotionLevel(LevelPlugin):
 
     def __init__(self, params: dict, seed: int) -> None:
         super().__init__(params, seed)
-        unknown = set(params) - set(DEFAULTS)
-        if unknown:
-            raise ValueError(f"unknown locomotion parameter(s) {sorted(unknown)}; expected {sorted(DEFAULTS)}")
-        p = {**DEFAULTS, **params}
-        for k in ("R_low", "R_high", "R_s", "difficult_work_j"):
-            if isinstance(p[k], bool) or not isinstance(p[k], (int, float)) or p[k] < 0:
-                raise ValueError(f"{k}: expected a number >= 0, got {p[k]!r}")
+        p = merged_params("locomotion", params, DEFAULTS, ("R_low", "R_high", "R_s", "difficult_work_j"))
         if p["state_features"] not in STATE_FEATURES:
             raise ValueError(f"state_features: expected one of {sorted(STATE_FEATURES)}, got {p['state_features']!r}")
         if p["prune_equivalent"] and p["classifier"] != "ideal":
