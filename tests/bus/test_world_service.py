@@ -45,6 +45,31 @@ class Controller:
     def r0_tick(self) -> int:
         return decode(self.last0[-1], Sense).tick
 
+    def r0_sense_from(self, tick: int, timeout=10.0) -> Sense:
+        """r0's first sense of ``tick`` or later that we received (r0 steps in
+        lockstep with r1; our subscription may have missed the earliest ones)."""
+        def find():
+            return next((m for m in map(lambda raw: decode(raw, Sense), list(self.last0))
+                         if m.tick >= tick), None)
+        wait_for(lambda: find() is not None, timeout, what=f"r0's sense of tick {tick}")
+        return find()
+
+    def in_lockstep(self, quiet=0.75, timeout=30.0) -> Sense:
+        """The latest sense once the world waits for our act: until it has seen our
+        liveliness token it steps without us and queues a sense every tick."""
+        s = self.next_sense(timeout)
+        end = time.monotonic() + timeout
+        last_new = time.monotonic()
+        while time.monotonic() - last_new < quiet:
+            assert time.monotonic() < end, "the world never waited for r1's controller"
+            try:
+                m = decode(self.q.get(timeout=0.05), Sense)
+            except queue.Empty:
+                continue
+            if m.tick > self.seen:
+                self.seen, s, last_new = m.tick, m, time.monotonic()
+        return s
+
     def close(self):
         self.s.close()
 
@@ -65,17 +90,17 @@ def test_lockstep_invalid_action_fault_and_dead_controller(up_factory):
 
         # the world waits for our act(t) each tick: walk r1 forward over the bus,
         # while r0's scripted controller process turns it on the spot
-        s = c.next_sense()
-        x0 = s.readings["pose"][0]
+        s = c.in_lockstep()
+        x0, t0 = s.readings["pose"][0], s.tick
         for i in range(16):
             c.act(s.tick, GAITS["forward"][i % 4])
             s = c.next_sense()
-            if i == 0:  # r0 steps in lockstep with us
-                wait_for(lambda: c.last0, 10, what="r0's sense")
-                yaw0 = decode(c.last0[-1], Sense).readings["pose"][5]
+        assert s.tick == t0 + 16, "the world stepped without waiting for us"
         walked = s.readings["pose"][0] - x0
         assert walked > 0.2, f"r1 walked {walked:.3f} m in 4 cycles"
-        turned = math.remainder(decode(c.last0[-1], Sense).readings["pose"][5] - yaw0, math.tau)
+        first, last = c.r0_sense_from(t0), c.r0_sense_from(s.tick)
+        assert last.tick - first.tick >= 12, (first.tick, last.tick)
+        turned = math.remainder(last.readings["pose"][5] - first.readings["pose"][5], math.tau)
         assert turned > 0.3, f"r0 turned {turned:.2f} rad left in about 4 cycles"
 
         for _ in range(3):  # all feet down first: a diagonal stance alone would tip slowly
