@@ -211,6 +211,11 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--seeds", type=int, default=5, help="learn: number of seeds")
     b.add_argument("--ticks", type=int, default=None, help="learn/overhead: ticks per run")
     b.add_argument("--n", type=int, default=2000, help="bus: round trips")
+    b.add_argument("--file", default=None, help="learn: deployment file (default deploy/paper.toml)")
+    b.add_argument("--set", dest="overrides", action="append", default=[], metavar="LEVEL.KEY=VALUE",
+                   help="learn: override a level parameter (repeatable)")
+    b.add_argument("--all-phases", action="store_true", help="learn: run every phase, not only the first")
+    b.add_argument("--first-seed", type=int, default=1, help="learn: seeds first-seed .. first-seed+seeds-1")
     b.set_defaults(fn=cmd_bench)
     return p
 

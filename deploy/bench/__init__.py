@@ -15,7 +15,11 @@ def run_benchmark(name: str, args) -> dict:
     if name == "learn":
         from .learn import bench_learn
 
-        return bench_learn(seeds=args.seeds, ticks=args.ticks)
+        from pathlib import Path
+
+        kw = {"path": Path(args.file)} if args.file else {}
+        return bench_learn(seeds=args.seeds, ticks=args.ticks, overrides=args.overrides,
+                           all_phases=args.all_phases, first_seed=args.first_seed, **kw)
     if name == "overhead":
         from .overhead import bench_overhead
 

@@ -1,9 +1,13 @@
 """``dacs bench learn``: ticks until all four gaits converged, over seeds.
 
-Each seed runs the intact phase of ``deploy/paper.toml`` in-process for
-``ticks`` ticks (default: the phase's own length); a gait's convergence tick
-is the definition of ``services.levels.costs``; a seed's figure is the last of
-its four gaits' (None if one did not converge).
+Each seed runs ``deploy/paper.toml`` (or ``--file``) in-process: by default its
+first (intact) phase only, with ``--all-phases`` every phase (intact and
+crippled). ``--ticks`` scales the phases run, as ``dacs up --ticks`` does.
+``--set LEVEL.KEY=VALUE`` (repeatable) overrides one level parameter for the
+sweep, e.g. ``--set gait.period_ticks=400`` or ``--set locomotion.learner.eta=0.3``
+(VALUE is read as TOML, else taken as a string). A gait's convergence tick is
+the definition of ``services.levels.costs``; a seed's figure per phase is the
+last of its four gaits' (None if one did not converge).
 """
 from __future__ import annotations
 
@@ -11,45 +15,94 @@ import copy
 import statistics
 import sys
 import tempfile
+import tomllib
 from concurrent.futures import ProcessPoolExecutor
 from multiprocessing import get_context
 from pathlib import Path
 
-from ..deployment import load_deployment
+from ..deployment import Deployment, DeploymentError, load_deployment
 
 PAPER = Path(__file__).resolve().parents[1] / "paper.toml"
 
 
+def parse_override(text: str) -> tuple[str, list[str], object]:
+    """``LEVEL.KEY[.SUBKEY...]=VALUE`` -> (level, key path, value)."""
+    name, sep, raw = text.partition("=")
+    parts = name.strip().split(".")
+    if not sep or len(parts) < 2 or not all(parts):
+        raise DeploymentError(f"--set {text!r}: expected LEVEL.KEY=VALUE, e.g. gait.period_ticks=400")
+    try:
+        value = tomllib.loads(f"v = {raw.strip()}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = raw.strip()
+    return parts[0], parts[1:], value
+
+
+def apply_overrides(dep: Deployment, overrides: list[str]) -> Deployment:
+    """A copy of ``dep`` with each ``--set`` applied to every robot's level of that name."""
+    dep = copy.deepcopy(dep)
+    for text in overrides:
+        level, path, value = parse_override(text)
+        hits = [lv for r in dep.robots for lv in r.levels if lv.name == level]
+        if not hits:
+            names = sorted({lv.name for r in dep.robots for lv in r.levels})
+            raise DeploymentError(f"--set {text!r}: no level {level!r}; expected one of {names}")
+        for lv in hits:
+            d = lv.params
+            for k in path[:-1]:
+                d = d.setdefault(k, {})
+                if not isinstance(d, dict):
+                    raise DeploymentError(f"--set {text!r}: {k!r} is not a table")
+            d[path[-1]] = value
+    return dep
+
+
 def _one(args) -> dict:
-    path, seed, ticks = args
+    path, seed, ticks, overrides, all_phases = args
     from ..analysis import analyse
     from ..inproc import run_inproc
 
-    dep = load_deployment(path)
-    dep = copy.deepcopy(dep)
-    dep.phases = dep.phases[:1]
-    dep.phases[0].ticks = ticks or dep.phases[0].ticks
-    dep.seed = seed
+    dep = apply_overrides(load_deployment(path), overrides)
+    if not all_phases:
+        dep.phases = dep.phases[:1]
+    dep = dep.with_overrides(seed=seed, ticks=ticks)
     with tempfile.TemporaryDirectory() as tmp:
         run_inproc(dep, Path(tmp))
         s = analyse(dep, Path(tmp))
-    ph = next(iter(s["phases"].values()))
-    return {"seed": seed, "converged_all_at_tick": ph["converged_all_at_tick"],
-            "gaits": {g: v["converged_at_tick"] for g, v in ph["gaits"].items()},
-            "final": {g: v["final_cost_per_step"] for g, v in ph["gaits"].items()}}
+    return {"seed": seed, "phases": {
+        name: {"converged_all_at_tick": ph["converged_all_at_tick"],
+               "gaits": {g: v["converged_at_tick"] for g, v in ph["gaits"].items()},
+               "steps": {g: v["steps"] for g, v in ph["gaits"].items()},
+               "final": {g: v["final_cost_per_step"] for g, v in ph["gaits"].items()},
+               "transitions": ph["transitions"]}
+        for name, ph in s["phases"].items()}}
 
 
-def bench_learn(seeds: int = 5, ticks: int | None = None, path: Path = PAPER, workers: int = 2) -> dict:
-    jobs = [(str(path), s, ticks) for s in range(1, seeds + 1)]
+def bench_learn(seeds: int = 5, ticks: int | None = None, path: Path = PAPER, workers: int = 2,
+                overrides: list[str] = (), all_phases: bool = False, first_seed: int = 1) -> dict:
+    overrides = list(overrides)
+    base = apply_overrides(load_deployment(path), overrides)  # a bad --set stops here, before any run
+    phases = base.phases if all_phases else base.phases[:1]
+    jobs = [(str(path), s, ticks, overrides, all_phases) for s in range(first_seed, first_seed + seeds)]
     runs = []
     with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")) as ex:
         for r in ex.map(_one, jobs):  # progress on stderr: stdout's last line stays the JSON
             runs.append(r)
-            print(f"bench learn: seed {r['seed']} ({len(runs)}/{len(jobs)}): all four converged at "
-                  f"{r['converged_all_at_tick']}; per gait {r['gaits']}", file=sys.stderr, flush=True)
-    t = [r["converged_all_at_tick"] for r in runs]
-    done = [x for x in t if x is not None]
-    return {"ticks_to_converge": t, "median": statistics.median(done) if len(done) == len(t) else None,
+            for name, ph in r["phases"].items():
+                print(f"bench learn: seed {r['seed']} ({len(runs)}/{len(jobs)}) {name}: all four converged at "
+                      f"{ph['converged_all_at_tick']}; per gait {ph['gaits']}; final {ph['final']}",
+                      file=sys.stderr, flush=True)
+    out = {"file": str(path), "overrides": overrides, "seeds": [r["seed"] for r in runs],
+           "ticks_per_run": ticks or sum(p.ticks for p in phases), "phases": {}, "runs": runs}
+    for p in phases:
+        t = [r["phases"][p.name]["converged_all_at_tick"] for r in runs]
+        done = [x for x in t if x is not None]
+        gaits = runs[0]["phases"][p.name]["gaits"] if runs else {}
+        out["phases"][p.name] = {
+            "ticks_to_converge": t, "converged_all": len(done) == len(t),
+            "median": statistics.median(done) if len(done) == len(t) else None,
             "median_of_converged": statistics.median(done) if done else None,
-            "converged_all": len(done) == len(t), "seeds": [r["seed"] for r in runs],
-            "ticks_per_run": ticks or load_deployment(path).phases[0].ticks, "runs": runs}
+            "gaits_converged": {g: sum(r["phases"][p.name]["gaits"][g] is not None for r in runs) for g in gaits},
+            "mean_final_cost": {g: round(statistics.mean(r["phases"][p.name]["final"][g] or 0.0 for r in runs), 2)
+                                for g in gaits}}
+    return out

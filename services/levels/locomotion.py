@@ -34,6 +34,11 @@
   (seed 1): 82-86 % of commanded ticks are in that condition under the
   net-progress judge, a hidden state; as a feature it made learning worse
   (steps 8/8/35/30, more states).
+* ``symmetry`` (``"none"`` default, ``"all"``, or some of ``"lr"``, ``"fb"``,
+  ``"rot"``): also learn from the mirror images of each transition
+  (:mod:`services.levels.symmetry`) while the world reports no failed
+  actuator (a crippled body is not symmetric); needs ``learn_all_commands``
+  and the ideal classifier.
 * Report up: this tick's cost ``a_e r_e + a_s r_s`` (the level above's r_e).
 """
 from __future__ import annotations
@@ -50,8 +55,9 @@ from ..abm.hybrid import HybridLearner
 from ..abm.learner import TDLearner
 from ..abm.planner import PlanningLearner
 from .costs import StepCounter
-from .params import merged_params
 from .gait_drive import DEFAULTS as DRIVE, MODES
+from .params import merged_params
+from .symmetry import mirror_action, mirror_mode, mirror_state, mirror_verdicts, parse_mirrors
 
 DEFAULTS = {
     "R_low": 1.0,
@@ -66,6 +72,7 @@ DEFAULTS = {
     "learner": {},
     "learner_kind": "hybrid",
     "progress_state": False,
+    "symmetry": "none",
 }
 LEARNERS = {"td": TDLearner, "hybrid": HybridLearner, "plan": PlanningLearner}
 SHORT = {"forward": "fwd", "backward": "back", "left": "left", "right": "right"}
@@ -127,6 +134,9 @@ class LocomotionLevel(LevelPlugin):
             raise ValueError(f"state_features: expected one of {sorted(STATE_FEATURES)}, got {p['state_features']!r}")
         if p["prune_equivalent"] and p["classifier"] != "ideal":
             raise ValueError("prune_equivalent needs classifier = 'ideal' (it reads positions from the state)")
+        self.mirrors = parse_mirrors(p["symmetry"])
+        if self.mirrors and (p["classifier"] != "ideal" or p["progress_state"] or not p["learn_all_commands"]):
+            raise ValueError("symmetry needs classifier = 'ideal', learn_all_commands = true and no progress_state")
         self.p = p
         lp = dict(p["learner"])
         lp.setdefault("seed", seed)
@@ -198,7 +208,8 @@ class LocomotionLevel(LevelPlugin):
             _, s, u, c = self.prev
             judged, r_g, performed = c, float(inputs.r_g), bool(inputs.performed)
             r_t = wts.total(r_e, r_g, r_s)  # Eq. 1
-            self._pending = (s, u, w, c, r_e, r_s, r_g, performed, tuple(inputs.verdicts))
+            self._pending = (s, u, w, c, r_e, r_s, r_g, performed, tuple(inputs.verdicts),
+                             not sense.get("faults"))
             step = self.steps.feed(inputs.tick, c, r_t, performed)
             if step is not None:
                 rec = self.recent[c]
@@ -221,12 +232,18 @@ class LocomotionLevel(LevelPlugin):
         delay, the same in one process or many.)"""
         if self._pending is None:
             return
-        s, u, w, c, r_e, r_s, r_g, performed, verdicts = self._pending
+        s, u, w, c, r_e, r_s, r_g, performed, verdicts, intact = self._pending
         self._pending = None
         if self.p["learn_all_commands"] and len(verdicts) == len(MODES):
-            extra = {"commanded": c} if isinstance(self.learner, HybridLearner) else {}
-            self.learner.update_shared(s, u, w, r_e, r_s, achieved_by={k: bool(v) for k, v in enumerate(verdicts)},
-                                       **extra)
+            hybrid = isinstance(self.learner, HybridLearner)
+            self.learner.update_shared(s, u, w, r_e, r_s, achieved_by=dict(enumerate(map(bool, verdicts))),
+                                       **({"commanded": c} if hybrid else {}))
+            for m in self.mirrors if intact else ():
+                f = self.p["state_features"]
+                self.learner.update_shared(
+                    mirror_state(s, m, f), mirror_action(u, m), mirror_state(w, m, f), r_e, r_s,
+                    achieved_by=dict(enumerate(mirror_verdicts(verdicts, m))),
+                    **({"commanded": mirror_mode(c, m)} if hybrid else {}))
         else:
             self.learner.update_parts(c, s, u, w, r_e, r_s, r_g, performed)
 

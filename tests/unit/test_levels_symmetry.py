@@ -1,0 +1,110 @@
+"""Mirror symmetries of the quadruped: the pure maps, and that the physics obeys them."""
+import itertools
+
+import numpy as np
+import pytest
+
+from services.abm.actions import decode_action, encode_action
+from services.levels.locomotion import LocomotionLevel
+from services.levels.symmetry import (FEATURE_LAYOUTS, MIRRORS, mirror_action, mirror_mode, mirror_state,
+                                      mirror_verdicts, parse_mirrors)
+from world import Simulation
+from world.scripted_gaits import GAITS
+
+MODES = ("forward", "backward", "left", "right")
+
+
+@pytest.mark.parametrize("m", sorted(MIRRORS))
+def test_each_mirror_is_an_involution(m):
+    for u in range(625):
+        assert mirror_action(mirror_action(u, m), m) == u
+    rng = np.random.default_rng(0)
+    for layout, signed in FEATURE_LAYOUTS.items():
+        n = 1 + max(signed)
+        for _ in range(50):
+            s = tuple(int(x) for x in rng.choice([-1, 0, 1], size=4 * n))
+            assert mirror_state(mirror_state(s, m, layout), m, layout) == s
+    for v in itertools.product([False, True], repeat=4):
+        assert mirror_verdicts(mirror_verdicts(v, m), m) == v
+
+
+def test_lr_then_fb_is_the_half_turn():
+    for u in range(625):
+        assert mirror_action(mirror_action(u, "lr"), "fb") == mirror_action(u, "rot")
+    s = (1, -1, 1, 0, 1, -1, 1, 1, 1, 0, -1, -1)
+    assert mirror_state(mirror_state(s, "lr", "contact"), "fb", "contact") == mirror_state(s, "rot", "contact")
+    assert [mirror_mode(mirror_mode(k, "lr"), "fb") for k in range(4)] == [mirror_mode(k, "rot") for k in range(4)]
+
+
+def test_worked_example():
+    # legs (FR, FL, RL, RR) = (h_ex, hold, v_rt, h_rt): front-back mirror puts RR's
+    # h_rt on FR as h_ex, RL's v_rt on FL, FL's hold on RL, FR's h_ex on RR as h_rt
+    u = encode_action((3, 0, 2, 4))
+    assert decode_action(mirror_action(u, "fb")) == (3, 2, 0, 4)
+    assert decode_action(mirror_action(u, "lr")) == (0, 3, 4, 2)
+    # contact layout per leg (force_v, pos_v, pos_h): fb flips pos_h and permutes
+    s = (1, 1, 1, 0, -1, -1, 1, 1, -1, 1, 1, 1)
+    assert mirror_state(s, "fb", "contact") == (1, 1, -1, 1, 1, 1, 0, -1, 1, 1, 1, -1)
+    assert mirror_verdicts((True, False, False, True), "fb") == (False, True, True, False)
+    assert mirror_verdicts((True, False, False, True), "lr") == (True, False, True, False)
+
+
+def test_scripted_gaits_map_onto_each_other():
+    # the front-back mirror of the forward trot is exactly the backward trot
+    fb = [decode_action(mirror_action(encode_action(a), "fb")) for a in GAITS["forward"]]
+    assert fb == [tuple(a) for a in GAITS["backward"]]
+
+
+def _cycle_motion(sim, actions, n=3):
+    sim.reset()
+    motion = [sim.step({"r0": actions[t % 4]})["r0"]["motion"] for t in range(4 * (n + 1))]
+    return np.asarray(motion[4:]).reshape(-1, 4, 3).sum(axis=1).mean(axis=0)  # after a start-up cycle
+
+
+@pytest.mark.parametrize("gait", MODES)
+@pytest.mark.parametrize("m", sorted(MIRRORS))
+def test_physics_obeys_the_mirrors(gait, m):
+    """The mirrored gait moves the body as the mirror predicts: dx flips with the
+    front-back reflection, the yaw with either reflection alone."""
+    perm, flip, _ = MIRRORS[m]
+    with Simulation() as sim:
+        dx, _, dyaw = _cycle_motion(sim, GAITS[gait])
+        mirrored = [list(decode_action(mirror_action(encode_action(a), m))) for a in GAITS[gait]]
+        mdx, _, mdyaw = _cycle_motion(sim, mirrored)
+    sx = -1.0 if flip else 1.0
+    sy = 1.0 if m == "rot" else -1.0
+    assert mdx == pytest.approx(sx * dx, abs=0.02), (dx, mdx)  # turns drift ~1 cm either way
+    assert mdyaw == pytest.approx(sy * dyaw, abs=0.08), (dyaw, mdyaw)
+
+
+def _sense(pos_h):
+    return {"force_q": [[1, 0]] * 4, "pos_q": [[1, h] for h in pos_h], "force": [[3.0, 0.0]] * 4,
+            "pos": [[0.02, 0.02 * h] for h in pos_h], "work": 0.1, "belly_contact": False,
+            "motion": [0.0, 0.0, 0.0], "faults": []}
+
+
+def test_locomotion_learns_mirror_images_only_while_intact():
+    from dacs_bus.plugin import LevelInputs
+
+    def run(faults):
+        lv = LocomotionLevel({"symmetry": "all", "state_features": "contact", "prune_equivalent": True}, seed=3)
+        for t in range(2):
+            sense = dict(_sense([1, 1, 1, -1]), faults=faults)
+            lv.step(LevelInputs(tick=t, phase=0, sense=sense, command=0, r_g=0.0, performed=True,
+                                verdicts=(True, False, False, False), report_below=None))
+            lv.learn()
+        return lv.learner
+
+    s_fb = mirror_state((1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, -1), "fb", "contact")
+    assert run([]).visits(1, s_fb) > 0           # the mirrored state was learned for backward
+    assert run([[0, "h"]]).visits(1, s_fb) == 0  # not once an actuator has failed
+
+
+def test_parse_mirrors():
+    assert parse_mirrors("none") == ()
+    assert parse_mirrors("all") == ("lr", "fb", "rot")
+    assert parse_mirrors(["fb", "lr", "fb"]) == ("fb", "lr")
+    with pytest.raises(ValueError, match="symmetry"):
+        parse_mirrors("diagonal")
+    with pytest.raises(ValueError, match="symmetry"):
+        LocomotionLevel({"symmetry": "all", "classifier": "art2a"}, seed=0)
