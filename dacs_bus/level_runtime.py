@@ -12,6 +12,14 @@ has stepped); telemetry.
 A ``sense(t)`` resend for a tick already handled is answered by republishing
 the cached outputs, so a restarted neighbour catches up without any level
 handling a tick twice.
+
+The tick runs in Zenoh's receiving thread of the message that completed its
+inputs, under the service lock: the input that arrives last (``cmd(t)`` at
+the bottom, ``sense(t)`` at the top) is stepped on and answered with no
+thread hand-off. The main thread only wakes every 50 ms, for the
+``report_timeout_s`` wait and for shutdown. Which thread steps does not change
+what is stepped: ticks go strictly in order, each with exactly the inputs the
+lockstep names, so traces stay identical to the in-process runner's.
 """
 from __future__ import annotations
 
@@ -21,7 +29,7 @@ import time
 from dataclasses import dataclass, field
 
 from . import keys
-from .codec import Act, Cmd, Report, Sense, Telemetry
+from .codec import Act, Cmd, Report, Sense, Telemetry, encode
 from .config import BusConfig
 from .level_core import LevelCore
 from .lockstep import TickInbox
@@ -59,23 +67,24 @@ class LevelService(Service):
         self.inbox_ticks = TickInbox()
         if self.core.last_tick is not None:
             self.inbox_ticks.done_tick = self.core.last_tick
-        self._lock = threading.Lock()  # plugin state: main thread steps, queries read
+        self._lock = threading.Lock()  # plugin state: the stepping thread writes, policy queries read
         self._last: tuple[int, LevelOutputs] | None = None
         self._waiting_since: float | None = None
 
     def open(self) -> None:
         super().open()
         s = self.spec
-        self.subscribe(keys.sense(s.robot), Sense)
-        if s.above is not None:
-            self.subscribe(keys.cmd(s.robot, s.level), Cmd)
-        if s.below is not None:
-            self.subscribe(keys.report(s.robot, s.below), Report)
         self.k_report = keys.report(s.robot, s.level)
         self.k_down = keys.act(s.robot) if s.below is None else keys.cmd(s.robot, s.below)
         self.k_tel = keys.telemetry(s.robot, s.level)
-        for k in (self.k_report, self.k_down):
-            self.publisher(k)
+        self.pub_down = self.publisher(self.k_down)
+        self.pub_report = self.publisher(self.k_report)
+        self.pub_tel = self.publisher(self.k_tel, control=False)
+        self.subscribe(keys.sense(s.robot), Sense, handler=self._on_message)
+        if s.above is not None:
+            self.subscribe(keys.cmd(s.robot, s.level), Cmd, handler=self._on_message)
+        if s.below is not None:
+            self.subscribe(keys.report(s.robot, s.below), Report, handler=self._on_message)
         self.queryable(keys.policy(s.robot, s.level), self._policy)
         self.declare_alive(keys.alive(s.robot, s.level))
 
@@ -83,12 +92,26 @@ class LevelService(Service):
         with self._lock:
             return self.plugin.policy(params)
 
+    def _on_message(self, _key: str, msg) -> None:
+        """In Zenoh's receiving thread: file the message, step every tick now complete."""
+        with self.lock:
+            if self.stopping.is_set():
+                return
+            try:
+                self._route(msg)
+                while self._try_step():
+                    pass
+            except Exception as e:  # not the plugin's rejection (handled in _try_step): a real failure
+                self.fail(e)
+
     def main(self) -> int:
-        while not self.stopping.is_set():
-            item = self.poll(0.05)
-            if item is not None:
-                self._route(item[1])
-            self._try_step()
+        while not self.stopping.wait(0.05):
+            with self.lock:  # the report_timeout_s wait, and anything a handler left
+                if self.stopping.is_set():
+                    break
+                while self._try_step():
+                    pass
+        self.check_failure()
         return 0
 
     def _route(self, msg) -> None:
@@ -107,13 +130,14 @@ class LevelService(Service):
         ticks = [t for t in self.inbox_ticks.ticks("sense") if t > self.inbox_ticks.done_tick]
         return ticks[0] if ticks else None
 
-    def _try_step(self) -> None:
+    def _try_step(self) -> bool:
+        """Step tick ``t`` if its inputs are in; return whether it did (call with the lock)."""
         t = self._next_tick()
         if t is None:
-            return
+            return False
         s, box = self.spec, self.inbox_ticks
         if s.above is not None and not box.has("cmd", t):
-            return
+            return False
         report = None
         if s.below is not None and t > 0:
             rep = box.get("report", t - 1)
@@ -121,7 +145,7 @@ class LevelService(Service):
                 now = time.monotonic()
                 self._waiting_since = self._waiting_since or now
                 if now - self._waiting_since < s.report_timeout_s:
-                    return
+                    return False
                 log.warning("%s: no report(%d) from %s after %.1fs; going on without", self.name, t - 1,
                             s.below, s.report_timeout_s)
             else:
@@ -146,27 +170,30 @@ class LevelService(Service):
             box.finish(t)
             self._last = (t, out)
             self._publish(t, out)
-            return
+            return True
         box.finish(t)
         self.health.ticks += 1
         self._last = (t, out)
         self._publish(t, out)
         with self._lock:
             self.core.finish(inputs)
+        return True
 
     def _publish(self, t: int, out: LevelOutputs) -> None:
         s = self.spec
         # the action first: it is what the world (or the level below) is waiting for
         if s.below is None:
-            self.publish(self.k_down, Act(tick=t, robot=s.robot, action=[int(a) for a in out.action]))
+            self.pub_down.put(encode(Act(tick=t, robot=s.robot, action=[int(a) for a in out.action])))
         else:
-            self.publish(self.k_down, Cmd(tick=t, command=int(out.action), r_g=float(out.r_g_below),
-                                          performed=bool(out.performed_below),
-                                          verdicts=[bool(v) for v in out.verdicts_below]))
-        self.publish(self.k_report, Report(tick=t, cost=float(out.report)))
+            self.pub_down.put(encode(Cmd(tick=t, command=int(out.action), r_g=float(out.r_g_below),
+                                         performed=bool(out.performed_below),
+                                         verdicts=[bool(v) for v in out.verdicts_below])))
+        self.pub_report.put(encode(Report(tick=t, cost=float(out.report))))
         if out.telemetry:
-            self.publish(self.k_tel, Telemetry(tick=t, data=out.telemetry), control=False)
+            self.pub_tel.put(encode(Telemetry(tick=t, data=out.telemetry)))
 
     def on_stop(self) -> None:
-        with self._lock:
-            self.core.close()
+        with self.lock:  # waits for a tick being stepped in Zenoh's thread; none starts after
+            self.stopping.set()
+            with self._lock:
+                self.core.close()

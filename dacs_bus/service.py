@@ -1,10 +1,17 @@
 """Service lifecycle: session, typed subscriptions, liveliness, health, clean close.
 
-A :class:`Service` owns one Zenoh session. Subscriptions decode in Zenoh's
-callback thread (microseconds) and hand typed messages to the service's main
-thread through one queue, so a slow service never stalls the session's
-receive path. A payload that fails to decode is rejected: counted per key,
-logged (rate-limited), dropped; nothing ever raises into Zenoh's threads.
+A :class:`Service` owns one Zenoh session. Control subscriptions run their
+callback directly in Zenoh's receiving thread (``Callback(indirect=False)``):
+no hand-off to a helper thread, no queue, no second wake-up. Each wake-up
+costs 0.1-0.5 ms on a loaded 2-core machine, and a lockstep tick crosses
+three or four hops, so this is where most of the bus's time went.
+:meth:`subscribe` either queues typed messages to :attr:`inbox` for the
+main thread, or (``handler=``) calls a handler in the receiving thread; the
+lockstep services use the latter and do a whole tick's work there, under
+:attr:`lock`, keeping the main thread for timers, resends and shutdown.
+
+A payload that fails to decode is rejected: counted per key, logged
+(rate-limited), dropped; nothing ever raises into Zenoh's threads.
 
 SIGTERM/SIGINT set :attr:`stopping`; the main loop sees it within one
 ``poll`` timeout and :meth:`close` undeclares everything and closes the
@@ -87,6 +94,10 @@ class Service:
         self.state = "starting"
         self.inbox: "queue.SimpleQueue[tuple[str, Message]]" = queue.SimpleQueue()
         self.stopping = threading.Event()
+        # the lockstep state of a service whose handlers run in Zenoh's threads; never held
+        # while calling close()/undeclare() (those wait for running callbacks)
+        self.lock = threading.RLock()
+        self.failure: BaseException | None = None  # an unexpected error in a handler: the service fails
         self._rlog = RateLimitedLog(log)
         self._declared: list = []
         self._publishers: dict[str, zenoh.Publisher] = {}
@@ -149,29 +160,44 @@ class Service:
     # --- declarations ----------------------------------------------------
     def subscribe(self, key: str, expect: type[Message] | None = None,
                   handler: Callable[[str, Message], None] | None = None) -> None:
-        """Decode messages on ``key``; queue them to :attr:`inbox` (or call ``handler``
-        in Zenoh's thread, for handlers that only store and return)."""
+        """Decode messages on ``key`` in Zenoh's receiving thread; queue them to
+        :attr:`inbox`, or call ``handler(key, msg)`` right there (see :meth:`fail`
+        for what a handler should do with an unexpected error)."""
+        inbox_put = self.inbox.put
+        count = self.health.count
 
         def cb(sample: zenoh.Sample) -> None:
-            k = str(sample.key_expr)
             try:
+                k = str(sample.key_expr)
                 msg = decode(sample.payload.to_bytes(), expect)
             except CodecError as e:
-                self.reject(k, str(e))
+                self.reject(str(sample.key_expr), str(e))
                 return
             except Exception as e:  # never raise into Zenoh's thread
-                self.reject(k, f"{type(e).__name__}: {e}")
+                self.reject(str(sample.key_expr), f"{type(e).__name__}: {e}")
                 return
-            self.health.count(k)
+            count(k)
             if handler is None:
-                self.inbox.put((k, msg))
-            else:
-                try:
-                    handler(k, msg)
-                except Exception as e:
-                    self.reject(k, f"handler: {type(e).__name__}: {e}")
+                inbox_put((k, msg))
+                return
+            try:
+                handler(k, msg)
+            except Exception as e:
+                self.reject(k, f"handler: {type(e).__name__}: {e}")
 
-        self._declared.append(self.session.declare_subscriber(key, cb))
+        self._declared.append(self.session.declare_subscriber(key, zenoh.handlers.Callback(cb, indirect=False)))
+
+    def fail(self, e: BaseException) -> None:
+        """From a handler in Zenoh's thread: an unexpected error ends the service
+        (the main thread raises it) instead of vanishing in a callback."""
+        log.error("%s: failed in a message handler: %s: %s", self.name, type(e).__name__, e, exc_info=e)
+        if self.failure is None:
+            self.failure = e
+        self.stopping.set()
+
+    def check_failure(self) -> None:
+        if self.failure is not None:
+            raise RuntimeError(f"{self.name}: a message handler failed") from self.failure
 
     def reject(self, key: str, why: str) -> None:
         self.health.count(key, rejected=True)

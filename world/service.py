@@ -8,11 +8,16 @@ this way); step. A robot whose controller is gone holds still while the others
 go on; with no controller alive at all the clock waits. An invalid action is
 rejected and counted, and that robot holds for the tick. Faults come from the
 phase schedule (applied at a phase's first tick) or from ``fault`` messages.
+
+Ticks are stepped in Zenoh's receiving thread of the message that completes
+them (see :class:`WorldService`); the order of ticks and their inputs is the
+lockstep's, whichever thread steps.
 """
 from __future__ import annotations
 
 import json
 import logging
+import threading
 import time
 from pathlib import Path
 from dataclasses import dataclass, field
@@ -68,6 +73,12 @@ def validate_action(action: list, robot: str) -> None:
 
 
 class WorldService(Service):
+    """The clock. Tick ``t`` is stepped in Zenoh's receiving thread of the act that
+    completes it (or of the liveliness change that does), under the service lock,
+    and ``sense(t+1)`` goes out from there too: no hand-off to the main thread
+    between the last ``act(t)`` and the physics. The main thread starts the clock,
+    resends ``sense(t)`` every ``resend_s`` while a robot is missing, and stops it."""
+
     def __init__(self, spec: WorldServiceSpec, bus: BusConfig, sim: Simulation | None = None):
         super().__init__(spec.name, bus, level="world")
         self.spec = spec
@@ -80,6 +91,12 @@ class WorldService(Service):
         self.pending_faults: list[Fault] = []
         self.pending_resets: set[str] = set()
         self.tick = 0
+        self.acts: dict[str, list] | None = None  # the acts of tick `tick`; None while the clock is stopped
+        self.finished = threading.Event()
+        self._readings: dict = {}
+        self._phase = 0
+        self._last_phase = -1
+        self._sent = 0.0
 
     def controller_key(self, robot: str) -> str:
         return keys.alive(robot, self.spec.controllers.get(robot, "locomotion"))
@@ -87,36 +104,49 @@ class WorldService(Service):
     def open(self) -> None:
         super().open()
         for r in self.spec.robots:
-            self.subscribe(keys.act(r), Act)
-            self.subscribe(keys.fault(r), Fault)
-            self.subscribe(keys.reset(r), Reset)
             self.publisher(keys.sense(r))
+            self.subscribe(keys.act(r), Act, handler=self._on_message)
+            self.subscribe(keys.fault(r), Fault, handler=self._on_message)
+            self.subscribe(keys.reset(r), Reset, handler=self._on_message)
         self.watch_alive(keys.ALL_ALIVE, self._on_alive)
         self.declare_alive(keys.world_alive(self.spec.name))
 
     def _on_alive(self, key: str, alive: bool) -> None:
-        (self.alive_keys.add if alive else self.alive_keys.discard)(key)
-        for r in self.spec.robots:
-            if key == self.controller_key(r):
-                (self.alive_controllers.add if alive else self.alive_controllers.discard)(r)
+        with self.lock:
+            (self.alive_keys.add if alive else self.alive_keys.discard)(key)
+            for r in self.spec.robots:
+                if key == self.controller_key(r):
+                    (self.alive_controllers.add if alive else self.alive_controllers.discard)(r)
+            if not alive and not self.stopping.is_set():
+                self._advance()  # the tick may have been waiting only for the one that died
 
     def _await_start(self) -> bool:
         need = set(self.spec.await_alive)
         deadline = Deadline(self.spec.start_timeout_s)
         while not self.stopping.is_set():
-            if need <= self.alive_keys and self.alive_controllers:
-                return True
+            with self.lock:
+                if need <= self.alive_keys and self.alive_controllers:
+                    return True
             if deadline.expired():
                 log.error("%s: services not alive after %.0fs: %s", self.name, self.spec.start_timeout_s,
                           sorted(need - self.alive_keys))
                 return False
-            self._handle(self.poll(0.05), None)
+            self.stopping.wait(0.05)
         return False
 
-    def _handle(self, item, acts: dict | None) -> None:
-        if item is None:
-            return
-        key, msg = item
+    def _on_message(self, key: str, msg) -> None:
+        """In Zenoh's receiving thread: file the message; step if the tick is complete."""
+        with self.lock:
+            if self.stopping.is_set():
+                return
+            try:
+                self._handle(key, msg)
+                self._advance()
+            except Exception as e:
+                self.fail(e)
+
+    def _handle(self, key: str, msg) -> None:
+        acts = self.acts
         if isinstance(msg, Act):
             if acts is None or msg.tick != self.tick:
                 return  # stale or early: the lockstep resends what is needed
@@ -133,6 +163,15 @@ class WorldService(Service):
         elif isinstance(msg, Reset):
             self.pending_resets.add(keys.parse(key).robot)
 
+    def _missing(self) -> list[str]:
+        return [r for r in self.spec.robots if r not in self.acts and r in self.alive_controllers]
+
+    def _advance(self) -> None:
+        """Step once every robot whose controller is alive has acted (call with the lock).
+        With no controller alive and no act in, the clock waits."""
+        while self.acts is not None and not self._missing() and (self.acts or self.alive_controllers):
+            self._step()
+
     def _publish_sense(self, robot: str, phase: int, readings: dict, resend: bool = False) -> None:
         self.publish(keys.sense(robot), Sense(tick=self.tick, robot=robot, phase=phase, readings=readings,
                                               resend=resend))
@@ -147,42 +186,62 @@ class WorldService(Service):
             self.sim.reset(robot)
         self.pending_resets.clear()
 
+    def _begin_tick(self) -> None:
+        """The phase's faults at its first tick, then ``sense(tick)`` for every robot."""
+        spec = self.spec
+        phase, p = spec.phase_at(self.tick)
+        if phase != self._last_phase:
+            for f in p.faults:
+                self.sim.set_fault(f["robot"], f["leg"], f["direction"], f["disabled"])
+                log.info("%s: phase %s from tick %d: fault %s", self.name, p.name, self.tick, f)
+            self._last_phase = phase
+        self._phase = phase
+        self.acts = {}
+        for r in spec.robots:
+            self._publish_sense(r, phase, self._readings[r])
+        self._sent = time.monotonic()
+
+    def _step(self) -> None:
+        acts, self.acts = self.acts, None
+        self._apply_pending()  # faults / resets that came in meanwhile
+        self._readings = self.sim.step(acts)
+        self.tick += 1
+        self.health.ticks = self.tick
+        if self.tick >= self.spec.ticks:
+            self.finished.set()
+        else:
+            self._begin_tick()
+
+    def _resend(self) -> None:
+        """While a robot is missing: ``sense(tick)`` again every ``resend_s`` (call with the lock)."""
+        if self.acts is None or time.monotonic() - self._sent <= self.spec.resend_s:
+            return
+        for r in self._missing() or self.spec.robots:
+            self._publish_sense(r, self._phase, self._readings[r], resend=True)
+        self._sent = time.monotonic()
+
     def main(self) -> int:
         if not self._await_start():
+            self.check_failure()
             return 0 if self.stopping.is_set() else 2
         spec = self.spec
-        readings = {r: self.sim.readings(r) for r in spec.robots}
-        last_phase = -1
         t_start = time.monotonic()
-        while self.tick < spec.ticks and not self.stopping.is_set():
-            phase, p = spec.phase_at(self.tick)
-            if phase != last_phase:
-                for f in p.faults:
-                    self.sim.set_fault(f["robot"], f["leg"], f["direction"], f["disabled"])
-                    log.info("%s: phase %s from tick %d: fault %s", self.name, p.name, self.tick, f)
-                last_phase = phase
-            for r in spec.robots:
-                self._publish_sense(r, phase, readings[r])
-            acts: dict[str, list] = {}
-            sent = time.monotonic()
-            while not self.stopping.is_set():
-                missing = [r for r in spec.robots if r not in acts and r in self.alive_controllers]
-                if not missing and (acts or self.alive_controllers):
+        with self.lock:
+            self._readings = {r: self.sim.readings(r) for r in spec.robots}
+            if spec.ticks > 0:
+                self._begin_tick()
+            else:
+                self.finished.set()
+        while not self.stopping.is_set() and not self.finished.wait(0.02):
+            with self.lock:
+                if self.stopping.is_set():
                     break
-                self._handle(self.poll(0.02), acts)
-                if time.monotonic() - sent > spec.resend_s:
-                    for r in missing or spec.robots:
-                        self._publish_sense(r, phase, readings[r], resend=True)
-                    sent = time.monotonic()
-            if self.stopping.is_set():
-                break
-            while (item := self.poll(0)) is not None:  # faults / resets that came in meanwhile
-                self._handle(item, None)
-            self._apply_pending()
-            readings = self.sim.step(acts)
-            self.tick += 1
-            self.health.ticks = self.tick
+                self._advance()  # e.g. a controller that was alive is gone
+                self._resend()
+        with self.lock:
+            self.acts = None  # the clock stops: no handler steps after this
         wall = time.monotonic() - t_start
+        self.check_failure()
         if spec.out_dir:
             stats = {"ticks": self.tick, "lockstep_wall_s": round(wall, 3),
                      "ticks_per_s": round(self.tick / wall, 1) if wall > 0 else None,
@@ -195,4 +254,7 @@ class WorldService(Service):
         return 0
 
     def on_stop(self) -> None:
-        self.sim.close()
+        with self.lock:  # waits for a tick being stepped in Zenoh's thread; none starts after
+            self.stopping.set()
+            self.acts = None
+            self.sim.close()
