@@ -7,6 +7,11 @@ plugin. *raw*: the same exchange (the same msgpack messages, packed and unpacked
 validation) between two hand-written zenoh-python sessions, the echo
 publishing from a worker thread fed by the subscriber callback (the shape any
 service must have so as not to stall Zenoh's receive thread). Both through the same router, peers linking directly.
+
+Both pairs are up at once and their round trips alternate (raw, dacs, dacs,
+raw, ...), so the two samples see the same load: on a shared 2-core machine
+the load changes within seconds, and two back-to-back phases gave ratios from
+0.6 to 5 for the same code.
 """
 from __future__ import annotations
 
@@ -66,71 +71,93 @@ def _wait_token(session: zenoh.Session, key: str, timeout: float = 30.0) -> None
     raise RuntimeError(f"benchmark peer {key} did not come up")
 
 
-def _bench_dacs(port: int, n: int, warmup: int) -> list[float]:
-    bus = BusConfig(mode="peer", connect=[f"tcp/127.0.0.1:{port}"])
-    spec = {"kind": "level", "name": "bench.ctl", "bus": bus.to_dict(), "log_level": "WARNING",
-            "level": {"robot": "bench", "level": "ctl", "plugin": "scripted", "params": {}, "seed": 0}}
-    child = subprocess.Popen([sys.executable, "-m", "deploy.launch", json.dumps(spec)])
-    svc = Service("bench.world", bus)
-    try:
-        svc.open()
-        svc.subscribe(keys.act("bench"), Act)
-        pub = svc.publisher(keys.sense("bench"))
-        _wait_token(svc.session, keys.alive("bench", "ctl"))
-        times = []
-        for t in range(n + warmup):
-            t0 = time.perf_counter()
-            pub.put(encode(Sense(tick=t, robot="bench", phase=0, readings=READINGS)))
-            while True:
-                item = svc.inbox.get(timeout=5.0)
-                if item[1].tick == t:
-                    break
-            if t >= warmup:
-                times.append((time.perf_counter() - t0) * 1e6)
-        return times
-    finally:
-        svc.close()
-        child.terminate()
-        child.wait(timeout=10)
+class _Dacs:
+    """This process as a world-like Service; the other a LevelService (scripted)."""
+
+    def __init__(self, port: int):
+        bus = BusConfig(mode="peer", connect=[f"tcp/127.0.0.1:{port}"])
+        spec = {"kind": "level", "name": "bench.ctl", "bus": bus.to_dict(), "log_level": "WARNING",
+                "level": {"robot": "bench", "level": "ctl", "plugin": "scripted", "params": {}, "seed": 0}}
+        self.child = subprocess.Popen([sys.executable, "-m", "deploy.launch", json.dumps(spec)])
+        self.svc = Service("bench.world", bus)
+        self.svc.open()
+        self.svc.subscribe(keys.act("bench"), Act)
+        self.pub = self.svc.publisher(keys.sense("bench"))
+
+    def ready(self) -> None:
+        _wait_token(self.svc.session, keys.alive("bench", "ctl"))
+
+    def round_trip(self, t: int) -> float:
+        t0 = time.perf_counter()
+        self.pub.put(encode(Sense(tick=t, robot="bench", phase=0, readings=READINGS)))
+        while True:
+            item = self.svc.inbox.get(timeout=5.0)
+            if item[1].tick == t:
+                break
+        return (time.perf_counter() - t0) * 1e6
+
+    def close(self) -> None:
+        self.svc.close()
+        self.child.terminate()
+        self.child.wait(timeout=10)
 
 
-def _bench_raw(port: int, n: int, warmup: int) -> list[float]:
-    bus = BusConfig(mode="peer", connect=[f"tcp/127.0.0.1:{port}"])
-    conf = {"mode": "peer", "scouting/multicast/enabled": False, "connect/endpoints": bus.connect,
-            "listen/endpoints": bus.listen}
-    child = subprocess.Popen([sys.executable, "-c", RAW_ECHO, json.dumps(conf)])
-    s = zenoh.open(bus.to_zenoh())
-    try:
-        q: queue.SimpleQueue = queue.SimpleQueue()
-        sub = s.declare_subscriber("bench/raw/act", lambda smp: q.put(smp.payload.to_bytes()))
-        pub = s.declare_publisher("bench/raw/sense", congestion_control=zenoh.CongestionControl.BLOCK, express=True)
-        _wait_token(s, "bench/raw/alive")
-        times = []
-        for t in range(n + warmup):
-            t0 = time.perf_counter()
-            pub.put(msgpack.packb({"v": 1, "t": "sense", "tick": t, "robot": "bench", "phase": 0,
-                                   "readings": READINGS}))
-            msgpack.unpackb(q.get(timeout=5.0))
-            if t >= warmup:
-                times.append((time.perf_counter() - t0) * 1e6)
-        pub.put(b"stop")
-        sub.undeclare()
-        return times
-    finally:
-        s.close()
+class _Raw:
+    """Two hand-written zenoh-python sessions with zenoh's default transport."""
+
+    def __init__(self, port: int):
+        bus = BusConfig(mode="peer", connect=[f"tcp/127.0.0.1:{port}"])
+        conf = {"mode": "peer", "scouting/multicast/enabled": False, "connect/endpoints": bus.connect,
+                "listen/endpoints": bus.listen}
+        self.child = subprocess.Popen([sys.executable, "-c", RAW_ECHO, json.dumps(conf)])
+        self.s = zenoh.open(bus.to_zenoh())
+        self.q: queue.SimpleQueue = queue.SimpleQueue()
+        self.sub = self.s.declare_subscriber("bench/raw/act", lambda smp: self.q.put(smp.payload.to_bytes()))
+        self.pub = self.s.declare_publisher("bench/raw/sense", congestion_control=zenoh.CongestionControl.BLOCK,
+                                            express=True)
+
+    def ready(self) -> None:
+        _wait_token(self.s, "bench/raw/alive")
+
+    def round_trip(self, t: int) -> float:
+        t0 = time.perf_counter()
+        self.pub.put(msgpack.packb({"v": 1, "t": "sense", "tick": t, "robot": "bench", "phase": 0,
+                                    "readings": READINGS}))
+        msgpack.unpackb(self.q.get(timeout=5.0))
+        return (time.perf_counter() - t0) * 1e6
+
+    def close(self) -> None:
         try:
-            child.wait(timeout=5)
-        except subprocess.TimeoutExpired:
-            child.kill()
+            self.pub.put(b"stop")
+            self.sub.undeclare()
+        finally:
+            self.s.close()
+            try:
+                self.child.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                self.child.kill()
+                self.child.wait()
 
 
 def bench_bus(n: int = 2000, warmup: int = 200) -> dict:
     port = free_port()
     router = zenoh.open(router_config(port).to_zenoh())
+    pairs = []
     try:
-        raw = _bench_raw(port, n, warmup)
-        dacs = _bench_dacs(port, n, warmup)
+        pairs = [_Raw(port), _Dacs(port)]
+        for p in pairs:
+            p.ready()
+        times: tuple[list, list] = ([], [])
+        for t in range(n + warmup):
+            order = (0, 1) if t % 2 == 0 else (1, 0)  # neither always goes first
+            for i in order:
+                us = pairs[i].round_trip(t)
+                if t >= warmup:
+                    times[i].append(us)
+        raw, dacs = times
     finally:
+        for p in pairs:
+            p.close()
         router.close()
     d50, d99 = _percentiles(dacs)
     r50, r99 = _percentiles(raw)
