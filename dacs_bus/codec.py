@@ -65,32 +65,47 @@ def _int_list(v: Any, name: str) -> list[int]:
 
 
 _ATOMS = (int, str, bool, type(None))
+_isfinite = math.isfinite
 
 
 def _ok(v: Any, depth: int = 0) -> bool:
-    """Fast check (no copy, no names): runs on every ``sense`` of every tick."""
+    """Fast check (no copy, no names): runs on every ``sense`` of every tick.
+    A list nested in a list or map (the bulk of a sense: per-leg pairs) is
+    checked in the same frame, without a call per inner list."""
     t = type(v)
     if t is float:
-        return math.isfinite(v)
+        return _isfinite(v)
     if t in _ATOMS:
         return True
     if depth > 8:
         return False
     if t is list:
-        for x in v:
-            tx = type(x)
-            if tx is float:
-                if not math.isfinite(x):
+        items = v
+    elif t is dict:
+        for k in v:
+            if type(k) is not str:
+                return False
+        items = v.values()
+    else:
+        return False
+    for x in items:
+        tx = type(x)
+        if tx is float:
+            if not _isfinite(x):
+                return False
+        elif tx in _ATOMS:
+            continue
+        elif tx is list and depth < 8:
+            for y in x:
+                ty = type(y)
+                if ty is float:
+                    if not _isfinite(y):
+                        return False
+                elif ty not in _ATOMS and not _ok(y, depth + 2):
                     return False
-            elif tx not in _ATOMS and not _ok(x, depth + 1):
-                return False
-        return True
-    if t is dict:
-        for k, x in v.items():
-            if type(k) is not str or not _ok(x, depth + 1):
-                return False
-        return True
-    return False
+        elif not _ok(x, depth + 1):
+            return False
+    return True
 
 
 def _why(v: Any, name: str, depth: int = 0) -> str | None:
@@ -257,10 +272,22 @@ class Done(Message):
 
 
 def encode(msg: Message) -> bytes:
-    body = {"v": SCHEMA_VERSION, "t": msg.TYPE}
-    for name, _check, _required in _plan(type(msg))[0]:
+    cls = type(msg)
+    names = _NAMES.get(cls) or _names(cls)
+    body = {"v": SCHEMA_VERSION, "t": cls.TYPE}
+    for name in names:
         body[name] = getattr(msg, name)
-    return msgpack.packb(body, use_bin_type=True)
+    return _packb(body, use_bin_type=True)
+
+
+_NAMES: dict[type, tuple[str, ...]] = {}
+_PLANS: dict[type, tuple[tuple, frozenset]] = {}
+_packb, _unpackb = msgpack.packb, msgpack.unpackb
+
+
+def _names(cls: type[Message]) -> tuple[str, ...]:
+    _NAMES[cls] = names = tuple(p[0] for p in _plan(cls)[0])
+    return names
 
 
 @functools.cache
@@ -268,31 +295,34 @@ def _plan(cls: type[Message]) -> tuple[tuple, frozenset]:
     """Per message type: (field, validator, required) and the allowed keys."""
     plan = tuple((f.name, _VALIDATORS[cls.SPEC[f.name]], f.default is _MISSING and f.default_factory is _MISSING)
                  for f in fields(cls))
-    return plan, frozenset({"v", "t"} | {p[0] for p in plan})
+    _PLANS[cls] = res = (plan, frozenset({"v", "t"} | {p[0] for p in plan}))
+    return res
 
 
 def decode(data: bytes | bytearray | memoryview, expect: type[Message] | None = None) -> Message:
     """Decode and validate; raise :class:`CodecError` on anything malformed."""
-    if not isinstance(data, (bytes, bytearray, memoryview)):
-        raise CodecError(f"payload must be bytes, got {type(data).__name__}")
+    if type(data) is not bytes:
+        if not isinstance(data, (bytes, bytearray, memoryview)):
+            raise CodecError(f"payload must be bytes, got {type(data).__name__}")
+        data = bytes(data)
     if len(data) > MAX_PAYLOAD:
         raise CodecError(f"payload of {len(data)} bytes exceeds {MAX_PAYLOAD}")
     try:
-        body = msgpack.unpackb(bytes(data), raw=False, strict_map_key=True)
+        body = _unpackb(data, raw=False, strict_map_key=True)
     except Exception as e:  # msgpack raises a zoo of exception types
         raise CodecError(f"not msgpack: {type(e).__name__}: {e}") from None
-    if not isinstance(body, dict):
+    if type(body) is not dict:
         raise CodecError(f"message must be a map, got {type(body).__name__}")
     v = body.get("v")
     if v != SCHEMA_VERSION:
         raise CodecError(f"schema version {v!r} not supported (expected {SCHEMA_VERSION})")
     t = body.get("t")
-    cls = _REGISTRY.get(t) if isinstance(t, str) else None
+    cls = _REGISTRY.get(t) if type(t) is str else None
     if cls is None:
         raise CodecError(f"unknown message type {t!r}")
     if expect is not None and cls is not expect:
         raise CodecError(f"expected a {expect.TYPE!r} message, got {t!r}")
-    plan, allowed = _plan(cls)
+    plan, allowed = _PLANS.get(cls) or _plan(cls)
     kwargs = {}
     for name, check, required in plan:
         if name in body:
@@ -307,4 +337,3 @@ def decode(data: bytes | bytearray | memoryview, expect: type[Message] | None = 
         raise
     except Exception as e:
         raise CodecError(f"{t}: {e}") from None
-
