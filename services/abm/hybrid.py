@@ -338,6 +338,15 @@ class HybridLearner:
             self._replay()
         return errors
 
+    def readapt(self) -> None:
+        """Restart the schedules, keep the evaluations: every pair's step size is
+        back to ``eta`` (``k_su = 0``) and every state's exploration index to 0,
+        so a changed body (a failed actuator) is relearned at the full rate,
+        starting from what was learned before."""
+        for t in self._tables.values():
+            t.kj[:] = 0
+            t.visits[:] = 0
+
     # ---- introspection -------------------------------------------------
     def commands(self) -> list:
         return list(self._tables)

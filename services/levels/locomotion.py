@@ -39,6 +39,10 @@
   (:mod:`services.levels.symmetry`) while the world reports no failed
   actuator (a crippled body is not symmetric); needs ``learn_all_commands``
   and the ideal classifier.
+* ``readapt_on_fault``: when the world's ``faults`` reading changes, restart
+  the learner's step-size and exploration schedules
+  (:meth:`services.abm.hybrid.HybridLearner.readapt`), keeping its
+  evaluations.
 * Report up: this tick's cost ``a_e r_e + a_s r_s`` (the level above's r_e).
 """
 from __future__ import annotations
@@ -73,6 +77,7 @@ DEFAULTS = {
     "learner_kind": "hybrid",
     "progress_state": False,
     "symmetry": "none",
+    "readapt_on_fault": False,
 }
 LEARNERS = {"td": TDLearner, "hybrid": HybridLearner, "plan": PlanningLearner}
 SHORT = {"forward": "fwd", "backward": "back", "left": "left", "right": "right"}
@@ -137,7 +142,10 @@ class LocomotionLevel(LevelPlugin):
         self.mirrors = parse_mirrors(p["symmetry"])
         if self.mirrors and (p["classifier"] != "ideal" or p["progress_state"] or not p["learn_all_commands"]):
             raise ValueError("symmetry needs classifier = 'ideal', learn_all_commands = true and no progress_state")
+        if p["readapt_on_fault"] and p["learner_kind"] == "td":
+            raise ValueError("readapt_on_fault needs learner_kind 'hybrid' or 'plan'")
         self.p = p
+        self.faults: list = []  # the last faults reading (readapt_on_fault)
         lp = dict(p["learner"])
         lp.setdefault("seed", seed)
         allowed = effective_actions if p["prune_equivalent"] else None
@@ -200,6 +208,11 @@ class LocomotionLevel(LevelPlugin):
         if self.p["progress_state"]:
             self._track_progress(sense, tuple(inputs.verdicts),
                                  0 if inputs.command is None else int(inputs.command))
+        faults = [list(f) for f in sense.get("faults", [])]
+        if faults != self.faults:
+            if self.p["readapt_on_fault"]:
+                self.learner.readapt()
+            self.faults = faults
         w = self.classify(sense)
         r_e, r_s = self.reinforcement(sense)
         wts = self.learner.weights
@@ -257,7 +270,8 @@ class LocomotionLevel(LevelPlugin):
             t, s, u, c = self.prev
             prev = [t, list(s) if isinstance(s, tuple) else s, u, c]
         return {"learner": self.learner.state_dict(), "classifier": self.classifier.state_dict(),
-                "prev": prev, "steps": self.steps.state_dict(), "recent": {str(k): v for k, v in self.recent.items()}}
+                "prev": prev, "steps": self.steps.state_dict(), "recent": {str(k): v for k, v in self.recent.items()},
+                "faults": self.faults}
 
     def load_state_dict(self, state: dict) -> None:
         self.learner.load_state_dict(state["learner"])
@@ -269,6 +283,7 @@ class LocomotionLevel(LevelPlugin):
         self.prev = prev
         self.steps.load_state_dict(state["steps"])
         self.recent = {int(k): list(v) for k, v in state["recent"].items()}
+        self.faults = [list(f) for f in state.get("faults", [])]
 
     def policy(self, query: dict) -> dict:
         """Evaluations and greedy actions: one state (``state=i,j,...``) or all visited."""

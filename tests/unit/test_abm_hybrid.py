@@ -98,3 +98,16 @@ def test_untried_floor_and_bonus():
     q = L.evaluations(0, (0,))
     assert q[8] == pytest.approx(-3.0)              # untried: max(F, floor)
     assert q[7] < -3.0                               # tried: its joint value
+
+
+def test_readapt_restarts_schedules_keeps_evaluations():
+    L = HybridLearner(eta=1.0, eta_power=1.0, eta_min=0.0, q_init=-8.0, seed=0)
+    for r in (-1.0, -3.0, -2.0):
+        L.update_parts(0, (0,), 7, (1,), r, 0.0, 0.0, True)
+    before = L.evaluations(0, (0,)).copy()
+    assert L.tried(0, (0,))[7] == 3 and L.visits(0, (0,)) == 3
+    L.readapt()
+    assert (L.evaluations(0, (0,)) == before).all()
+    assert L.tried(0, (0,))[7] == 0 and L.visits(0, (0,)) == 0
+    L.update_parts(0, (0,), 7, (1,), -6.0, 0.0, 0.0, True)   # full step again: eta / (1 + 0)
+    assert L.evaluations(0, (0,))[7] == pytest.approx(-6.0)

@@ -108,3 +108,22 @@ def test_parse_mirrors():
         parse_mirrors("diagonal")
     with pytest.raises(ValueError, match="symmetry"):
         LocomotionLevel({"symmetry": "all", "classifier": "art2a"}, seed=0)
+
+
+def test_readapt_on_fault_once_per_change_and_resumes():
+    from dacs_bus.plugin import LevelInputs
+
+    lv = LocomotionLevel({"readapt_on_fault": True, "state_features": "posture"}, seed=1)
+    calls = []
+    real = lv.learner.readapt
+    lv.learner.readapt = lambda: (calls.append(1), real())
+    for t, faults in enumerate([[], [], [[0, "h"]], [[0, "h"]], []]):
+        lv.step(LevelInputs(tick=t, phase=0, sense=dict(_sense([1, 1, 1, -1]), faults=faults), command=0,
+                            r_g=-1.0, performed=False, verdicts=(False,) * 4, report_below=None))
+        lv.learn()
+        if t == 3:
+            saved = lv.state_dict()
+    assert len(calls) == 2                       # the failure, then the repair
+    again = LocomotionLevel({"readapt_on_fault": True, "state_features": "posture"}, seed=1)
+    again.load_state_dict(saved)
+    assert again.faults == [[0, "h"]]            # a resumed level does not readapt again
