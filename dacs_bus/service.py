@@ -35,6 +35,7 @@ import zenoh
 from . import keys
 from .codec import CodecError, Message, decode, encode
 from .config import BusConfig
+from .sched import short_slice
 
 log = logging.getLogger("dacs")
 
@@ -105,6 +106,7 @@ class Service:
 
     # --- lifecycle -------------------------------------------------------
     def open(self) -> None:
+        short_slice()  # threads started from here on inherit it
         self.session = zenoh.open(self.bus.to_zenoh())
         self.queryable(keys.health(self.name), lambda _params: self.health_report())
 
@@ -240,6 +242,7 @@ class Service:
     def declare_alive(self, key: str) -> None:
         """Declare the liveliness token last, once every subscription is in place."""
         self._declared.append(self.session.liveliness().declare_token(key))
+        short_slice()  # and Zenoh's threads, if they were started before open()
         self.state = "running"
 
     def watch_alive(self, key_expr: str, on_change: Callable[[str, bool], None]) -> None:
