@@ -1,0 +1,26 @@
+"""``dacs bench learn --set``: parsing and applying level-parameter overrides."""
+import pytest
+
+from deploy.bench.learn import PAPER, apply_overrides, parse_override
+from deploy.deployment import DeploymentError, load_deployment
+
+
+def test_parse_override_reads_toml_values():
+    assert parse_override("gait.period_ticks=400") == ("gait", ["period_ticks"], 400)
+    assert parse_override("locomotion.learner.gamma = 0.95") == ("locomotion", ["learner", "gamma"], 0.95)
+    assert parse_override("locomotion.symmetry=all") == ("locomotion", ["symmetry"], "all")
+    assert parse_override('locomotion.symmetry=["lr"]') == ("locomotion", ["symmetry"], ["lr"])
+    for bad in ("gait", "gait=3", ".x=1", "gait.=1"):
+        with pytest.raises(DeploymentError, match="LEVEL.KEY=VALUE"):
+            parse_override(bad)
+
+
+def test_apply_overrides_copies_and_names_bad_levels():
+    dep = load_deployment(PAPER)
+    new = apply_overrides(dep, ["locomotion.learner.gamma=0.5", "gait.period_ticks=50"])
+    loco = {lv.name: lv for lv in new.robots[0].levels}
+    assert loco["locomotion"].params["learner"]["gamma"] == 0.5
+    assert loco["gait"].params["period_ticks"] == 50
+    assert dep.robots[0].levels[0].params["learner"]["gamma"] == 0.95   # the original is untouched
+    with pytest.raises(DeploymentError, match="no level 'nav'"):
+        apply_overrides(dep, ["nav.x=1"])
