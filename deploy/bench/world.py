@@ -6,6 +6,9 @@ the bus against the physics alone, in one run.
 * ``scaling_cost_ratio_8_vs_1``: cost per robot-tick at 8 robots / at 1;
 * ``bus_vs_physics_ratio``: ticks/s of the world service in lockstep with a
   scripted controller in another process, over ticks/s of the physics alone.
+  The two are measured in alternating rounds (physics, bus, physics, bus...)
+  and each is total ticks over total time, so a change of the machine's load
+  during the run weighs on both alike.
 """
 from __future__ import annotations
 
@@ -68,11 +71,15 @@ def _over_bus(ticks: int) -> float:
         router.close()
 
 
-def bench_world(ticks: int = 2000) -> dict:
+def bench_world(ticks: int = 2000, rounds: int = 4) -> dict:
     _physics(1, 200)  # warm-up: the first simulation in a process runs slower
-    physics = _physics(1, ticks)
+    per = max(100, ticks // rounds)
+    t_phys = t_bus = 0.0
+    for _ in range(rounds):
+        t_phys += per / _physics(1, per)
+        t_bus += per / _over_bus(per)
+    physics, bus = rounds * per / t_phys, rounds * per / t_bus
     rt = {str(n): round(_physics(n, max(200, ticks // n)), 1) for n in (1, 4, 8)}
-    bus = _over_bus(ticks)
     return {"physics_ticks_per_s": round(physics, 1), "robot_ticks_per_s": rt,
             "scaling_cost_ratio_8_vs_1": round(rt["1"] / rt["8"], 3),
             "bus_ticks_per_s": round(bus, 1), "bus_vs_physics_ratio": round(bus / physics, 3), "ticks": ticks}
