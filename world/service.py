@@ -118,7 +118,10 @@ class WorldService(Service):
                 if key == self.controller_key(r):
                     (self.alive_controllers.add if alive else self.alive_controllers.discard)(r)
             if not alive and not self.stopping.is_set():
-                self._advance()  # the tick may have been waiting only for the one that died
+                try:
+                    self._advance()  # the tick may have been waiting only for the one that died
+                except Exception as e:
+                    self.fail(e)
 
     def _await_start(self) -> bool:
         need = set(self.spec.await_alive)
