@@ -43,6 +43,11 @@
   the learner's step-size and exploration schedules
   (:meth:`services.abm.hybrid.HybridLearner.readapt`), keeping its
   evaluations.
+* ``shaping`` (weight, default 0: off): potential-based shaping of every
+  mode's r_g by its net progress toward the next step
+  (:mod:`services.levels.shaping`; ``shaping_judge``: the drive's thresholds,
+  default the drive's defaults). Only the learner sees it: the trace's r_t and
+  the step costs stay the paper's.
 * Report up: this tick's cost ``a_e r_e + a_s r_s`` (the level above's r_e).
 """
 from __future__ import annotations
@@ -61,7 +66,8 @@ from ..abm.planner import PlanningLearner
 from .costs import StepCounter
 from .gait_drive import DEFAULTS as DRIVE, MODES
 from .params import merged_params
-from .symmetry import mirror_action, mirror_mode, mirror_state, mirror_verdicts, parse_mirrors
+from .shaping import ProgressShaping
+from .symmetry import mirror_action, mirror_mode, mirror_state, mirror_values, mirror_verdicts, parse_mirrors
 
 DEFAULTS = {
     "R_low": 1.0,
@@ -78,6 +84,8 @@ DEFAULTS = {
     "progress_state": False,
     "symmetry": "none",
     "readapt_on_fault": False,
+    "shaping": 0.0,
+    "shaping_judge": {},
 }
 LEARNERS = {"td": TDLearner, "hybrid": HybridLearner, "plan": PlanningLearner}
 SHORT = {"forward": "fwd", "backward": "back", "left": "left", "right": "right"}
@@ -146,6 +154,11 @@ class LocomotionLevel(LevelPlugin):
             raise ValueError("readapt_on_fault needs learner_kind 'hybrid' or 'plan'")
         self.p = p
         self.faults: list = []  # the last faults reading (readapt_on_fault)
+        self.shaping = None
+        if p["shaping"]:
+            if not p["learn_all_commands"]:
+                raise ValueError("shaping needs learn_all_commands = true")
+            self.shaping = ProgressShaping(p["shaping"], p["learner"].get("gamma", 0.9), p["shaping_judge"])
         lp = dict(p["learner"])
         lp.setdefault("seed", seed)
         allowed = effective_actions if p["prune_equivalent"] else None
@@ -221,8 +234,12 @@ class LocomotionLevel(LevelPlugin):
             _, s, u, c = self.prev
             judged, r_g, performed = c, float(inputs.r_g), bool(inputs.performed)
             r_t = wts.total(r_e, r_g, r_s)  # Eq. 1
-            self._pending = (s, u, w, c, r_e, r_s, r_g, performed, tuple(inputs.verdicts),
-                             not sense.get("faults"))
+            verdicts = tuple(bool(v) for v in inputs.verdicts)
+            shaped = None
+            if self.shaping is not None and len(verdicts) == len(MODES):
+                shaped = self.shaping.transition(sense["motion"], bool(sense["belly_contact"]), verdicts,
+                                                 switched=inputs.command is not None and int(inputs.command) != c)
+            self._pending = (s, u, w, c, r_e, r_s, r_g, performed, verdicts, not sense.get("faults"), shaped)
             step = self.steps.feed(inputs.tick, c, r_t, performed)
             if step is not None:
                 rec = self.recent[c]
@@ -245,17 +262,21 @@ class LocomotionLevel(LevelPlugin):
         delay, the same in one process or many.)"""
         if self._pending is None:
             return
-        s, u, w, c, r_e, r_s, r_g, performed, verdicts, intact = self._pending
+        s, u, w, c, r_e, r_s, r_g, performed, verdicts, intact, shaped = self._pending
         self._pending = None
         if self.p["learn_all_commands"] and len(verdicts) == len(MODES):
             hybrid = isinstance(self.learner, HybridLearner)
-            self.learner.update_shared(s, u, w, r_e, r_s, achieved_by=dict(enumerate(map(bool, verdicts))),
+            R_g = self.learner.R_g
+            r_gs = None if shaped is None else tuple((0.0 if v else -R_g) + x for v, x in zip(verdicts, shaped))
+            self.learner.update_shared(s, u, w, r_e, r_s, achieved_by=dict(enumerate(verdicts)),
+                                       r_g_by=None if r_gs is None else dict(enumerate(r_gs)),
                                        **({"commanded": c} if hybrid else {}))
             for m in self.mirrors if intact else ():
                 f = self.p["state_features"]
                 self.learner.update_shared(
                     mirror_state(s, m, f), mirror_action(u, m), mirror_state(w, m, f), r_e, r_s,
                     achieved_by=dict(enumerate(mirror_verdicts(verdicts, m))),
+                    r_g_by=None if r_gs is None else dict(enumerate(mirror_values(r_gs, m))),
                     **({"commanded": mirror_mode(c, m)} if hybrid else {}))
         else:
             self.learner.update_parts(c, s, u, w, r_e, r_s, r_g, performed)
@@ -271,7 +292,7 @@ class LocomotionLevel(LevelPlugin):
             prev = [t, list(s) if isinstance(s, tuple) else s, u, c]
         return {"learner": self.learner.state_dict(), "classifier": self.classifier.state_dict(),
                 "prev": prev, "steps": self.steps.state_dict(), "recent": {str(k): v for k, v in self.recent.items()},
-                "faults": self.faults}
+                "faults": self.faults, "shaping": None if self.shaping is None else self.shaping.state_dict()}
 
     def load_state_dict(self, state: dict) -> None:
         self.learner.load_state_dict(state["learner"])
@@ -284,6 +305,8 @@ class LocomotionLevel(LevelPlugin):
         self.steps.load_state_dict(state["steps"])
         self.recent = {int(k): list(v) for k, v in state["recent"].items()}
         self.faults = [list(f) for f in state.get("faults", [])]
+        if self.shaping is not None and state.get("shaping") is not None:
+            self.shaping.load_state_dict(state["shaping"])
 
     def policy(self, query: dict) -> dict:
         """Evaluations and greedy actions: one state (``state=i,j,...``) or all visited."""

@@ -75,14 +75,19 @@ def mirror_mode(mode: int, mirror: str) -> int:
     return MIRRORS[mirror][2][mode]
 
 
+def mirror_values(values: tuple, mirror: str) -> tuple:
+    """A per-mode tuple for the mirrored transition: mode m' = mirror(m) gets m's value."""
+    modes = MIRRORS[mirror][2]
+    out = list(values)
+    for m, v in enumerate(values):
+        out[modes[m]] = v
+    return tuple(out)
+
+
 def mirror_verdicts(verdicts: tuple[bool, ...], mirror: str) -> tuple[bool, ...]:
     """Per mode, the verdict the mirrored transition gets: mode m' = mirror(m) was
     performed there iff m was performed here."""
-    modes = MIRRORS[mirror][2]
-    out = [False] * len(verdicts)
-    for m, v in enumerate(verdicts):
-        out[modes[m]] = bool(v)
-    return tuple(out)
+    return tuple(bool(v) for v in mirror_values(tuple(verdicts), mirror))
 
 
 def parse_mirrors(spec: str | list) -> tuple[str, ...]:
