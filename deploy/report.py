@@ -87,7 +87,7 @@ def plot_learning(steps: list[dict], dep: Deployment, summary: dict, out: Path) 
 
 
 def replay_cycle(dep: Deployment, ckpt: Path, command: int, faults: list[dict], settle: int = 40,
-                 max_cycle: int = 12, render: bool = True):
+                 max_cycle: int = 12, render: bool = True, lead_in: int = 40):
     """Greedy replay of a checkpoint's policy for ``command``: returns the
     repeating cycle as a list of frames {action, r_e, r_g, r_s, image}."""
     from world import Simulation, load_world_file
@@ -104,6 +104,13 @@ def replay_cycle(dep: Deployment, ckpt: Path, command: int, faults: list[dict], 
             if f["robot"] == robot.name:
                 sim.set_fault(robot.name, f["leg"], f["direction"], f["disabled"])
         sense = sim.readings(robot.name)
+        # as in the run, the gait starts where the gait before it in the drive's
+        # order left the robot (from the start pose some policies just hold)
+        before = drive.order[(drive.order.index(command) - 1) % len(drive.order)] if command in drive.order else None
+        for _ in range(lead_in if before is not None else 0):
+            sense = sim.step({robot.name: list(decode_action(level.learner.greedy(before, level.classify(sense))))})[
+                robot.name]
+        drive.reset_progress()
         history = []
         for t in range(settle + 3 * max_cycle):
             s = level.classify(sense)
