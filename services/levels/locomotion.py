@@ -28,12 +28,6 @@
 * ``state_features = "posture"``: only (pos_v, pos_h) per leg (<= 256 states);
   needed by ``learner_kind = "plan"`` (:class:`services.abm.planner.PlanningLearner`,
   a per-leg posture model + planning sweeps).
-* ``progress_state``: append one flag per mode, "the mode's net motion since
-  its last performed step / the last switch is already off course" (tracked
-  here from the body's motion reading and the drive's verdicts) — measured
-  (seed 1): 82-86 % of commanded ticks are in that condition under the
-  net-progress judge, a hidden state; as a feature it made learning worse
-  (steps 8/8/35/30, more states).
 * ``symmetry`` (``"none"`` default, ``"all"``, or some of ``"lr"``, ``"fb"``,
   ``"rot"``): also learn from the mirror images of each transition
   (:mod:`services.levels.symmetry`) while the world reports no failed
@@ -64,7 +58,7 @@ from ..abm.hybrid import HybridLearner
 from ..abm.learner import TDLearner
 from ..abm.planner import PlanningLearner
 from .costs import StepCounter
-from .gait_drive import DEFAULTS as DRIVE, MODES
+from .gait_drive import MODES
 from .params import merged_params
 from .shaping import ProgressShaping
 from .symmetry import mirror_action, mirror_mode, mirror_state, mirror_values, mirror_verdicts, parse_mirrors
@@ -81,7 +75,6 @@ DEFAULTS = {
     "classifier_params": {},
     "learner": {},
     "learner_kind": "hybrid",
-    "progress_state": False,
     "symmetry": "none",
     "readapt_on_fault": False,
     "shaping": 0.0,
@@ -148,66 +141,32 @@ class LocomotionLevel(LevelPlugin):
         if p["prune_equivalent"] and p["classifier"] != "ideal":
             raise ValueError("prune_equivalent needs classifier = 'ideal' (it reads positions from the state)")
         self.mirrors = parse_mirrors(p["symmetry"])
-        if self.mirrors and (p["classifier"] != "ideal" or p["progress_state"] or not p["learn_all_commands"]):
-            raise ValueError("symmetry needs classifier = 'ideal', learn_all_commands = true and no progress_state")
+        if self.mirrors and (p["classifier"] != "ideal" or not p["learn_all_commands"]):
+            raise ValueError("symmetry needs classifier = 'ideal' and learn_all_commands = true")
         if p["readapt_on_fault"] and p["learner_kind"] == "td":
             raise ValueError("readapt_on_fault needs learner_kind 'hybrid' or 'plan'")
         self.p = p
         self.faults: list = []  # the last faults reading (readapt_on_fault)
+        lp = dict(p["learner"])
+        lp.setdefault("seed", seed)
+        allowed = effective_actions if p["prune_equivalent"] else None
+        if p["learner_kind"] not in LEARNERS:
+            raise ValueError(f"learner_kind: expected one of {sorted(LEARNERS)}, got {p['learner_kind']!r}")
+        self.learner = LEARNERS[p["learner_kind"]](n_actions=5 ** 4, allowed_fn=allowed, **lp)
         self.shaping = None
         if p["shaping"]:
             if not p["learn_all_commands"]:
                 raise ValueError("shaping needs learn_all_commands = true")
-            self.shaping = ProgressShaping(p["shaping"], p["learner"].get("gamma", 0.9), p["shaping_judge"])
-        lp = dict(p["learner"])
-        lp.setdefault("seed", seed)
-        allowed = effective_actions if p["prune_equivalent"] else None
-        if allowed is not None and p["progress_state"]:
-            allowed = lambda s: effective_actions(s[:-len(MODES)])  # noqa: E731 (flags appended)
-        if p["learner_kind"] not in LEARNERS:
-            raise ValueError(f"learner_kind: expected one of {sorted(LEARNERS)}, got {p['learner_kind']!r}")
-        self.learner = LEARNERS[p["learner_kind"]](n_actions=5 ** 4, allowed_fn=allowed, **lp)
+            self.shaping = ProgressShaping(p["shaping"], self.learner.gamma, p["shaping_judge"])
         self.classifier = make_classifier(p["classifier"], **p["classifier_params"])
         self.prev: tuple | None = None  # (tick, state, action, command)
         self._pending: tuple | None = None  # the transition learn() will learn from
         self.steps = StepCounter()
         self.recent: dict[int, list[float]] = {c: [] for c in range(len(MODES))}
-        self.acc = [[0.0, 0.0] for _ in MODES]  # progress_state: net motion per mode
-        self.acc_cmd: int | None = None
-
-    def _track_progress(self, sense: dict, verdicts: tuple, command: int) -> None:
-        """Net body motion per mode since that mode's last performed step or the
-        last command switch, from the body's own motion reading and the verdicts
-        the level above reports (the same bookkeeping its judge describes)."""
-        m = sense.get("motion", (0.0, 0.0, 0.0))
-        for k, a in enumerate(self.acc):
-            a[0] += float(m[0])
-            a[1] += float(m[2])
-            if k < len(verdicts) and verdicts[k]:
-                a[0] = a[1] = 0.0
-        if command != self.acc_cmd or sense.get("reset", False):
-            self.acc = [[0.0, 0.0] for _ in MODES]
-            self.acc_cmd = command
-
-    def progress_flags(self) -> tuple[int, ...]:
-        """Per mode 1 if its net motion so far is off course (wrong-signed or
-        over-tolerance drift that one good push will not make up), else 0."""
-        d = DRIVE
-        out = []
-        for k, (ax, ay) in enumerate(self.acc):
-            if k < 2:
-                bad = abs(ay) > d["yaw_tol_rad"] or (ax < -0.01 if k == 0 else ax > 0.01)
-            else:
-                bad = abs(ax) > d["turn_dx_tol_m"] or (ay < -0.05 if k == 2 else ay > 0.05)
-            out.append(int(bad))
-        return tuple(out)
 
     def classify(self, sense: dict):
         if self.p["classifier"] == "ideal":
-            q = quantized_state(sense, self.p["state_features"])
-            if self.p["progress_state"]:
-                q = q + self.progress_flags()
-            return self.classifier(q)
+            return self.classifier(quantized_state(sense, self.p["state_features"]))
         return self.classifier(raw_features(sense))
 
     def reinforcement(self, sense: dict) -> tuple[float, float]:
@@ -218,9 +177,6 @@ class LocomotionLevel(LevelPlugin):
 
     def step(self, inputs: LevelInputs) -> LevelOutputs:
         sense = inputs.sense
-        if self.p["progress_state"]:
-            self._track_progress(sense, tuple(inputs.verdicts),
-                                 0 if inputs.command is None else int(inputs.command))
         faults = [list(f) for f in sense.get("faults", [])]
         if faults != self.faults:
             if self.p["readapt_on_fault"]:
