@@ -7,7 +7,10 @@ crippled). ``--ticks`` scales the phases run, as ``dacs up --ticks`` does.
 sweep, e.g. ``--set gait.period_ticks=400`` or ``--set locomotion.learner.eta=0.3``
 (VALUE is read as TOML, else taken as a string). A gait's convergence tick is
 the definition of ``services.levels.costs``; a seed's figure per phase is the
-last of its four gaits' (None if one did not converge).
+last of its four gaits' (None if one did not converge), and its figure overall
+(``ticks_to_converge``, ``median``, ``converged_all``) the latest over the
+phases run. ``phases`` has the same per phase, with each gait's counts and
+mean final cost.
 """
 from __future__ import annotations
 
@@ -92,7 +95,15 @@ def bench_learn(seeds: int = 5, ticks: int | None = None, path: Path = PAPER, wo
                 print(f"bench learn: seed {r['seed']} ({len(runs)}/{len(jobs)}) {name}: all four converged at "
                       f"{ph['converged_all_at_tick']}; per gait {ph['gaits']}; final {ph['final']}",
                       file=sys.stderr, flush=True)
-    out = {"file": str(path), "overrides": overrides, "seeds": [r["seed"] for r in runs],
+    # a seed's figure over the phases run: the latest of their all-four convergence
+    # ticks (each from its phase's start), None if some gait of some phase did not converge
+    per_seed = [None if any(ph["converged_all_at_tick"] is None for ph in r["phases"].values())
+                else max(ph["converged_all_at_tick"] for ph in r["phases"].values()) for r in runs]
+    done = [x for x in per_seed if x is not None]
+    out = {"ticks_to_converge": per_seed,
+           "median": statistics.median(done) if done and len(done) == len(per_seed) else None,
+           "converged_all": bool(runs) and len(done) == len(per_seed),
+           "file": str(path), "overrides": overrides, "seeds": [r["seed"] for r in runs],
            "ticks_per_run": ticks or sum(p.ticks for p in phases), "phases": {}, "runs": runs}
     for p in phases:
         t = [r["phases"][p.name]["converged_all_at_tick"] for r in runs]

@@ -24,3 +24,13 @@ def test_apply_overrides_copies_and_names_bad_levels():
     assert dep.robots[0].levels[0].params["learner"]["gamma"] == 0.95   # the original is untouched
     with pytest.raises(DeploymentError, match="no level 'nav'"):
         apply_overrides(dep, ["nav.x=1"])
+
+
+def test_bench_learn_reports_the_issue_keys_per_seed_and_phase():
+    from deploy.bench.learn import bench_learn
+
+    out = bench_learn(seeds=1, ticks=60, workers=1, overrides=["gait.period_ticks=15"], all_phases=True)
+    assert out["ticks_to_converge"] == [None] and out["converged_all"] is False and out["median"] is None
+    assert set(out["phases"]) == {"intact", "crippled"}
+    steps = out["runs"][0]["phases"]["intact"]["steps"]
+    assert set(steps) == {"forward", "backward", "left", "right"}
