@@ -25,8 +25,9 @@
   learned per-leg factored prior for untried actions and a per-pair decaying
   step size (:class:`services.abm.hybrid.HybridLearner`); ``learner`` params
   go to the chosen class.
-* ``state_features = "posture"``: only (pos_v, pos_h) per leg (<= 256 states);
-  needed by ``learner_kind = "plan"`` (:class:`services.abm.planner.PlanningLearner`,
+* ``state_features = "posture"``: only (pos_v, pos_h) per leg (<= 256 states;
+  what ``deploy/paper.toml`` uses: with symmetry it learned best, README
+  "Learning"); needed by ``learner_kind = "plan"`` (:class:`services.abm.planner.PlanningLearner`,
   a per-leg posture model + planning sweeps).
 * ``symmetry`` (``"none"`` default, ``"all"``, or some of ``"lr"``, ``"fb"``,
   ``"rot"``): also learn from the mirror images of each transition
