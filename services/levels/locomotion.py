@@ -43,6 +43,10 @@
   (:mod:`services.levels.shaping`; ``shaping_judge``: the drive's thresholds,
   default the drive's defaults). Only the learner sees it: the trace's r_t and
   the step costs stay the paper's.
+* ``stall_explore`` (ticks, default 0: off): once the commanded mode has gone
+  that many ticks without a performed step (a stall, typically a loop that
+  aliased posture states hide), choose the action exploring as in an unvisited
+  state (Eq. 3's zeta at n = 0) until the next step.
 * Report up: this tick's cost ``a_e r_e + a_s r_s`` (the level above's r_e).
 """
 from __future__ import annotations
@@ -80,6 +84,7 @@ DEFAULTS = {
     "readapt_on_fault": False,
     "shaping": 0.0,
     "shaping_judge": {},
+    "stall_explore": 0,
 }
 LEARNERS = {"td": TDLearner, "hybrid": HybridLearner, "plan": PlanningLearner}
 SHORT = {"forward": "fwd", "backward": "back", "left": "left", "right": "right"}
@@ -205,7 +210,9 @@ class LocomotionLevel(LevelPlugin):
         command = 0 if inputs.command is None else int(inputs.command)
         if not 0 <= command < len(MODES):
             raise ValueError(f"command {command} not in 0..{len(MODES) - 1}")
-        u = self.learner.act(command, w)
+        k = self.p["stall_explore"]
+        stalled = bool(k) and self.steps.command == command and self.steps.n >= k
+        u = self.learner.act(command, w, afresh=True) if stalled else self.learner.act(command, w)
         self.prev = (inputs.tick, w, u, command)
         row = {"command": command, "state": list(w) if isinstance(w, tuple) else [w],
                "action": list(decode_action(u)), "judged": judged, "r_e": r_e, "r_g": r_g, "r_s": r_s,

@@ -127,3 +127,19 @@ def test_readapt_on_fault_once_per_change_and_resumes():
     again = LocomotionLevel({"readapt_on_fault": True, "state_features": "posture"}, seed=1)
     again.load_state_dict(saved)
     assert again.faults == [[0, "h"]]            # a resumed level does not readapt again
+
+
+def test_stall_explore_explores_afresh_after_k_ticks_without_a_step():
+    from dacs_bus.plugin import LevelInputs
+
+    lv = LocomotionLevel({"stall_explore": 3, "state_features": "posture"}, seed=2)
+    flags = []
+    real = lv.learner.act
+    lv.learner.act = lambda c, s, afresh=False: (flags.append(afresh), real(c, s, afresh=afresh))[1]
+    performed = [False, False, False, False, False, True, False]
+    for t, p in enumerate(performed):
+        lv.step(LevelInputs(tick=t, phase=0, sense=_sense([1, 1, 1, -1]), command=0, r_g=0.0 if p else -1.0,
+                            performed=p, verdicts=(p, False, False, False), report_below=None))
+        lv.learn()
+    # transitions judged from tick 1 on; 3 without a step by tick 3, reset by the step at tick 5
+    assert flags == [False, False, False, True, True, False, False]
