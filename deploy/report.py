@@ -69,15 +69,15 @@ def plot_learning(steps: list[dict], dep: Deployment, summary: dict, out: Path) 
             c = np.convolve([s["cost"] for s in mine], np.ones(20) / 20, mode="valid")
             ax.plot(t[19:], c, label=m, color=COLOURS[m], lw=1)
     start = 0
-    for p in dep.phases[:-1]:
+    for p, nxt in zip(dep.phases[:-1], dep.phases[1:]):
         start += p.ticks
         ax.axvline(start, color="k", ls="--", lw=1)
-        ax.text(start, ax.get_ylim()[1] * 0.95, " crippled", va="top")
+        ax.text(start, ax.get_ylim()[1] * 0.95, f" {nxt.name}", va="top")
     ax.set_xlabel("tick")
     ax.set_ylabel("cost per step (mean of 20)")
     ax.set_title("whole run")
     if ax.lines:
-        ax.legend()
+        ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0))  # outside: the curves fill the axes
     ax.grid(alpha=0.3)
     fig.tight_layout()
     fig.savefig(out / "learning_run.png", dpi=110)
