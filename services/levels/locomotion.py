@@ -151,6 +151,11 @@ class LocomotionLevel(LevelPlugin):
             raise ValueError("symmetry needs classifier = 'ideal' and learn_all_commands = true")
         if p["readapt_on_fault"] and p["learner_kind"] == "td":
             raise ValueError("readapt_on_fault needs learner_kind 'hybrid' or 'plan'")
+        k = p["stall_explore"]
+        if isinstance(k, bool) or not isinstance(k, int) or k < 0:
+            raise ValueError(f"stall_explore: expected an int >= 0 (ticks; 0 = off), got {k!r}")
+        if k and p["learner_kind"] == "td":
+            raise ValueError("stall_explore needs learner_kind 'hybrid' or 'plan'")
         self.p = p
         self.faults: list = []  # the last faults reading (readapt_on_fault)
         lp = dict(p["learner"])

@@ -143,3 +143,15 @@ def test_stall_explore_explores_afresh_after_k_ticks_without_a_step():
         lv.learn()
     # transitions judged from tick 1 on; 3 without a step by tick 3, reset by the step at tick 5
     assert flags == [False, False, False, True, True, False, False]
+
+
+@pytest.mark.parametrize("params, match", [
+    ({"stall_explore": -1}, "stall_explore: expected an int >= 0"),
+    ({"stall_explore": 2.5}, "stall_explore: expected an int >= 0"),
+    ({"stall_explore": 5, "learner_kind": "td"}, "stall_explore needs"),
+    ({"readapt_on_fault": True, "learner_kind": "td"}, "readapt_on_fault needs"),
+    ({"shaping": 1.0, "learn_all_commands": False}, "shaping needs"),
+])
+def test_bad_learning_options_are_named(params, match):
+    with pytest.raises(ValueError, match=match):
+        LocomotionLevel(params, seed=0)
