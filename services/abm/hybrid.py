@@ -71,7 +71,7 @@ import numpy as np
 from .exploration import Exploration, make_exploration
 from .learner import _rng_state_from_wire, _rng_state_to_wire
 from .reinforcement import ReinforcementWeights, goal_reinforcement
-from .statekeys import Key, key_from_wire, key_to_wire, norm_key
+from .statekeys import Key, find_row, key_from_wire, key_to_wire, norm_key
 
 STATE_FORMAT = "dacs.abm.HybridLearner"
 STATE_VERSION = 1
@@ -354,21 +354,18 @@ class HybridLearner:
 
     def evaluations(self, command: Key, state: Key) -> np.ndarray:
         """``S^c(s, :)`` for all 625 actions (q_init if the state is unvisited)."""
-        t = self._tables.get(norm_key(command))
-        r = None if t is None else t.index.get(norm_key(state))
+        t, r = find_row(self._tables, command, state)
         if r is None:
             return np.full(self.n_actions, self.q_init)
         return self._scores(t, r)
 
     def visits(self, command: Key, state: Key) -> int:
-        t = self._tables.get(norm_key(command))
-        r = None if t is None else t.index.get(norm_key(state))
+        t, r = find_row(self._tables, command, state)
         return 0 if r is None else int(t.visits[r])
 
     def tried(self, command: Key, state: Key) -> np.ndarray:
         """Update counts of the joint entries ``Q^c[s, :]`` (0 = untried)."""
-        t = self._tables.get(norm_key(command))
-        r = None if t is None else t.index.get(norm_key(state))
+        t, r = find_row(self._tables, command, state)
         return np.zeros(self.n_actions, dtype=np.int64) if r is None else t.kj[r].copy()
 
     def greedy(self, command: Key, state: Key) -> int:

@@ -52,7 +52,7 @@ import numpy as np
 from .exploration import Exploration, make_exploration
 from .model import SharedModel
 from .reinforcement import ReinforcementWeights, goal_reinforcement
-from .statekeys import Key, key_from_wire, key_to_wire, norm_key
+from .statekeys import Key, find_row, key_from_wire, key_to_wire, norm_key
 
 STATE_FORMAT = "dacs.abm.TDLearner"
 STATE_VERSION = 1
@@ -413,16 +413,14 @@ class TDLearner:
 
     def evaluations(self, command: Key, state: Key) -> np.ndarray:
         """A copy of ``Q^c[s, :]`` (all ``q_init`` if unvisited)."""
-        t = self._tables.get(norm_key(command))
-        r = None if t is None else t.index.get(norm_key(state))
+        t, r = find_row(self._tables, command, state)
         if r is None:
             return np.full(self.n_actions, self.q_init)
         return t.q[r].copy()
 
     def visits(self, command: Key, state: Key) -> int:
         """Real adaptations of ``Q^c[s, .]`` so far (the exploration index ``n``)."""
-        t = self._tables.get(norm_key(command))
-        r = None if t is None else t.index.get(norm_key(state))
+        t, r = find_row(self._tables, command, state)
         return 0 if r is None else int(t.visits[r])
 
     def greedy(self, command: Key, state: Key, allowed: Allowed = None) -> int:

@@ -45,3 +45,10 @@ def key_from_wire(k: Any) -> Key:
     if isinstance(k, list):
         return tuple(key_from_wire(x) for x in k)
     return k
+
+
+def find_row(tables: dict, command: Any, state: Any) -> tuple[Any, int | None]:
+    """(the command's table or None, the state's row in it or None) of a learner's
+    per-command tables (objects with an ``index`` dict from state to row)."""
+    t = tables.get(norm_key(command))
+    return t, (None if t is None else t.index.get(norm_key(state)))

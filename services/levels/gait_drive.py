@@ -66,6 +66,10 @@ class GaitDriveLevel(LevelPlugin):
     def reset_progress(self) -> None:
         self.acc = [[0.0, 0.0] for _ in MODES]
 
+    def step_minimum(self, mode: int) -> float:
+        """The net progress along that makes a step of ``mode`` (m or rad)."""
+        return self.p["forward_min_m"] if MODES[mode] in ("forward", "backward") else self.p["yaw_min_rad"]
+
     def judge_transition(self, motion, belly: bool) -> tuple[bool, ...]:
         """Add one transition's motion to every mode's progress; the verdict per mode.
 
@@ -83,7 +87,7 @@ class GaitDriveLevel(LevelPlugin):
             sign = -1.0 if MODES[m] in ("backward", "right") else 1.0
             straight = MODES[m] in ("forward", "backward")
             along, across = (dx, dyaw) if straight else (dyaw, dx)
-            minimum = p["forward_min_m"] if straight else p["yaw_min_rad"]
+            minimum = self.step_minimum(m)
             tol = p["yaw_tol_rad"] if straight else p["turn_dx_tol_m"]
             a[0] = max(a[0] + sign * along, -2.0 * minimum)
             a[1] += across

@@ -62,6 +62,7 @@ from ..abm.classifier import make_classifier
 from ..abm.hybrid import HybridLearner
 from ..abm.learner import TDLearner
 from ..abm.planner import PlanningLearner
+from ..abm.reinforcement import goal_reinforcement
 from .costs import StepCounter
 from .gait_drive import MODES
 from .params import merged_params
@@ -206,7 +207,7 @@ class LocomotionLevel(LevelPlugin):
             if self.shaping is not None and len(verdicts) == len(MODES):
                 shaped = self.shaping.transition(sense["motion"], bool(sense["belly_contact"]), verdicts,
                                                  switched=inputs.command is not None and int(inputs.command) != c)
-            self._pending = (s, u, w, c, r_e, r_s, r_g, performed, verdicts, not sense.get("faults"), shaped)
+            self._pending = (s, u, w, c, r_e, r_s, r_g, performed, verdicts, shaped)
             step = self.steps.feed(inputs.tick, c, r_t, performed)
             if step is not None:
                 rec = self.recent[c]
@@ -231,16 +232,16 @@ class LocomotionLevel(LevelPlugin):
         delay, the same in one process or many.)"""
         if self._pending is None:
             return
-        s, u, w, c, r_e, r_s, r_g, performed, verdicts, intact, shaped = self._pending
+        s, u, w, c, r_e, r_s, r_g, performed, verdicts, shaped = self._pending
         self._pending = None
         if self.p["learn_all_commands"] and len(verdicts) == len(MODES):
             hybrid = isinstance(self.learner, HybridLearner)
-            R_g = self.learner.R_g
-            r_gs = None if shaped is None else tuple((0.0 if v else -R_g) + x for v, x in zip(verdicts, shaped))
+            r_gs = None if shaped is None else tuple(goal_reinforcement(v, self.learner.R_g) + x
+                                                     for v, x in zip(verdicts, shaped))
             self.learner.update_shared(s, u, w, r_e, r_s, achieved_by=dict(enumerate(verdicts)),
                                        r_g_by=None if r_gs is None else dict(enumerate(r_gs)),
                                        **({"commanded": c} if hybrid else {}))
-            for m in self.mirrors if intact else ():
+            for m in () if self.faults else self.mirrors:  # this tick's faults reading (set in step)
                 f = self.p["state_features"]
                 self.learner.update_shared(
                     mirror_state(s, m, f), mirror_action(u, m), mirror_state(w, m, f), r_e, r_s,

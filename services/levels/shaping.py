@@ -32,12 +32,8 @@ class ProgressShaping:
         self.judge = GaitDriveLevel(dict(judge or {}), seed=0)
 
     def potentials(self) -> list[float]:
-        p = self.judge.p
-        out = []
-        for m, (along, _) in enumerate(self.judge.acc):
-            minimum = p["forward_min_m"] if m < 2 else p["yaw_min_rad"]
-            out.append(min(max(along / minimum, -2.0), 1.0))
-        return out
+        return [min(max(along / self.judge.step_minimum(m), -2.0), 1.0)
+                for m, (along, _) in enumerate(self.judge.acc)]
 
     def transition(self, motion, belly: bool, verdicts: tuple, switched: bool) -> tuple[float, ...]:
         """The shaping term per mode for one transition judged ``verdicts`` by the
