@@ -210,11 +210,12 @@ class Act(Message):
 @message("cmd")
 @dataclass(frozen=True)
 class Cmd(Message):
-    """Command from the level above for tick ``tick``, with its goal reinforcement
-    ``r_g`` (Eq. 15) and verdict ``performed`` on the last transition.
-    ``verdicts`` (optional) is the above's judgement of that same transition
-    for *every* command it could have given, so the level below can learn all
-    its evaluation functions from each transition."""
+    """What the level above decided at tick ``tick``: ``command``, in force for the
+    level below from tick ``tick + 1`` on, and its judgement of the below's
+    transition into ``tick``: goal reinforcement ``r_g`` (Eq. 15) and verdict
+    ``performed``. ``verdicts`` (optional) judges that same transition for
+    *every* command it could have given, so the level below can learn all its
+    evaluation functions from each transition (see ``dacs_bus.plugin``)."""
 
     SPEC: ClassVar = {"tick": "tick", "command": "int", "r_g": "float", "performed": "bool", "verdicts": "bools"}
     command: int

@@ -2,7 +2,7 @@
 
 Scheme (``<robot>`` and ``<level>`` are chunks of ``[A-Za-z0-9_-]``)::
 
-    dacs/<robot>/<level>/cmd        command for <level> from the level above (+ r_g)
+    dacs/<robot>/<level>/cmd        from the level above: <level>'s next command, r_g of its last transition
     dacs/<robot>/<level>/report     <level>'s cost for the last transition (r_e above)
     dacs/<robot>/<level>/telemetry  per-tick row for monitors and recorders
     dacs/<robot>/<level>/policy     queryable: evaluations and greedy actions

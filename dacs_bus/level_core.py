@@ -1,5 +1,6 @@
-"""What every host of a level plugin does around ``plugin.step``: the trace
-file, periodic and per-phase checkpoints, and resume from a checkpoint.
+"""What every host of a level plugin does around ``plugin.step`` and
+``plugin.learn``: the trace file, periodic and per-phase checkpoints, and
+resume from a checkpoint.
 
 Shared by the bus runtime (``level_runtime``) and the in-process runner, so
 both write byte-identical traces for the same seed.
@@ -12,7 +13,7 @@ import os
 from pathlib import Path
 
 from .checkpoint import CheckpointError, load_checkpoint, save_checkpoint
-from .plugin import LevelInputs, LevelOutputs, LevelPlugin
+from .plugin import Judgement, LevelInputs, LevelOutputs, LevelPlugin
 
 log = logging.getLogger("dacs")
 
@@ -58,8 +59,9 @@ class LevelCore:
         self.plugin, self.robot, self.level = plugin, robot, level
         self.checkpoint_every = int(checkpoint_every)
         self.out = Path(out_dir) if out_dir is not None else None
-        self.last_tick: int | None = None
+        self.last_tick: int | None = None  # the last tick stepped *and* learned
         self.phase: int | None = None
+        self._stepped: tuple[LevelInputs, LevelOutputs] | None = None  # awaiting finish()
         self.trace = None
         if self.out is not None:
             if resume and self.checkpoint_path.exists():
@@ -91,21 +93,41 @@ class LevelCore:
                         {"robot": self.robot, "level": self.level, "plugin": type(self.plugin).__name__})
 
     def tick(self, inputs: LevelInputs) -> LevelOutputs:
-        """The plugin's decision for this tick (publish it, then call :meth:`finish`)."""
+        """The plugin's decision for this tick: publish it, then call :meth:`finish`."""
+        if self._stepped is not None:
+            raise RuntimeError(f"{self.robot}.{self.level}: tick {inputs.tick} stepped before tick "
+                               f"{self._stepped[0].tick} was finished")
         if self.phase is not None and inputs.phase != self.phase and self.out is not None:
             # the learned state at the end of each phase, for figures and comparison
             self.save(self.out / "checkpoints" / f"{self.robot}.{self.level}.phase{self.phase}.ckpt")
         outputs = self.plugin.step(inputs)
-        self.last_tick, self.phase = inputs.tick, inputs.phase
-        if self.trace is not None:
-            self.trace.write(inputs.tick, inputs.phase, outputs.telemetry)
+        self._stepped = (inputs, outputs)
         return outputs
 
-    def finish(self, inputs: LevelInputs) -> None:
-        """After the outputs went out: the plugin's learning, then the periodic checkpoint."""
-        self.plugin.learn()
+    def finish(self, judgement: Judgement | None) -> dict:
+        """After the outputs went out, with the above's judgement of the tick: the
+        plugin's learning, the tick's trace row (returned: the telemetry), then the
+        periodic checkpoint."""
+        inputs, outputs = self._stepped
+        row = dict(outputs.telemetry)
+        row.update(self.plugin.learn(judgement) or {})
+        self._stepped = None
+        self.last_tick, self.phase = inputs.tick, inputs.phase
+        if self.trace is not None:
+            self.trace.write(inputs.tick, inputs.phase, row)
         if self.checkpoint_every > 0 and (inputs.tick + 1) % self.checkpoint_every == 0:
             self.save()
+        return row
+
+    @property
+    def pending(self) -> bool:
+        """A tick stepped and not yet finished."""
+        return self._stepped is not None
+
+    def skip(self, inputs: LevelInputs) -> None:
+        """Mark a tick whose inputs the plugin rejected as done (no step, no learning)."""
+        self._stepped = None
+        self.last_tick, self.phase = inputs.tick, inputs.phase
 
     def close(self) -> None:
         self.save()

@@ -1,25 +1,30 @@
 """The generic level runtime: hosts one level plugin on the bus.
 
-Per tick ``t`` (see ``lockstep``) it waits for ``sense(t)``, for ``cmd(t)``
-from the level above (unless it is the top) and for the level below's
-``report(t-1)`` (unless it is the bottom; after ``report_timeout_s`` it goes
-on without, which only happens when the level below has just restarted), then
-steps the plugin and publishes, in this order: the command for the level
-below (``cmd(t)``, with r_g) or, at the bottom, the world's ``act(t)``; its
-``report(t)`` (needed by the level above only at tick t+1, after the world
-has stepped); telemetry.
+Per tick ``t`` (see ``dacs_bus.plugin`` for the order and ``lockstep`` for the
+inbox) it waits for ``sense(t)``, for the command in force at t (carried by
+``cmd(t-1)`` from the level above, unless it is the top) and for the level
+below's ``report(t-1)`` (unless it is the bottom; after ``report_timeout_s`` it
+goes on without, which only happens when the level below has just restarted).
+It steps the plugin and publishes at once: the world's ``act(t)`` at the
+bottom, else ``cmd(t)`` for the level below (its command for t+1 and the
+judgement of its transition into t); then ``report(t)`` (needed above at
+t+1). Then it waits for the above's ``cmd(t)``, whose judgement of our
+transition into t the plugin learns from (the top learns at once), writes the
+trace row, and publishes it as telemetry every ``telemetry_every`` ticks (each
+message wakes every monitor: the supervisor's progress display needs ~1 Hz). A ``cmd`` of a later tick while we
+wait means the level above skipped t (it restarted): we learn without one.
 
 A ``sense(t)`` resend for a tick already handled is answered by republishing
-the cached outputs, so a restarted neighbour catches up without any level
+the cached outputs of ticks t-1 and t, so a restarted neighbour catches up
+(the level below needs ``cmd(t-1)`` for its command at t) without any level
 handling a tick twice.
 
 The tick runs in Zenoh's receiving thread of the message that completed its
-inputs, under the service lock: the input that arrives last (``cmd(t)`` at
-the bottom, ``sense(t)`` at the top) is stepped on and answered with no
-thread hand-off. The main thread only wakes every 50 ms, for the
-``report_timeout_s`` wait and for shutdown. Which thread steps does not change
-what is stepped: ticks go strictly in order, each with exactly the inputs the
-lockstep names, so traces stay identical to the in-process runner's.
+inputs, under the service lock, with no thread hand-off. The main thread only
+wakes every 50 ms, for the ``report_timeout_s`` wait and for shutdown. Which
+thread steps does not change what is stepped: ticks go strictly in order,
+each with exactly the inputs the lockstep names, so traces stay identical to
+the in-process runner's.
 """
 from __future__ import annotations
 
@@ -33,7 +38,7 @@ from .codec import Act, Cmd, Report, Sense, Telemetry, encode
 from .config import BusConfig
 from .level_core import LevelCore
 from .lockstep import TickInbox
-from .plugin import LevelInputs, LevelOutputs, LevelPlugin, load_plugin_class
+from .plugin import Judgement, LevelInputs, LevelOutputs, LevelPlugin, load_plugin_class
 from .service import Service
 
 log = logging.getLogger("dacs")
@@ -50,6 +55,7 @@ class LevelSpec:
     below: str | None = None  # level name below, None at the bottom (then actions go to the world)
     out_dir: str | None = None
     checkpoint_every: int = 1000
+    telemetry_every: int = 1  # publish every n-th tick's trace row (the trace file has them all)
     report_timeout_s: float = 2.0
 
 
@@ -68,7 +74,9 @@ class LevelService(Service):
         if self.core.last_tick is not None:
             self.inbox_ticks.done_tick = self.core.last_tick
         self._lock = threading.Lock()  # plugin state: the stepping thread writes, policy queries read
-        self._last: tuple[int, LevelOutputs] | None = None
+        self._sent: list[tuple[int, LevelOutputs]] = []  # the outputs of the last two ticks (resends)
+        self._stepped: int | None = None  # a tick stepped and published, awaiting its judgement
+        self._command: tuple[int, int] | None = None  # (tick of the cmd that carried it, command)
         self._waiting_since: float | None = None
 
     def open(self) -> None:
@@ -117,8 +125,9 @@ class LevelService(Service):
     def _route(self, msg) -> None:
         box = self.inbox_ticks
         if isinstance(msg, Sense):
-            if self._last is not None and msg.tick == self._last[0]:
-                self._publish(*self._last)  # a resend: a neighbour missed our outputs
+            if self._sent and msg.tick == self._sent[-1][0]:
+                for t, out in self._sent:  # a resend: a neighbour missed our outputs
+                    self._publish(t, out)
                 return
             box.put("sense", msg.tick, msg)
         elif isinstance(msg, Cmd):
@@ -131,12 +140,15 @@ class LevelService(Service):
         return ticks[0] if ticks else None
 
     def _try_step(self) -> bool:
-        """Step tick ``t`` if its inputs are in; return whether it did (call with the lock)."""
+        """Learn the stepped tick, or step the next one, if its inputs are in; return
+        whether it did (call with the lock)."""
+        if self._stepped is not None:
+            return self._try_learn(self._stepped)
         t = self._next_tick()
         if t is None:
             return False
         s, box = self.spec, self.inbox_ticks
-        if s.above is not None and not box.has("cmd", t):
+        if s.above is not None and t > 0 and not self._command_ready(t):
             return False
         report = None
         if s.below is not None and t > 0:
@@ -152,12 +164,8 @@ class LevelService(Service):
                 report = rep.cost
         self._waiting_since = None
         sense: Sense = box.get("sense", t)
-        cmd: Cmd | None = box.get("cmd", t)
         inputs = LevelInputs(tick=t, phase=sense.phase, sense=sense.readings,
-                             command=None if cmd is None else cmd.command,
-                             r_g=0.0 if cmd is None else cmd.r_g,
-                             performed=False if cmd is None else cmd.performed,
-                             report_below=report, verdicts=() if cmd is None else tuple(cmd.verdicts))
+                             command=None if self._command is None else self._command[1], report_below=report)
         try:
             with self._lock:
                 out = self.core.tick(inputs)
@@ -165,18 +173,54 @@ class LevelService(Service):
             # inputs the plugin cannot use: reject them, and keep the lockstep going with
             # a safe output (hold at the bottom, the last command above)
             self.reject(keys.sense(s.robot), f"plugin rejected the inputs of tick {t}: {type(e).__name__}: {e}")
-            last = self._last[1].action if self._last is not None and s.below is not None else 0
+            last = self._sent[-1][1].action if self._sent and s.below is not None else 0
+            self.core.skip(inputs)
             out = LevelOutputs(action=[0, 0, 0, 0] if s.below is None else last)
-            box.finish(t)
-            self._last = (t, out)
-            self._publish(t, out)
-            return True
-        box.finish(t)
-        self.health.ticks += 1
-        self._last = (t, out)
+        else:
+            self.health.ticks += 1
+        self._sent = [x for x in self._sent if x[0] == t - 1] + [(t, out)]
+        self._stepped = t
         self._publish(t, out)
+        return True
+
+    def _command_ready(self, t: int) -> bool:
+        """Whether the command in force at tick ``t`` is known: from ``cmd(t-1)``, or,
+        when a later cmd is in instead (the above skipped t-1), from that one."""
+        if self._command is not None and self._command[0] == t - 1:
+            return True
+        box = self.inbox_ticks
+        cmd = box.get("cmd", t - 1)
+        if cmd is not None:
+            self._command = (t - 1, cmd.command)
+            return True
+        later = [k for k in box.ticks("cmd") if k >= t]
+        if not later:
+            return False
+        # the above skipped t-1 (it restarted, or we did and missed it): its next command
+        self._command = (t - 1, box.get("cmd", later[0]).command)
+        log.info("%s: no cmd(%d) from %s; going on with the command of its cmd(%d)", self.name, t - 1,
+                 self.spec.above, later[0])
+        return True
+
+    def _try_learn(self, t: int) -> bool:
+        s, box = self.spec, self.inbox_ticks
+        judgement = None
+        if s.above is not None:
+            cmd: Cmd | None = box.get("cmd", t)
+            if cmd is not None:
+                judgement = Judgement(r_g=cmd.r_g, performed=cmd.performed, verdicts=tuple(cmd.verdicts))
+                self._command = (t, cmd.command)
+            elif any(k > t for k in box.ticks("cmd")):
+                log.warning("%s: no judgement of tick %d from %s (it skipped the tick); learning without",
+                            self.name, t, s.above)
+            else:
+                return False
         with self._lock:
-            self.core.finish(inputs)
+            row = self.core.finish(judgement) if self.core.pending else {}
+        self._stepped = None
+        box.finish(t)
+        if row and t % s.telemetry_every == 0:
+            self.pub_tel.put(encode(Telemetry(tick=t, data=row)))
         return True
 
     def _publish(self, t: int, out: LevelOutputs) -> None:
@@ -189,11 +233,11 @@ class LevelService(Service):
                                          performed=bool(out.performed_below),
                                          verdicts=[bool(v) for v in out.verdicts_below])))
         self.pub_report.put(encode(Report(tick=t, cost=float(out.report))))
-        if out.telemetry:
-            self.pub_tel.put(encode(Telemetry(tick=t, data=out.telemetry)))
 
     def on_stop(self) -> None:
         with self.lock:  # waits for a tick being stepped in Zenoh's thread; none starts after
             self.stopping.set()
             with self._lock:
+                if self.core.pending:  # stopped before the judgement came: learn without it
+                    self.core.finish(None)
                 self.core.close()

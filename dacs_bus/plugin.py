@@ -1,19 +1,34 @@
 """The seam between the generic level runtime and a level plugin.
 
-The runtime (bus or in-process) owns I/O; a plugin is pure logic.  Each tick
-``t`` the runtime hands the plugin one :class:`LevelInputs` and publishes the
-returned :class:`LevelOutputs`:
+The runtime (bus or in-process) owns I/O; a plugin is pure logic. Each tick
+``t`` the runtime calls, in this order:
 
-* ``inputs.sense``: the robot's world readings at tick t (after act(t-1));
-* ``inputs.command`` / ``r_g`` / ``performed``: the command from the level
-  above for tick t and its verdict on our last transition (Eq. 15);
-* ``inputs.report_below``: the cost the level below reported for its
-  transition into tick t (r_e, paper Fig. 2), ``None`` at the bottom;
-* ``outputs.action``: the command for the level below (an int) or, at the
-  bottom, the actuator action (one int per leg);
-* ``outputs.r_g_below`` / ``performed_below``: our judgement of the level
-  below's last transition;
-* ``outputs.report``: our cost for the last transition (r_e of the level above).
+1. ``outputs = plugin.step(inputs)``, with :class:`LevelInputs`:
+
+   * ``inputs.sense``: the robot's world readings at tick t (after act(t-1));
+   * ``inputs.command``: the command from the level above in force at tick t
+     (the above chose it at tick t-1; ``None`` at tick 0 and at the top);
+   * ``inputs.report_below``: the cost the level below reported for its
+     transition into tick t-1 (r_e, paper Fig. 2), ``None`` at the bottom.
+
+   It returns :class:`LevelOutputs`: ``action``, at the bottom the actuator
+   action of tick t (one int per leg), else the command for the level below
+   **at tick t+1**; ``r_g_below`` / ``performed_below`` / ``verdicts_below``,
+   the judgement of the level below's transition into tick t (Eq. 15);
+   ``report``, our cost for our transition into t (r_e of the level above).
+   The runtime publishes them at once.
+
+2. ``plugin.learn(judgement)``, once the level above's :class:`Judgement` of
+   our transition into tick t is in (``None`` at the top, or when the above
+   skipped the tick, e.g. after a restart): learning, and the telemetry that
+   needed the judgement.
+
+A command thus takes effect one tick after it is chosen, and a judgement
+reaches the level below while it is already acting on the next tick. So each
+tick's critical path is world -> bottom level -> world, however many levels
+sit above (the levels above and the learning run while the world steps), and
+both runners call the same methods in the same order: the same seed gives the
+same trace in one process or many.
 
 Plugins are classes registered under the entry point group ``dacs.levels``
 and constructed as ``cls(params: dict, seed: int)``.
@@ -33,19 +48,25 @@ class LevelInputs:
     tick: int
     phase: int
     sense: dict
-    command: int | None = None
+    command: int | None = None  # in force at this tick (chosen by the above at tick - 1)
+    report_below: float | None = None
+
+
+@dataclass(frozen=True)
+class Judgement:
+    """The level above's verdict on a level's transition into tick t (Eq. 15)."""
     r_g: float = 0.0
     performed: bool = False
-    report_below: float | None = None
-    verdicts: tuple = ()  # the above's verdict on the last transition for every command
+    verdicts: tuple = ()  # the verdict for every command of the level, where the above gives them
 
 
 @dataclass
 class LevelOutputs:
-    action: Any  # int command for the level below, or list[int] actuator action at the bottom
+    action: Any  # the command for the level below at tick t+1 (an int), or at the bottom list[int]
+    # for the actuators at tick t
     r_g_below: float = 0.0
     performed_below: bool = False
-    verdicts_below: tuple = ()  # our verdict on the below's last transition for each of its commands
+    verdicts_below: tuple = ()  # our verdict on the below's transition into t for each of its commands
     report: float = 0.0
     telemetry: dict = field(default_factory=dict)
 
@@ -69,13 +90,13 @@ class LevelPlugin(ABC):
 
     @abstractmethod
     def step(self, inputs: LevelInputs) -> LevelOutputs:
-        """Advance one tick: judge the last transition, choose the next action."""
+        """Act on tick t: judge the level below's last transition, choose the action."""
 
-    def learn(self) -> None:
-        """Called after :meth:`step`'s outputs are published: work that the level
-        below need not wait for (a learner's update from the last transition), so
-        that it overlaps the world's physics step. Both runners call it at the same
-        point, so the trace is the same in one process or many."""
+    def learn(self, judgement: Judgement | None) -> dict:
+        """After :meth:`step`'s outputs went out, with the above's judgement of our
+        transition into tick t: learn from it. Returns telemetry fields to add to
+        tick t's trace row (those that needed the judgement)."""
+        return {}
 
     def state_dict(self) -> dict:
         """Everything needed to resume exactly (msgpack-able)."""

@@ -65,6 +65,7 @@ class Deployment:
     job: str
     checkpoint_every: int
     out_base: str
+    telemetry_every: int
     port: int
     bus_listen: list[str]
     bus_connect: list[str]
@@ -218,6 +219,9 @@ def load_deployment(path: str | Path) -> Deployment:
     if checkpoint_every < 0:
         run.fail("checkpoint_every", "an integer >= 0 (0: only at the end)", checkpoint_every)
     out_base = run.get("out", str, "results")
+    telemetry_every = run.get("telemetry_every", int, 10)
+    if telemetry_every < 1:
+        run.fail("telemetry_every", "an integer >= 1 (1: every tick)", telemetry_every)
     run.done()
 
     bus = top.table("bus")
@@ -313,7 +317,7 @@ def load_deployment(path: str | Path) -> Deployment:
         run.fail("job", f"one of the services {sorted(service_names)}", job)
     top.done()
     return Deployment(path=path, name=name, seed=seed, job=job, checkpoint_every=checkpoint_every,
-                      out_base=out_base, port=port, bus_listen=listen, bus_connect=connect, bus_mode=bus_mode,
+                      out_base=out_base, telemetry_every=telemetry_every, port=port, bus_listen=listen, bus_connect=connect, bus_mode=bus_mode,
                       restart=restart,
                       world_name=world_name, world_file=world_file, world_restart=world_restart,
                       resend_s=resend_s, phases=phases, robots=robots, report=report)

@@ -1,9 +1,11 @@
 """The in-process runner behind ``dacs run``: the same world and level plugins
 chained by direct calls, no bus.
 
-It follows the lockstep of ``dacs_bus.lockstep`` exactly (levels top-down per
-tick, the level below's report of the previous tick, faults at a phase's
-first tick), so a seed gives the same trace files as ``dacs up``.
+It follows the lockstep of ``dacs_bus.plugin`` exactly (per tick every level
+steps on the command its above chose the tick before and on the level below's
+report of the previous tick, then learns from its above's judgement of this
+tick; faults at a phase's first tick), so a seed gives the same trace files as
+``dacs up``.
 """
 from __future__ import annotations
 
@@ -13,7 +15,7 @@ from pathlib import Path
 
 from dacs_bus.level_core import LevelCore
 from dacs_bus.lockstep import phase_at
-from dacs_bus.plugin import LevelInputs, load_plugin_class
+from dacs_bus.plugin import Judgement, LevelInputs, load_plugin_class
 
 from .deployment import Deployment
 
@@ -41,7 +43,8 @@ def run_inproc(dep: Deployment, out: Path | None, progress: bool = False, sim=No
     cores = build_cores(dep, out)
     phase_ticks = [p.ticks for p in dep.phases]
     readings = {r.name: sim.readings(r.name) for r in dep.robots}
-    reports = {r.name: {} for r in dep.robots}  # level -> report of the previous tick
+    reports = {r.name: {} for r in dep.robots}  # level -> its report of the previous tick
+    commands = {r.name: {} for r in dep.robots}  # level -> the command its above chose the previous tick
     last_phase, t0, shown = -1, time.monotonic(), 0.0
     try:
         for t in range(dep.ticks):
@@ -52,31 +55,29 @@ def run_inproc(dep: Deployment, out: Path | None, progress: bool = False, sim=No
                 last_phase = phase
             acts = {}
             for robot in dep.robots:
-                levels = cores[robot.name]
-                cmd, now = None, {}
-                for i in range(len(levels) - 1, -1, -1):
+                levels = cores[robot.name]  # bottom first
+                cmds, reps = commands[robot.name], reports[robot.name]
+                outs = []
+                for i, core in enumerate(levels):
                     below = levels[i - 1].level if i > 0 else None
-                    inputs = LevelInputs(tick=t, phase=phase, sense=readings[robot.name],
-                                         command=None if cmd is None else cmd[0],
-                                         r_g=0.0 if cmd is None else cmd[1],
-                                         performed=False if cmd is None else cmd[2],
-                                         verdicts=() if cmd is None else cmd[3],
-                                         report_below=reports[robot.name].get(below) if below else None)
-                    o = levels[i].tick(inputs)
-                    levels[i].finish(inputs)
-                    now[levels[i].level] = float(o.report)
-                    if i == 0:
-                        acts[robot.name] = [int(a) for a in o.action]
-                    else:
-                        cmd = (int(o.action), float(o.r_g_below), bool(o.performed_below),
-                               tuple(bool(v) for v in o.verdicts_below))
-                    if progress and i == 0 and o.telemetry.get("progress") and time.monotonic() - shown > 1.0:
+                    outs.append(core.tick(LevelInputs(tick=t, phase=phase, sense=readings[robot.name],
+                                                      command=cmds.get(core.level),
+                                                      report_below=reps.get(below) if below else None)))
+                acts[robot.name] = [int(a) for a in outs[0].action]
+                for i in range(len(levels) - 1, -1, -1):  # top-down, as the judgements go
+                    above = outs[i + 1] if i + 1 < len(levels) else None
+                    row = levels[i].finish(None if above is None else Judgement(
+                        r_g=float(above.r_g_below), performed=bool(above.performed_below),
+                        verdicts=tuple(bool(v) for v in above.verdicts_below)))
+                    if i > 0:
+                        cmds[levels[i - 1].level] = int(outs[i].action)
+                    if progress and i == 0 and row.get("progress") and time.monotonic() - shown > 1.0:
                         shown = time.monotonic()
                         el = shown - t0
                         sys.stdout.write(f"\rtick {t + 1}/{dep.ticks} | {(t + 1) / el:.0f} ticks/s | "
-                                         f"{robot.name}: {o.telemetry['progress']}".ljust(120)[:200])
+                                         f"{robot.name}: {row['progress']}".ljust(120)[:200])
                         sys.stdout.flush()
-                reports[robot.name] = now
+                reports[robot.name] = {core.level: float(o.report) for core, o in zip(levels, outs)}
             readings = sim.step(acts)
     finally:
         for levels in cores.values():

@@ -60,6 +60,7 @@ def plan_services(dep: Deployment, out_dir: Path, port: int, log_level: str = "I
                 "above": names[i + 1] if i + 1 < len(names) else None,
                 "below": names[i - 1] if i > 0 else None,
                 "out_dir": str(out_dir), "checkpoint_every": dep.checkpoint_every,
+                "telemetry_every": dep.telemetry_every,
             }
             name = f"{robot.name}.{lv.name}"
             alive = keys.alive(robot.name, lv.name)

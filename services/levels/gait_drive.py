@@ -23,8 +23,11 @@ tick with no progress at all (measured). r_g = 0 if performed, else -R_g
 for every mode (``verdicts_below``), so the level below may learn all its
 evaluation functions from each transition.
 
-Schedule: mode ``order[(tick // period_ticks) % len(order)]``, a pure
-function of the tick (a restarted drive resumes the schedule exactly).
+Schedule: mode ``order[(tick // period_ticks) % len(order)]`` is in force at
+``tick``, a pure function of the tick (a restarted drive resumes the schedule
+exactly); as every level does (``dacs_bus.plugin``), the drive sends it out
+one tick ahead, at ``tick - 1``. Progress counts afresh at the tick a new
+mode comes into force.
 """
 from __future__ import annotations
 
@@ -112,15 +115,15 @@ class GaitDriveLevel(LevelPlugin):
             judged = self.last[1]
             performed = verdicts[judged]
             r_g = 0.0 if performed else -float(self.p["R_g"])  # Eq. 15
-        command = self.scheduled(inputs.tick)
+        command = self.scheduled(inputs.tick)  # in force now
         if self.last is None or command != self.last[1]:
             self.reset_progress()  # a gait switch: progress counts afresh
         self.last = (inputs.tick, command)
         rb = inputs.report_below
         row = {"command": command, "judged": judged, "performed": performed, "r_g": r_g,
                "dx": float(motion[0]), "dyaw": float(motion[2]), "report_below": "" if rb is None else rb}
-        return LevelOutputs(action=command, r_g_below=r_g, performed_below=performed, verdicts_below=verdicts,
-                            report=0.0, telemetry=row)
+        return LevelOutputs(action=self.scheduled(inputs.tick + 1), r_g_below=r_g, performed_below=performed,
+                            verdicts_below=verdicts, report=0.0, telemetry=row)
 
     def state_dict(self) -> dict:
         return {"last": list(self.last) if self.last else None, "acc": [list(a) for a in self.acc]}

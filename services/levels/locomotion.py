@@ -46,7 +46,9 @@
 * ``stall_explore`` (ticks, default 0: off): once the commanded mode has gone
   that many ticks without a performed step (a stall, typically a loop that
   aliased posture states hide), choose the action exploring as in an unvisited
-  state (Eq. 3's zeta at n = 0) until the next step.
+  state (Eq. 3's zeta at n = 0) until the next step. (The judgement of the
+  transition into tick t comes after the action of t is out, so the count is
+  the one up to t-1.)
 * Report up: this tick's cost ``a_e r_e + a_s r_s`` (the level above's r_e).
 """
 from __future__ import annotations
@@ -55,7 +57,7 @@ import itertools
 
 import numpy as np
 
-from dacs_bus.plugin import LevelInputs, LevelOutputs, LevelPlugin
+from dacs_bus.plugin import Judgement, LevelInputs, LevelOutputs, LevelPlugin
 
 from ..abm.actions import decode_action, encode_action
 from ..abm.classifier import make_classifier
@@ -188,6 +190,8 @@ class LocomotionLevel(LevelPlugin):
         return r_e, r_s
 
     def step(self, inputs: LevelInputs) -> LevelOutputs:
+        """Classify tick t's readings and choose its action (Eq. 3); the transition
+        into t waits for the drive's judgement in :meth:`learn`."""
         sense = inputs.sense
         faults = [list(f) for f in sense.get("faults", [])]
         if faults != self.faults:
@@ -196,60 +200,66 @@ class LocomotionLevel(LevelPlugin):
             self.faults = faults
         w = self.classify(sense)
         r_e, r_s = self.reinforcement(sense)
-        wts = self.learner.weights
-        judged, r_g, r_t, performed = -1, 0.0, 0.0, False
-        if self.prev is not None and self.prev[0] == inputs.tick - 1 and not sense.get("reset", False):
-            _, s, u, c = self.prev
-            judged, r_g, performed = c, float(inputs.r_g), bool(inputs.performed)
-            r_t = wts.total(r_e, r_g, r_s)  # Eq. 1
-            verdicts = tuple(bool(v) for v in inputs.verdicts)
-            shaped = None
-            if self.shaping is not None and len(verdicts) == len(MODES):
-                shaped = self.shaping.transition(sense["motion"], bool(sense["belly_contact"]), verdicts,
-                                                 switched=inputs.command is not None and int(inputs.command) != c)
-            self._pending = (s, u, w, c, r_e, r_s, r_g, performed, verdicts, shaped)
-            step = self.steps.feed(inputs.tick, c, r_t, performed)
-            if step is not None:
-                rec = self.recent[c]
-                rec.append(step.cost)
-                del rec[:-20]
         command = 0 if inputs.command is None else int(inputs.command)
         if not 0 <= command < len(MODES):
             raise ValueError(f"command {command} not in 0..{len(MODES) - 1}")
+        self._pending = None
+        if self.prev is not None and self.prev[0] == inputs.tick - 1 and not sense.get("reset", False):
+            _, s, u, c = self.prev
+            self._pending = (inputs.tick, s, u, w, c, r_e, r_s, sense["motion"], bool(sense["belly_contact"]),
+                             command != c)
         k = self.p["stall_explore"]
         stalled = bool(k) and self.steps.command == command and self.steps.n >= k
         u = self.learner.act(command, w, afresh=True) if stalled else self.learner.act(command, w)
         self.prev = (inputs.tick, w, u, command)
+        wts = self.learner.weights
         row = {"command": command, "state": list(w) if isinstance(w, tuple) else [w],
-               "action": list(decode_action(u)), "judged": judged, "r_e": r_e, "r_g": r_g, "r_s": r_s,
-               "r_t": r_t, "performed": performed, "work": float(sense["work"]), "progress": self.progress()}
+               "action": list(decode_action(u)), "judged": -1, "r_e": r_e, "r_g": 0.0, "r_s": r_s,
+               "r_t": 0.0, "performed": False, "work": float(sense["work"])}
         return LevelOutputs(action=list(decode_action(u)), report=wts.a_e * r_e + wts.a_s * r_s, telemetry=row)
 
-    def learn(self) -> None:
-        """Eqs. 4-8 for the transition into this tick, once the action is out: the
-        update overlaps the world's physics step. (So the action of tick t is
-        chosen on the evaluations before the update from t-1 -> t: a one-tick
-        delay, the same in one process or many.)"""
-        if self._pending is None:
-            return
-        s, u, w, c, r_e, r_s, r_g, performed, verdicts, shaped = self._pending
-        self._pending = None
+    def learn(self, judgement: Judgement | None) -> dict:
+        """Eqs. 1, 4-8 for the transition into this tick, once its action is out and
+        the drive's judgement is in: the update overlaps the world's physics step.
+        (So the action of tick t is chosen on the evaluations before the update from
+        t-1 -> t: a one-tick delay, the same in one process or many.)"""
+        pending, self._pending = self._pending, None
+        if pending is None or judgement is None:
+            return {"progress": self.progress()}
+        tick, s, u, w, c, r_e, r_s, motion, belly, switched = pending
+        r_g, performed = float(judgement.r_g), bool(judgement.performed)
+        r_t = self.learner.weights.total(r_e, r_g, r_s)  # Eq. 1
+        step = self.steps.feed(tick, c, r_t, performed)
+        if step is not None:
+            rec = self.recent[c]
+            rec.append(step.cost)
+            del rec[:-20]
+        verdicts = tuple(bool(v) for v in judgement.verdicts)
         if self.p["learn_all_commands"] and len(verdicts) == len(MODES):
-            hybrid = isinstance(self.learner, HybridLearner)
-            r_gs = None if shaped is None else tuple(goal_reinforcement(v, self.learner.R_g) + x
-                                                     for v, x in zip(verdicts, shaped))
-            self.learner.update_shared(s, u, w, r_e, r_s, achieved_by=dict(enumerate(verdicts)),
-                                       r_g_by=None if r_gs is None else dict(enumerate(r_gs)),
-                                       **({"commanded": c} if hybrid else {}))
-            for m in () if self.faults else self.mirrors:  # this tick's faults reading (set in step)
-                f = self.p["state_features"]
-                self.learner.update_shared(
-                    mirror_state(s, m, f), mirror_action(u, m), mirror_state(w, m, f), r_e, r_s,
-                    achieved_by=dict(enumerate(mirror_verdicts(verdicts, m))),
-                    r_g_by=None if r_gs is None else dict(enumerate(mirror_values(r_gs, m))),
-                    **({"commanded": mirror_mode(c, m)} if hybrid else {}))
+            shaped = None
+            if self.shaping is not None:
+                shaped = self.shaping.transition(motion, belly, verdicts, switched=switched)
+            self._learn_shared(s, u, w, c, r_e, r_s, verdicts, shaped)
         else:
             self.learner.update_parts(c, s, u, w, r_e, r_s, r_g, performed)
+        return {"judged": c, "r_g": r_g, "r_t": r_t, "performed": performed, "progress": self.progress()}
+
+    def _learn_shared(self, s, u, w, c: int, r_e: float, r_s: float, verdicts: tuple, shaped) -> None:
+        """Every command's evaluations from one transition (learn_all_commands), and
+        from its mirror images while the body is intact (symmetry)."""
+        hybrid = isinstance(self.learner, HybridLearner)
+        r_gs = None if shaped is None else tuple(goal_reinforcement(v, self.learner.R_g) + x
+                                                 for v, x in zip(verdicts, shaped))
+        self.learner.update_shared(s, u, w, r_e, r_s, achieved_by=dict(enumerate(verdicts)),
+                                   r_g_by=None if r_gs is None else dict(enumerate(r_gs)),
+                                   **({"commanded": c} if hybrid else {}))
+        for m in () if self.faults else self.mirrors:  # this tick's faults reading (set in step)
+            f = self.p["state_features"]
+            self.learner.update_shared(
+                mirror_state(s, m, f), mirror_action(u, m), mirror_state(w, m, f), r_e, r_s,
+                achieved_by=dict(enumerate(mirror_verdicts(verdicts, m))),
+                r_g_by=None if r_gs is None else dict(enumerate(mirror_values(r_gs, m))),
+                **({"commanded": mirror_mode(c, m)} if hybrid else {}))
 
     def progress(self) -> str:
         return " ".join(f"{SHORT[m]} {sum(v) / len(v):.1f}" if (v := self.recent[c]) else f"{SHORT[m]} -"

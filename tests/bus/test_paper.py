@@ -74,9 +74,15 @@ def test_level_killed_mid_run_resumes_from_checkpoint(up_factory):
 
     pid = up.by_name()["r0.locomotion"]["pid"]
     os.kill(pid, signal.SIGKILL)
+    # then the level above: the locomotion level learns the ticks it skipped without a judgement
+    wait_for(lambda: (up.by_name().get("world") or {}).get("ticks", 0) > 1400
+             and (up.by_name().get("r0.locomotion") or {}).get("pid") not in (None, pid), 120,
+             what="1400 ticks, locomotion restarted")
+    os.kill(up.by_name()["r0.gait"]["pid"], signal.SIGKILL)
     assert up.proc.wait(timeout=300) == 0, up.output()[-3000:]
-    log = (up.out / "logs" / "r0.locomotion.log").read_text()
-    assert "resumed from" in log and "restart 1" in log
+    for level in ("locomotion", "gait"):
+        log = (up.out / "logs" / f"r0.{level}.log").read_text()
+        assert "resumed from" in log and "restart 1" in log, level
     summary = check_outputs(up.out)
     assert summary["ticks"] == 2400
     ticks = [int(r.split(",")[0]) for r in (up.out / "trace" / "r0.locomotion.csv").read_text().splitlines()[1:]]

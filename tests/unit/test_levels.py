@@ -3,7 +3,7 @@ import math
 
 import pytest
 
-from dacs_bus.plugin import LevelInputs
+from dacs_bus.plugin import Judgement, LevelInputs
 from services.abm.actions import decode_action
 from services.levels.costs import StepCounter, converged_at
 from services.levels.gait_drive import GaitDriveLevel
@@ -38,6 +38,13 @@ def test_drive_judges_net_progress_not_rocking():
 def test_drive_modes_and_schedule():
     d = GaitDriveLevel({"period_ticks": 2}, 0)
     assert [d.scheduled(t) for t in range(8)] == [0, 0, 1, 1, 2, 2, 3, 3]
+    # each tick's output is the command in force at the next tick
+    assert [drive_step(d, t).action for t in range(7)] == [0, 1, 1, 2, 2, 3, 3]
+    d = GaitDriveLevel({"period_ticks": 2}, 0)
+    drive_step(d, 0)
+    drive_step(d, 1, dx=0.05)  # leaves backward a 4 cm debt
+    drive_step(d, 2)  # backward comes into force at tick 2: progress counts afresh
+    assert drive_step(d, 3, dx=-0.03).verdicts_below[BACK]
     d = GaitDriveLevel({"period_ticks": 1000}, 0)
     d.step(LevelInputs(tick=0, phase=0, sense=sense()))
     v = d.step(LevelInputs(tick=1, phase=0, sense=sense(dyaw=-0.2))).verdicts_below
@@ -87,20 +94,20 @@ def test_locomotion_reinforcements_eqs_16_17():
 def test_locomotion_step_reports_cost_and_resumes_identically():
     a = LocomotionLevel({"state_features": "contact", "prune_equivalent": True}, 7)
     outs = []
+    rows = []
     for t in range(5):
-        outs.append(a.step(LevelInputs(tick=t, phase=0, sense=sense(work=0.6), command=t % 4, r_g=-1.0,
-                                       verdicts=(False,) * 4)))
-        a.learn()
+        outs.append(a.step(LevelInputs(tick=t, phase=0, sense=sense(work=0.6), command=t % 4)))
+        rows.append(a.learn(Judgement(r_g=-1.0, verdicts=(False,) * 4)))
     assert a.learner.visits(1, quantized_state(sense(), "contact")) > 0  # learn() did update
-    assert outs[1].report == -2.0 and outs[1].telemetry["r_t"] == -3.0 and outs[0].telemetry["judged"] == -1
+    assert outs[1].report == -2.0 and rows[1]["r_t"] == -3.0 and rows[1]["judged"] == 0
+    assert outs[0].telemetry["judged"] == -1 and "judged" not in rows[0]  # no transition into tick 0
     b = LocomotionLevel({"state_features": "contact", "prune_equivalent": True}, 7)
     b.load_state_dict(a.state_dict())
+    j = Judgement(r_g=0.0, performed=True, verdicts=(True, False, True, False))
     for t in range(5, 30):
-        i = LevelInputs(tick=t, phase=0, sense=sense(dx=0.01 * (t % 3)), command=t % 4, r_g=0.0, performed=True,
-                        verdicts=(True, False, True, False))
+        i = LevelInputs(tick=t, phase=0, sense=sense(dx=0.01 * (t % 3)), command=t % 4)
         assert a.step(i).action == b.step(i).action
-        a.learn()
-        b.learn()
+        assert a.learn(j) == b.learn(j)
 
 
 def test_step_counter():

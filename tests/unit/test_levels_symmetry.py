@@ -84,15 +84,14 @@ def _sense(pos_h):
 
 
 def test_locomotion_learns_mirror_images_only_while_intact():
-    from dacs_bus.plugin import LevelInputs
+    from dacs_bus.plugin import Judgement, LevelInputs
 
     def run(faults):
         lv = LocomotionLevel({"symmetry": "all", "state_features": "contact", "prune_equivalent": True}, seed=3)
         for t in range(2):
             sense = dict(_sense([1, 1, 1, -1]), faults=faults)
-            lv.step(LevelInputs(tick=t, phase=0, sense=sense, command=0, r_g=0.0, performed=True,
-                                verdicts=(True, False, False, False), report_below=None))
-            lv.learn()
+            lv.step(LevelInputs(tick=t, phase=0, sense=sense, command=0))
+            lv.learn(Judgement(r_g=0.0, performed=True, verdicts=(True, False, False, False)))
         return lv.learner
 
     s_fb = mirror_state((1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, -1), "fb", "contact")
@@ -111,16 +110,15 @@ def test_parse_mirrors():
 
 
 def test_readapt_on_fault_once_per_change_and_resumes():
-    from dacs_bus.plugin import LevelInputs
+    from dacs_bus.plugin import Judgement, LevelInputs
 
     lv = LocomotionLevel({"readapt_on_fault": True, "state_features": "posture"}, seed=1)
     calls = []
     real = lv.learner.readapt
     lv.learner.readapt = lambda: (calls.append(1), real())
     for t, faults in enumerate([[], [], [[0, "h"]], [[0, "h"]], []]):
-        lv.step(LevelInputs(tick=t, phase=0, sense=dict(_sense([1, 1, 1, -1]), faults=faults), command=0,
-                            r_g=-1.0, performed=False, verdicts=(False,) * 4, report_below=None))
-        lv.learn()
+        lv.step(LevelInputs(tick=t, phase=0, sense=dict(_sense([1, 1, 1, -1]), faults=faults), command=0))
+        lv.learn(Judgement(r_g=-1.0, verdicts=(False,) * 4))
         if t == 3:
             saved = lv.state_dict()
     assert len(calls) == 2                       # the failure, then the repair
@@ -130,7 +128,7 @@ def test_readapt_on_fault_once_per_change_and_resumes():
 
 
 def test_stall_explore_explores_afresh_after_k_ticks_without_a_step():
-    from dacs_bus.plugin import LevelInputs
+    from dacs_bus.plugin import Judgement, LevelInputs
 
     lv = LocomotionLevel({"stall_explore": 3, "state_features": "posture"}, seed=2)
     flags = []
@@ -138,11 +136,11 @@ def test_stall_explore_explores_afresh_after_k_ticks_without_a_step():
     lv.learner.act = lambda c, s, afresh=False: (flags.append(afresh), real(c, s, afresh=afresh))[1]
     performed = [False, False, False, False, False, True, False]
     for t, p in enumerate(performed):
-        lv.step(LevelInputs(tick=t, phase=0, sense=_sense([1, 1, 1, -1]), command=0, r_g=0.0 if p else -1.0,
-                            performed=p, verdicts=(p, False, False, False), report_below=None))
-        lv.learn()
-    # transitions judged from tick 1 on; 3 without a step by tick 3, reset by the step at tick 5
-    assert flags == [False, False, False, True, True, False, False]
+        lv.step(LevelInputs(tick=t, phase=0, sense=_sense([1, 1, 1, -1]), command=0))
+        lv.learn(Judgement(r_g=0.0 if p else -1.0, performed=p, verdicts=(p, False, False, False)))
+    # transitions judged from tick 1 on; the action of tick t knows the judgements up to t-1:
+    # 3 without a step by tick 3 (so tick 4 explores), reset by the step into tick 5 (from tick 6)
+    assert flags == [False, False, False, False, True, True, False]
 
 
 @pytest.mark.parametrize("params, match", [
