@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import csv
 import json
+import math
 from pathlib import Path
 
 from services.levels.costs import StepCounter, converged_at
@@ -51,7 +52,30 @@ def write_steps(out: Path, steps: list[dict]) -> None:
                 w.writerow([s[c] for c in cols])
 
 
-def summarize(dep: Deployment, steps: list[dict], wall_s: float | None) -> dict:
+SIGN = {"forward": (0, 1.0), "backward": (0, -1.0), "left": (1, 1.0), "right": (1, -1.0)}  # (dx|dyaw, sign)
+
+
+def late_progress(drive_rows: list[dict], start: int, ticks: int, late: float = 0.2) -> dict:
+    """Per gait, the body's net motion along the gait (cm forward / backward,
+    degrees left / right) per 100 ticks in force, over the last ``late`` of the
+    phase: what the gaits really do, whatever the drive counted as steps. (The
+    motion in row t is the transition into t, made under row t-1's command.)"""
+    lo, hi = start + int(ticks * (1 - late)), start + ticks
+    acc = {m: [0.0, 0] for m in MODES}
+    by_tick = {int(r["tick"]): r for r in drive_rows}
+    for t in range(max(lo, 1), hi):
+        prev, row = by_tick.get(t - 1), by_tick.get(t)
+        if prev is None or row is None or row["dx"] == "":
+            continue
+        m = MODES[int(prev["command"])]
+        k, sign = SIGN[m]
+        acc[m][0] += sign * (100.0 * float(row["dx"]) if k == 0 else math.degrees(float(row["dyaw"])))
+        acc[m][1] += 1
+    return {m: round(100.0 * v / n, 2) if n else None for m, (v, n) in acc.items()}
+
+
+def summarize(dep: Deployment, steps: list[dict], wall_s: float | None,
+              drive_rows: list[dict] | None = None) -> dict:
     starts, acc = [], 0
     for p in dep.phases:
         starts.append(acc)
@@ -68,6 +92,9 @@ def summarize(dep: Deployment, steps: list[dict], wall_s: float | None) -> dict:
                         "final_cost_per_step": round(sum(tail) / len(tail), 3) if tail else None}
         trans = [s["cost"] for s in steps if s["phase"] == i and s["transition"]]
         q = max(1, len(trans) // 4)
+        if drive_rows:
+            for m, v in late_progress(drive_rows, starts[i], p.ticks).items():
+                gaits[m]["late_progress_per_100_ticks"] = v
         phases[p.name] = {
             "start_tick": starts[i], "ticks": p.ticks, "faults": p.faults, "gaits": gaits,
             "all_converged": all(g["converged_at_tick"] is not None for g in gaits.values()),
@@ -90,6 +117,9 @@ def analyse(dep: Deployment, out: Path, wall_s: float | None = None, robot: str 
     robot = robot or dep.robots[0].name
     steps = steps_from_trace(read_trace(out / "trace" / f"{robot}.{level}.csv"))
     write_steps(out, steps)
-    summary = summarize(dep, steps, wall_s)
+    r = next(x for x in dep.robots if x.name == robot)
+    drive = next((lv.name for lv in r.levels if lv.plugin == "gait"), None)
+    path = out / "trace" / f"{robot}.{drive}.csv"
+    summary = summarize(dep, steps, wall_s, read_trace(path) if drive and path.exists() else None)
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     return summary

@@ -3,10 +3,12 @@
 * learning curves: cost per performed step against steps/20, one curve per
   gait, per phase (Figs. 6, 7), and the whole run against ticks with the
   crippling marked;
-* gait cycles: the learned greedy policy of a phase's checkpoint replayed in
-  a fresh world (with that phase's faults), its repeating cycle of leg
-  commands extracted, rendered as a frame strip (Figs. 8, 9) and tabulated
-  with each frame's r_e, r_g, r_s (Tables 1, 2);
+* gait cycles: what the robot did in the last gait period of each phase: the
+  repeating cycle of (state, leg commands) at the end of that period,
+  extracted from the locomotion trace, then rendered by replaying the run's
+  actions in a fresh world (the physics is deterministic: the replay checks
+  that it meets the trace's states) as a frame strip (Figs. 8, 9), and
+  tabulated with each frame's r_e, r_g, r_s from the trace (Tables 1, 2);
 * report.md with the figures, the tables and the summary figures.
 """
 from __future__ import annotations
@@ -22,11 +24,12 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from dacs_bus.checkpoint import load_checkpoint  # noqa: E402
+from dacs_bus.lockstep import phase_at  # noqa: E402
 from services.abm.actions import decode_action  # noqa: E402
 from services.levels.gait_drive import MODES, GaitDriveLevel  # noqa: E402
 from services.levels.locomotion import LocomotionLevel  # noqa: E402
 
-from .analysis import analyse  # noqa: E402
+from .analysis import analyse, read_trace, steps_from_trace  # noqa: E402
 from .deployment import Deployment  # noqa: E402
 
 LEG_ACTIONS = ("hold", "v_ex", "v_rt", "h_ex", "h_rt")
@@ -86,10 +89,98 @@ def plot_learning(steps: list[dict], dep: Deployment, summary: dict, out: Path) 
     return files
 
 
+def find_cycle(rows: list[dict], max_cycle: int = 16, repeats: int = 3) -> tuple[int, int] | None:
+    """The latest stretch of ``rows`` made of ``repeats`` identical cycles of
+    (state, action) with a performed step in each of them, the shortest cycle
+    at that place: (period P, index of the first row of its last cycle), or
+    None. (A repeating loop without steps, a stall, is not a gait.)"""
+    seq = [(r["state"], r["action"]) for r in rows]
+    # row i's action led to row i + 1, whose "performed" is the drive's verdict on it
+    step = [i + 1 < len(rows) and rows[i + 1]["performed"] == "1" for i in range(len(rows))]
+    for end in range(len(seq), 0, -1):
+        for p in range(1, max_cycle + 1):
+            start = end - repeats * p
+            if start < 0:
+                break
+            tail = seq[start:end]
+            if all(any(step[start + k * p: start + (k + 1) * p]) for k in range(repeats)) and \
+                    all(tail[i] == tail[i + p] for i in range(len(tail) - p)):
+                return p, end - p
+    return None
+
+
+def last_period(rows: list[dict], phase: int, command: int) -> list[dict]:
+    """The trace rows of the last uninterrupted stretch of ``command`` in ``phase``."""
+    mine = [i for i, r in enumerate(rows) if int(r["phase"]) == phase and int(r["command"]) == command]
+    if not mine:
+        return []
+    end = mine[-1]
+    start = end
+    while start > 0 and int(rows[start - 1]["phase"]) == phase and int(rows[start - 1]["command"]) == command:
+        start -= 1
+    return rows[start: end + 1]
+
+
+def trace_cycles(dep: Deployment, rows: list[dict], wanted: list[tuple[int, int]], show: int = 6,
+                 render: bool = True) -> dict[tuple[int, int], tuple[int | None, list[dict]]]:
+    """For each (phase, command): the cycle the robot ended that phase's last period
+    of the command in, as frames {tick, action, r_e, r_g, r_s, dx, dyaw, image},
+    rendered by one replay of the run's actions (``rows``: the locomotion trace,
+    one row per tick from 0) in a fresh world."""
+    from world import Simulation, load_world_file
+
+    robot = dep.robots[0]
+    lv = robot.levels[0]
+    level = LocomotionLevel(lv.params, dep.level_seed(robot.name, lv))
+    spans = {}
+    for phase, command in wanted:
+        period = last_period(rows, phase, command)
+        found = find_cycle(period)
+        p, first = found if found else (None, len(period) - min(show, len(period)))
+        n = p if p else len(period) - first
+        if n:
+            spans[(phase, command)] = (p, int(period[first]["tick"]), n)
+    frames_at = {t0 + k: key for key, (_, t0, n) in spans.items() for k in range(n)}
+    out: dict = {key: (p, []) for key, (p, _, _) in spans.items()}
+    if not frames_at:
+        return out
+    by_tick = {int(r["tick"]): r for r in rows}
+    sim = Simulation(load_world_file(dep.world_file) if dep.world_file else None, robots=(robot.name,),
+                     seed=dep.seed)
+    phase_ticks = [ph.ticks for ph in dep.phases]
+    try:
+        sense, last_phase = sim.readings(robot.name), -1
+        for t in range(max(frames_at) + 1):
+            ph = phase_at(phase_ticks, t)
+            if ph != last_phase:
+                for f in dep.phases[ph].faults:
+                    sim.set_fault(f["robot"], f["leg"], f["direction"], f["disabled"])
+                last_phase = ph
+            row = by_tick.get(t)
+            if row is None:
+                raise RuntimeError(f"the trace has no row for tick {t}")
+            state = " ".join(str(x) for x in level.classify(sense))
+            if state != row["state"]:
+                raise RuntimeError(f"the replay left the trace at tick {t}: state {state} against {row['state']}")
+            action = [int(a) for a in row["action"].split()]
+            image = sim.render(robot.name) if render and t in frames_at else None
+            sense = sim.step({robot.name: action})[robot.name]
+            if t in frames_at:
+                nxt = by_tick.get(t + 1, {})
+                out[frames_at[t]][1].append({
+                    "tick": t, "action": action, "r_e": float(nxt.get("r_e", 0)), "r_g": float(nxt.get("r_g", 0)),
+                    "r_s": float(nxt.get("r_s", 0)), "dx": float(sense["motion"][0]),
+                    "dyaw": float(sense["motion"][2]), "pre_image": image})
+    finally:
+        sim.close()
+    return out
+
+
 def replay_cycle(dep: Deployment, ckpt: Path, command: int, faults: list[dict], settle: int = 40,
                  max_cycle: int = 12, render: bool = True, lead_in: int = 40):
-    """Greedy replay of a checkpoint's policy for ``command``: returns the
-    repeating cycle as a list of frames {action, r_e, r_g, r_s, image}."""
+    """Greedy replay of a checkpoint's policy for ``command`` (when the run's trace
+    cannot be replayed, e.g. rows lost when a level was killed): returns the
+    repeating cycle as a list of frames {tick, action, r_e, r_g, r_s, image}."""
     from world import Simulation, load_world_file
 
     robot = dep.robots[0]
@@ -119,7 +210,7 @@ def replay_cycle(dep: Deployment, ckpt: Path, command: int, faults: list[dict], 
             nxt = sim.step({robot.name: legs})[robot.name]
             r_e, r_s = level.reinforcement(nxt)
             ok = drive.judge_transition(nxt["motion"], bool(nxt["belly_contact"]))[command]
-            history.append({"state": s, "action": legs, "r_e": r_e, "dx": nxt["motion"][0], "dyaw": nxt["motion"][2], "r_g": 0.0 if ok else -drive.p["R_g"],
+            history.append({"tick": t, "state": s, "action": legs, "r_e": r_e, "dx": nxt["motion"][0], "dyaw": nxt["motion"][2], "r_g": 0.0 if ok else -drive.p["R_g"],
                             "r_s": r_s, "performed": ok, "pre_image": sim.render(robot.name) if render else None})
             sense = nxt
         # the shortest period in the greedy (state, action) sequence after settling
@@ -159,35 +250,40 @@ def gait_table(frames: list[dict]) -> str:
 def build_report(dep: Deployment, out: Path, wall_s: float | None = None) -> dict:
     out = Path(out)
     summary = analyse(dep, out, wall_s)
-    from .analysis import read_trace, steps_from_trace
-
     robot = dep.robots[0].name
     steps = steps_from_trace(read_trace(out / "trace" / f"{robot}.locomotion.csv"))
     figures = plot_learning(steps, dep, summary, out)
     sections = []
-    ck = out / "checkpoints"
-    for i, p in enumerate(dep.phases):
-        path = ck / f"{robot}.locomotion.phase{i}.ckpt"
-        if not path.exists():
-            path = ck / f"{robot}.locomotion.ckpt"
-        if not path.exists():
-            continue
-        faults = [f for ph in dep.phases[: i + 1] for f in ph.faults]
-        for mode in ("forward", "right"):
-            period, frames = replay_cycle(dep, path, MODES.index(mode), faults)
-            name = f"gait_{mode}_{p.name}.png"
-            label = "limping" if faults else "intact"
-            net = f"net {sum(f['dx'] for f in frames) * 100:+.1f} cm, {math.degrees(sum(f['dyaw'] for f in frames)):+.0f} deg"
-            strip(frames, out / name, f"learned {mode} gait, {label} (phase '{p.name}'), "
-                                      f"cycle of {period or '?'} frames: {net} per cycle")
-            figures.append(name)
-            sections.append((p.name, mode, period, frames, name))
+    rows = read_trace(out / "trace" / f"{robot}.locomotion.csv")
+    wanted = [(i, MODES.index(m)) for i in range(len(dep.phases)) for m in ("forward", "right")]
+    try:
+        cycles, how = trace_cycles(dep, rows, wanted), "trace"
+    except RuntimeError as e:  # e.g. rows lost when a level was killed: replay the checkpoints instead
+        cycles, how = {}, f"greedy replay of the phase's checkpoint (the trace cannot be replayed: {e})"
+        for i, command in wanted:
+            path = out / "checkpoints" / f"{robot}.locomotion.phase{i}.ckpt"
+            if not path.exists():
+                path = out / "checkpoints" / f"{robot}.locomotion.ckpt"
+            if path.exists():
+                cycles[(i, command)] = replay_cycle(dep, path, command,
+                                                    [f for ph in dep.phases[: i + 1] for f in ph.faults])
+    for (i, command), (period, frames) in cycles.items():
+        p, mode = dep.phases[i], MODES[command]
+        name = f"gait_{mode}_{p.name}.png"
+        label = "limping" if any(f for ph in dep.phases[: i + 1] for f in ph.faults) else "intact"
+        net = f"net {sum(f['dx'] for f in frames) * 100:+.1f} cm, {math.degrees(sum(f['dyaw'] for f in frames)):+.0f} deg"
+        what = f"cycle of {period} frames" if period else f"no repeating cycle, last {len(frames)} ticks"
+        strip(frames, out / name, f"learned {mode} gait, {label} (phase '{p.name}', ticks {frames[0]['tick']}-"
+                                  f"{frames[-1]['tick']}): {what}, {net}")
+        figures.append(name)
+        sections.append((p.name, mode, period, frames, name))
     (out / "figures.json").write_text(json.dumps(figures) + "\n")
-    write_markdown(dep, out, summary, figures, sections)
+    write_markdown(dep, out, summary, figures, sections, how)
     return summary
 
 
-def write_markdown(dep: Deployment, out: Path, summary: dict, figures: list[str], sections: list) -> None:
+def write_markdown(dep: Deployment, out: Path, summary: dict, figures: list[str], sections: list,
+                   how: str = "trace") -> None:
     L = [f"# DACS run '{dep.name}', seed {dep.seed}", "",
          f"{summary['ticks']} ticks, {summary['steps']} performed steps, wall {summary['wall_s']} s "
          f"({summary['ticks_per_s']} ticks/s).", ""]
@@ -203,15 +299,19 @@ def write_markdown(dep: Deployment, out: Path, summary: dict, figures: list[str]
                  f"late {tr['late_mean_cost']}; all gaits converged: {ph['all_converged']}")
     L += ["", "## Learning curves", ""]
     L += [f"![{f}]({f})" for f in figures if f.startswith("learning_")]
-    L += ["", "## Learned gaits (greedy replay of each phase's checkpoint)", ""]
+    L += ["", "## Learned gaits (the cycle each gait ended its phase's last period in)", "",
+          "The frames are what the robot did: the trace's actions replayed in a fresh world. A cycle",
+          "is the shortest period with which the last three repeats of (state, action) agree."
+          if how == "trace" else f"The frames come from a {how}.", ""]
     for pname, mode, period, frames, img in sections:
-        L += [f"### {mode}, phase {pname}: cycle of {period if period else 'no clean'} frames", "", f"![{img}]({img})",
-              "", gait_table(frames), ""]
+        what = f"cycle of {period} frames" if period else f"no repeating cycle; the last {len(frames)} ticks"
+        L += [f"### {mode}, phase {pname}: {what} (ticks {frames[0]['tick']}-{frames[-1]['tick']})", "",
+              f"![{img}]({img})", "", gait_table(frames), ""]
     L += ["## Reading", ""]
     verdict = []
     for pname, ph in summary["phases"].items():
         conv = [g for g, v in ph["gaits"].items() if v["converged_at_tick"] is not None]
         verdict.append(f"in phase '{pname}' {len(conv)} of 4 gaits converged ({', '.join(conv) or 'none'})")
     L.append("This run: " + "; ".join(verdict) + ". Costs are per performed step as defined in the README; "
-             "a gait whose cycle the replay could not find is shown by its first frames only.")
+             "a gait that ended its last period in no repeating cycle is shown by its last ticks.")
     (out / "report.md").write_text("\n".join(L) + "\n")

@@ -77,6 +77,7 @@ def _one(args) -> dict:
                "gaits": {g: v["converged_at_tick"] for g, v in ph["gaits"].items()},
                "steps": {g: v["steps"] for g, v in ph["gaits"].items()},
                "final": {g: v["final_cost_per_step"] for g, v in ph["gaits"].items()},
+               "late_progress": {g: v.get("late_progress_per_100_ticks") for g, v in ph["gaits"].items()},
                "transitions": ph["transitions"]}
         for name, ph in s["phases"].items()}}
 
@@ -115,5 +116,8 @@ def bench_learn(seeds: int = 5, ticks: int | None = None, path: Path = PAPER, wo
             "median_of_converged": statistics.median(done) if done else None,
             "gaits_converged": {g: sum(r["phases"][p.name]["gaits"][g] is not None for r in runs) for g in gaits},
             "mean_final_cost": {g: round(statistics.mean(r["phases"][p.name]["final"][g] or 0.0 for r in runs), 2)
-                                for g in gaits}}
+                                for g in gaits},
+            # cm (forward, backward) or degrees (left, right) along the gait per 100 ticks, last 20% of the phase
+            "mean_late_progress": {g: round(statistics.mean(r["phases"][p.name]["late_progress"][g] or 0.0
+                                                            for r in runs), 2) for g in gaits}}
     return out

@@ -54,6 +54,11 @@ Optional, all off by default (measured on the locomotion intact phase, seed
 * ``replay`` (per real transition), ``replay_size``, ``replay_eta``:
   experience replay (Dyna with the sample model) of remembered transitions by
   Eqs. 4-8 on the joint table; replay 20: 36/19/31/39, costs 41-77 per step.
+* ``goal_gamma``: the discount past a performed step, ``Q_virtual =
+  goal_gamma max_u S^c(w, u)`` where Eq. 6 has 0 (1 = ``gamma``: the
+  continuing task). With Eq. 6 the value of a step ignores the pose it leaves
+  the robot in, so a policy can settle into a cycle that makes each next step
+  dearly.
 * ``untried_floor``: an untried pair scores ``max(F, untried_floor)`` (the
   paper's optimistic constant as a floor under the factored prior); -8:
   28/12/30/26, costs 70-141.
@@ -137,6 +142,7 @@ class HybridLearner:
         replay_size: int = 4000,
         replay_eta: float = 0.1,
         untried_floor: float | None = None,
+        goal_gamma: float = 0.0,
     ):
         if n_actions != N_OPTIONS ** N_LEGS:
             raise ValueError(f"HybridLearner factors {N_LEGS} legs x {N_OPTIONS} options: n_actions must be 625")
@@ -165,6 +171,9 @@ class HybridLearner:
         self.bonus, self.bonus_power = float(bonus), float(bonus_power)
         self.replay, self.replay_size, self.replay_eta = int(replay), int(replay_size), float(replay_eta)
         self.untried_floor = None if untried_floor is None else float(untried_floor)
+        if not 0.0 <= goal_gamma <= 1.0:
+            raise ValueError("need 0 <= goal_gamma <= 1")
+        self.goal_gamma = float(goal_gamma)
         self._buf: list[tuple] = []     # replay memory: (s, u, w, r_e, r_s, ((c, achieved, r_g), ...))
         self._buf_next = 0
         self.allowed_fn = allowed_fn
@@ -182,7 +191,7 @@ class HybridLearner:
                 "stick": self.stick, "weights": self.weights.to_dict(), "R_g": self.R_g, "seed": self.seed,
                 "bonus": self.bonus, "bonus_power": self.bonus_power, "replay": self.replay,
                 "replay_size": self.replay_size, "replay_eta": self.replay_eta,
-                "untried_floor": self.untried_floor}
+                "untried_floor": self.untried_floor, "goal_gamma": self.goal_gamma}
 
     # ---- helpers -------------------------------------------------------
     def _allowed(self, s: Key) -> np.ndarray:
@@ -258,7 +267,8 @@ class HybridLearner:
             raise ValueError(f"action {u} not in 0..{self.n_actions - 1}")
         t = self._table(c)
         r = t.row(s)
-        target = r_t + (0.0 if achieved else self.gamma * self._vmax(c, w))   # Eqs. 4-6
+        g = self.goal_gamma if achieved else self.gamma    # Eq. 6: 0 once c was achieved
+        target = r_t + (g * self._vmax(c, w) if g else 0.0)                    # Eqs. 4-6
         f = float(self._fsum(t.qf[r], u))
         cur = t.qj[r, u]
         if np.isnan(cur):
@@ -410,7 +420,7 @@ class HybridLearner:
         if d.get("format") != STATE_FORMAT or d.get("version") != STATE_VERSION:
             raise ValueError(f"not a {STATE_FORMAT} v{STATE_VERSION} state: "
                              f"{d.get('format')!r} v{d.get('version')!r}")
-        saved, mine = d["config"], self.config()
+        saved, mine = {"goal_gamma": 0.0, **d["config"]}, self.config()  # states saved before goal_gamma
         if strict:
             diff = sorted(k for k in set(saved) | set(mine) if saved.get(k) != mine.get(k))
             if diff:
@@ -450,6 +460,10 @@ class HybridLearner:
                       tuple((key_from_wire(c), bool(a), float(g)) for c, a, g in j))
                      for s, u, w, re, rs, j in rp["items"]]
         self._buf_next = int(rp["next"])
+        self._allowed_cache.clear()
+
+    def clear_allowed_cache(self) -> None:
+        """Forget cached ``allowed_fn`` results (call when the function changed)."""
         self._allowed_cache.clear()
 
 

@@ -9,7 +9,10 @@
   classification), or an ART2-A category of the raw readings.
   ``state_features = "contact"`` drops the horizontal foot force (12-vector).
 * ``prune_equivalent``: evaluate only actions with no redundant leg command
-  (81 of 625; see :func:`effective_actions`).
+  (81 of 625; see :func:`effective_actions`). With ``prune_faulty`` too, a
+  command to an actuator that the world's ``faults`` reading names as failed
+  is redundant as well (it does what ``hold`` does): 54 actions with one
+  failed actuator.
 * Reinforcement (Eq. 1): ``r_t = a_e r_e + a_g r_g + a_s r_s`` with
   r_g from the gait drive (Eq. 15: 0 performed, -R_g not), r_e = -R_low
   for easy operation and -R_high for difficult (Eq. 16: difficult when the
@@ -80,6 +83,7 @@ DEFAULTS = {
     "classifier": "ideal",
     "state_features": "paper",
     "prune_equivalent": False,
+    "prune_faulty": False,
     "classifier_params": {},
     "learner": {},
     "learner_kind": "hybrid",
@@ -114,16 +118,22 @@ def quantized_state(sense: dict, features: str = "paper") -> tuple[int, ...]:
     return tuple(x for leg in range(4) for x in f(fq, pq, leg))
 
 
-def effective_actions(state: tuple[int, ...]) -> np.ndarray:
+def effective_actions(state: tuple[int, ...], failed: frozenset = frozenset()) -> np.ndarray:
     """Actions with no redundant leg command: a command that drives an actuator
     to the end it already sits at does what ``hold`` does (an actuator driven
     to an end stays there), so per leg only hold, the vertical move away from
-    its end and the horizontal move away from its end remain: 3^4 = 81 of 625."""
+    its end and the horizontal move away from its end remain: 3^4 = 81 of 625.
+    ``failed``: (leg, "v" | "h") actuators that do nothing, whose moves go too."""
     block = len(state) // 4
     per_leg = []
     for leg in range(4):
         pv, ph = state[leg * block + block - 2], state[leg * block + block - 1]
-        per_leg.append((0, 2 if pv > 0 else 1, 4 if ph > 0 else 3))  # hold, v_rt|v_ex, h_rt|h_ex
+        opts = [0]  # hold
+        if (leg, "v") not in failed:
+            opts.append(2 if pv > 0 else 1)  # v_rt | v_ex
+        if (leg, "h") not in failed:
+            opts.append(4 if ph > 0 else 3)  # h_rt | h_ex
+        per_leg.append(opts)
     return np.array(sorted(encode_action(c) for c in itertools.product(*per_leg)))
 
 
@@ -149,6 +159,8 @@ class LocomotionLevel(LevelPlugin):
             raise ValueError(f"state_features: expected one of {sorted(STATE_FEATURES)}, got {p['state_features']!r}")
         if p["prune_equivalent"] and p["classifier"] != "ideal":
             raise ValueError("prune_equivalent needs classifier = 'ideal' (it reads positions from the state)")
+        if p["prune_faulty"] and not p["prune_equivalent"]:
+            raise ValueError("prune_faulty needs prune_equivalent = true")
         self.mirrors = parse_mirrors(p["symmetry"])
         if self.mirrors and (p["classifier"] != "ideal" or not p["learn_all_commands"]):
             raise ValueError("symmetry needs classifier = 'ideal' and learn_all_commands = true")
@@ -163,7 +175,7 @@ class LocomotionLevel(LevelPlugin):
         self.faults: list = []  # the last faults reading (readapt_on_fault)
         lp = dict(p["learner"])
         lp.setdefault("seed", seed)
-        allowed = effective_actions if p["prune_equivalent"] else None
+        allowed = self._allowed_actions if p["prune_equivalent"] else None
         if p["learner_kind"] not in LEARNERS:
             raise ValueError(f"learner_kind: expected one of {sorted(LEARNERS)}, got {p['learner_kind']!r}")
         self.learner = LEARNERS[p["learner_kind"]](n_actions=5 ** 4, allowed_fn=allowed, **lp)
@@ -177,6 +189,10 @@ class LocomotionLevel(LevelPlugin):
         self._pending: tuple | None = None  # the transition learn() will learn from
         self.steps = StepCounter()
         self.recent: dict[int, list[float]] = {c: [] for c in range(len(MODES))}
+
+    def _allowed_actions(self, state: tuple[int, ...]) -> np.ndarray:
+        failed = frozenset((int(leg), str(d)) for leg, d in self.faults) if self.p["prune_faulty"] else frozenset()
+        return effective_actions(state, failed)
 
     def classify(self, sense: dict):
         if self.p["classifier"] == "ideal":
@@ -198,6 +214,8 @@ class LocomotionLevel(LevelPlugin):
             if self.p["readapt_on_fault"]:
                 self.learner.readapt()
             self.faults = faults
+            if self.p["prune_faulty"]:
+                self.learner.clear_allowed_cache()
         w = self.classify(sense)
         r_e, r_s = self.reinforcement(sense)
         command = 0 if inputs.command is None else int(inputs.command)
@@ -285,6 +303,7 @@ class LocomotionLevel(LevelPlugin):
         self.steps.load_state_dict(state["steps"])
         self.recent = {int(k): list(v) for k, v in state["recent"].items()}
         self.faults = [list(f) for f in state.get("faults", [])]
+        self.learner.clear_allowed_cache()  # prune_faulty reads the restored faults
         if self.shaping is not None and state.get("shaping") is not None:
             self.shaping.load_state_dict(state["shaping"])
 

@@ -111,3 +111,17 @@ def test_readapt_restarts_schedules_keeps_evaluations():
     assert L.tried(0, (0,))[7] == 0 and L.visits(0, (0,)) == 0
     L.update_parts(0, (0,), 7, (1,), -6.0, 0.0, 0.0, True)   # full step again: eta / (1 + 0)
     assert L.evaluations(0, (0,))[7] == pytest.approx(-6.0)
+
+
+def test_goal_gamma_discounts_past_a_performed_step():
+    # Eq. 6 (goal_gamma 0): a performed step ends the episode; goal_gamma > 0 adds the
+    # discounted value of the pose the step left the robot in
+    for gg, expect in ((0.0, -1.0), (0.5, -1.0 + 0.5 * -8.0)):
+        L = HybridLearner(gamma=0.9, eta=1.0, q_init=-8.0, goal_gamma=gg, seed=0)
+        L.update_parts(0, (0,), 3, (1,), r_e=-1.0, r_s=0.0, r_g=0.0, goal_achieved=True)
+        assert L.evaluations(0, (0,))[3] == pytest.approx(expect)
+    with pytest.raises(ValueError, match="goal_gamma"):
+        HybridLearner(goal_gamma=1.5)
+    old = HybridLearner(seed=0).state_dict()
+    del old["config"]["goal_gamma"]  # a checkpoint from before the option loads
+    HybridLearner(seed=0).load_state_dict(old)

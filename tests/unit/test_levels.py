@@ -82,6 +82,26 @@ def test_quantized_state_and_effective_actions():
         assert legs[0] in (0, 2, 4) and legs[3] in (0, 1, 3)
 
 
+def test_prune_faulty_drops_the_moves_of_a_failed_actuator():
+    c = quantized_state(sense(), "contact")
+    acts = effective_actions(c, frozenset({(0, "h")}))
+    assert len(acts) == 54 and set(acts) < set(effective_actions(c))
+    assert all(decode_action(int(u))[0] in (0, 2) for u in acts)  # leg0: hold or v_rt only
+    lv = LocomotionLevel({"state_features": "posture", "prune_equivalent": True, "prune_faulty": True}, 0)
+    s = dict(sense(), faults=[])
+    lv.step(LevelInputs(tick=0, phase=0, sense=s, command=0))
+    lv.learn(None)
+    w = quantized_state(s, "posture")
+    assert len(lv.learner._allowed(w)) == 81
+    for t in (1, 2):  # the failure shows in the faults reading: leg0's h moves go from then on
+        lv.step(LevelInputs(tick=t, phase=0, sense=dict(s, faults=[[0, "h"]]), command=0))
+        assert decode_action(lv.prev[2])[0] in (0, 2)
+        lv.learn(Judgement(r_g=-1.0, verdicts=(False,) * 4))
+    assert len(lv.learner._allowed(w)) == 54
+    with pytest.raises(ValueError, match="prune_faulty needs prune_equivalent"):
+        LocomotionLevel({"prune_faulty": True}, 0)
+
+
 def test_locomotion_reinforcements_eqs_16_17():
     lv = LocomotionLevel({"difficult_work_j": 0.35}, 0)
     assert lv.reinforcement(sense(work=0.1)) == (-1.0, 0.0)

@@ -1,0 +1,41 @@
+"""The report's pure parts: the gait cycle found in a trace, and the late net
+progress of each gait from the drive's trace."""
+import math
+
+from deploy.analysis import late_progress
+from deploy.report import find_cycle, last_period
+
+
+def _rows(pattern, performed, n, command=0, phase=0, start=0):
+    return [{"tick": str(start + i), "phase": str(phase), "command": str(command),
+             "state": pattern[i % len(pattern)][0], "action": pattern[i % len(pattern)][1],
+             "performed": "1" if performed[i % len(performed)] else "0"} for i in range(n)]
+
+
+def test_find_cycle_wants_repeats_with_steps():
+    cyc = [("1 1", "0 1"), ("1 -1", "2 0"), ("-1 -1", "3 3")]
+    rows = _rows(cyc, [False, True, False], 30)
+    assert find_cycle(rows) == (3, 27)
+    # a repeating loop without steps at the end (a stall) is skipped for the gait before it
+    stall = _rows([("0 0", "1 1"), ("0 1", "2 2")], [False], 20, start=30)
+    assert find_cycle(rows + stall) == (3, 27)
+    # no steps at all: no gait
+    assert find_cycle(_rows(cyc, [False], 30)) is None
+
+
+def test_last_period_of_a_command_in_a_phase():
+    rows = _rows([("s", "a")], [False], 5, command=0) + _rows([("s", "a")], [False], 5, command=3, start=5) + \
+        _rows([("s", "a")], [False], 5, command=0, start=10) + _rows([("s", "a")], [False], 5, command=0, phase=1,
+                                                                     start=15)
+    assert [r["tick"] for r in last_period(rows, 0, 0)] == ["10", "11", "12", "13", "14"]
+    assert last_period(rows, 1, 3) == []
+
+
+def test_late_progress_attributes_motion_to_the_command_in_force():
+    # row t's motion is the transition into t, made under row t-1's command
+    rows = [{"tick": str(t), "command": "3" if t < 5 else "0", "dx": "0.01", "dyaw": str(-math.radians(2))}
+            for t in range(10)]
+    p = late_progress(rows, 0, 10, late=1.0)
+    assert p["right"] == 100 * 2.0 * 5 / 5      # ticks 1-5 under right: 2 degrees clockwise each
+    assert p["forward"] == 100 * 1.0            # ticks 6-9 under forward: 1 cm each
+    assert p["left"] is None and p["backward"] is None
