@@ -257,33 +257,33 @@ def build_report(dep: Deployment, out: Path, wall_s: float | None = None) -> dic
     rows = read_trace(out / "trace" / f"{robot}.locomotion.csv")
     wanted = [(i, MODES.index(m)) for i in range(len(dep.phases)) for m in ("forward", "right")]
     try:
-        cycles, how = trace_cycles(dep, rows, wanted), "trace"
-    except RuntimeError as e:  # e.g. rows lost when a level was killed: replay the checkpoints instead
-        cycles, how = {}, f"greedy replay of the phase's checkpoint (the trace cannot be replayed: {e})"
-        for i, command in wanted:
-            path = out / "checkpoints" / f"{robot}.locomotion.phase{i}.ckpt"
-            if not path.exists():
-                path = out / "checkpoints" / f"{robot}.locomotion.ckpt"
-            if path.exists():
-                cycles[(i, command)] = replay_cycle(dep, path, command,
-                                                    [f for ph in dep.phases[: i + 1] for f in ph.faults])
-    for (i, command), (period, frames) in cycles.items():
+        cycles = {k: (p, f, "trace") for k, (p, f) in trace_cycles(dep, rows, wanted).items()}
+        why = "the phase never commanded it"
+    except RuntimeError as e:  # e.g. rows lost when a level was killed
+        cycles, why = {}, f"the trace cannot be replayed: {e}"
+    for i, command in wanted:  # the rest: greedy replay of the phase's checkpoint
+        path = out / "checkpoints" / f"{robot}.locomotion.phase{i}.ckpt"
+        if not path.exists():
+            path = out / "checkpoints" / f"{robot}.locomotion.ckpt"
+        if (i, command) not in cycles and path.exists():
+            period, frames = replay_cycle(dep, path, command, [f for ph in dep.phases[: i + 1] for f in ph.faults])
+            cycles[(i, command)] = (period, frames, f"greedy replay of the phase's checkpoint ({why})")
+    for (i, command), (period, frames, how) in sorted(cycles.items()):
         p, mode = dep.phases[i], MODES[command]
         name = f"gait_{mode}_{p.name}.png"
         label = "limping" if any(f for ph in dep.phases[: i + 1] for f in ph.faults) else "intact"
         net = f"net {sum(f['dx'] for f in frames) * 100:+.1f} cm, {math.degrees(sum(f['dyaw'] for f in frames)):+.0f} deg"
-        what = f"cycle of {period} frames" if period else f"no repeating cycle, last {len(frames)} ticks"
-        strip(frames, out / name, f"learned {mode} gait, {label} (phase '{p.name}', ticks {frames[0]['tick']}-"
-                                  f"{frames[-1]['tick']}): {what}, {net}")
+        what = f"cycle of {period} frames" if period else f"no repeating cycle, {len(frames)} ticks"
+        where = f"ticks {frames[0]['tick']}-{frames[-1]['tick']}" if how == "trace" else "greedy replay"
+        strip(frames, out / name, f"learned {mode} gait, {label} (phase '{p.name}', {where}): {what}, {net}")
         figures.append(name)
-        sections.append((p.name, mode, period, frames, name))
+        sections.append((p.name, mode, period, frames, name, how))
     (out / "figures.json").write_text(json.dumps(figures) + "\n")
-    write_markdown(dep, out, summary, figures, sections, how)
+    write_markdown(dep, out, summary, figures, sections)
     return summary
 
 
-def write_markdown(dep: Deployment, out: Path, summary: dict, figures: list[str], sections: list,
-                   how: str = "trace") -> None:
+def write_markdown(dep: Deployment, out: Path, summary: dict, figures: list[str], sections: list) -> None:
     L = [f"# DACS run '{dep.name}', seed {dep.seed}", "",
          f"{summary['ticks']} ticks, {summary['steps']} performed steps, wall {summary['wall_s']} s "
          f"({summary['ticks_per_s']} ticks/s).", ""]
@@ -299,19 +299,21 @@ def write_markdown(dep: Deployment, out: Path, summary: dict, figures: list[str]
                  f"late {tr['late_mean_cost']}; all gaits converged: {ph['all_converged']}")
     L += ["", "## Learning curves", ""]
     L += [f"![{f}]({f})" for f in figures if f.startswith("learning_")]
-    L += ["", "## Learned gaits (the cycle each gait ended its phase's last period in)", "",
-          "The frames are what the robot did: the trace's actions replayed in a fresh world. A cycle",
-          "is the shortest period with which the last three repeats of (state, action) agree."
-          if how == "trace" else f"The frames come from a {how}.", ""]
-    for pname, mode, period, frames, img in sections:
-        what = f"cycle of {period} frames" if period else f"no repeating cycle; the last {len(frames)} ticks"
-        L += [f"### {mode}, phase {pname}: {what} (ticks {frames[0]['tick']}-{frames[-1]['tick']})", "",
-              f"![{img}]({img})", "", gait_table(frames), ""]
+    L += ["", "## Learned gaits (the last cycle each gait walked in its phase's last period)", "",
+          "The frames are what the robot did: the trace's actions replayed in a fresh world. A cycle is",
+          "the latest stretch of three identical repeats of (state, action), each with a performed step.", ""]
+    for pname, mode, period, frames, img, how in sections:
+        what = f"cycle of {period} frames" if period else f"no repeating cycle; {len(frames)} ticks"
+        where = f"ticks {frames[0]['tick']}-{frames[-1]['tick']}" if how == "trace" else how
+        L += [f"### {mode}, phase {pname}: {what} ({where})", "", f"![{img}]({img})", "", gait_table(frames), ""]
     L += ["## Reading", ""]
     verdict = []
     for pname, ph in summary["phases"].items():
         conv = [g for g, v in ph["gaits"].items() if v["converged_at_tick"] is not None]
         verdict.append(f"in phase '{pname}' {len(conv)} of 4 gaits converged ({', '.join(conv) or 'none'})")
     L.append("This run: " + "; ".join(verdict) + ". Costs are per performed step as defined in the README; "
-             "a gait that ended its last period in no repeating cycle is shown by its last ticks.")
+             "a gait whose last period holds no repeating cycle with steps is shown by its last ticks. "
+             "Late progress (README \"Definitions\"): " + "; ".join(
+                 f"{pname}: " + ", ".join(f"{g} {v.get('late_progress_per_100_ticks')}" for g, v in ph["gaits"].items())
+                 for pname, ph in summary["phases"].items()) + " (cm or degrees along the gait per 100 ticks).")
     (out / "report.md").write_text("\n".join(L) + "\n")

@@ -45,7 +45,10 @@ DEFAULTS = {
     "yaw_tol_rad": 0.1,  # a trot veers up to ~2 deg a cycle; 0.05 lost many real steps (measured)
     "yaw_min_rad": 0.05,
     "turn_dx_tol_m": 0.03,
-    "debt_steps": 2.0,  # how far (in step minimums) going the wrong way may put a mode in debt
+    # how far (in step minimums) going the wrong way may put a mode in debt; None: no floor.
+    # A floor of 2 let swings wider than 3 minimums earn steps with no net progress (measured,
+    # README "Learning"); with no floor, 5 seeds made more net progress in every gait but one
+    "debt_steps": None,
 }
 
 
@@ -57,7 +60,10 @@ class GaitDriveLevel(LevelPlugin):
     def __init__(self, params: dict, seed: int) -> None:
         super().__init__(params, seed)
         p = merged_params("gait drive", params, DEFAULTS,
-                          ("R_g", "forward_min_m", "yaw_tol_rad", "yaw_min_rad", "turn_dx_tol_m", "debt_steps"))
+                          ("R_g", "forward_min_m", "yaw_tol_rad", "yaw_min_rad", "turn_dx_tol_m"))
+        d = p["debt_steps"]
+        if d is not None and (isinstance(d, bool) or not isinstance(d, (int, float)) or d < 0):
+            raise ValueError(f"debt_steps: expected a number >= 0 or none, got {d!r}")
         if not p["order"] or any(m not in MODES for m in p["order"]):
             raise ValueError(f"order: expected a non-empty list of {MODES}, got {p['order']!r}")
         if not isinstance(p["period_ticks"], int) or p["period_ticks"] < 1:
@@ -79,11 +85,11 @@ class GaitDriveLevel(LevelPlugin):
 
         A mode's progress is (along, across): forward/backward count ``dx``
         along and ``dyaw`` across; turns count ``dyaw`` along and ``dx``
-        across. Going the wrong way leaves a debt, kept down to
-        ``-debt_steps * minimum`` (so that one slip does not cost a whole gait
-        period); drifting across beyond the tolerance starts the count afresh
-        (a step must be made on course). Rocking earns steps only with swings
-        wider than ``(debt_steps + 1) * minimum``.
+        across. Going the wrong way leaves a debt: rocking back and forth earns
+        nothing. (``debt_steps``, default none, bounds the debt at that many
+        minimums, so that one slip costs less; but then rocking with swings wider
+        than ``(debt_steps + 1) * minimum`` earns steps.) Drifting across beyond
+        the tolerance starts the count afresh (a step must be made on course).
         """
         dx, dyaw = float(motion[0]), float(motion[2])
         p = self.p
@@ -94,7 +100,9 @@ class GaitDriveLevel(LevelPlugin):
             along, across = (dx, dyaw) if straight else (dyaw, dx)
             minimum = self.step_minimum(m)
             tol = p["yaw_tol_rad"] if straight else p["turn_dx_tol_m"]
-            a[0] = max(a[0] + sign * along, -p["debt_steps"] * minimum)
+            a[0] += sign * along
+            if p["debt_steps"] is not None:
+                a[0] = max(a[0], -p["debt_steps"] * minimum)
             a[1] += across
             if abs(a[1]) > tol:
                 a[0], a[1] = min(a[0], 0.0), 0.0

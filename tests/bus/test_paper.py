@@ -57,7 +57,7 @@ def test_paper_short_over_bus_equals_in_process(up_factory, tmp_path):
 
 
 def test_level_killed_mid_run_resumes_from_checkpoint(up_factory):
-    up = up_factory(PAPER, "--ticks", 2400, name="killed")
+    up = up_factory(PAPER, "--ticks", 6000, name="killed")  # time for two kills before the end
     wait_for(lambda: "ready" in up.output(), 60, what="ready")
     wait_for(lambda: (up.by_name().get("world") or {}).get("ticks", 0) > 700, 120, what="700 ticks")
     # introspection while it runs: the policy query and the echo tool
@@ -84,6 +84,6 @@ def test_level_killed_mid_run_resumes_from_checkpoint(up_factory):
         log = (up.out / "logs" / f"r0.{level}.log").read_text()
         assert "resumed from" in log and "restart 1" in log, level
     summary = check_outputs(up.out)
-    assert summary["ticks"] == 2400
+    assert summary["ticks"] == 6000
     ticks = [int(r.split(",")[0]) for r in (up.out / "trace" / "r0.locomotion.csv").read_text().splitlines()[1:]]
-    assert max(ticks) == 2399
+    assert max(ticks) == 5999

@@ -35,6 +35,19 @@ def test_drive_judges_net_progress_not_rocking():
     assert all(o.r_g_below == (0.0 if o.performed_below else -1.0) for o in got)
 
 
+def test_drive_debt_floor_lets_wide_swings_earn_steps():
+    # swinging 12 degrees right and back left nets nothing; with the debt held at
+    # 2 minimums (5.7 degrees) every swing back counts as a right-turn step
+    swings = [-0.21 if t % 2 else 0.21 for t in range(1, 13)]
+    for debt, steps in ((2.0, 6), (None, 1)):
+        d = GaitDriveLevel({"period_ticks": 1000, "debt_steps": debt}, 0)
+        drive_step(d, 0)
+        got = [drive_step(d, t, dyaw=y).verdicts_below[RIGHT] for t, y in enumerate(swings, start=1)]
+        assert sum(got) == steps, (debt, got)
+    with pytest.raises(ValueError, match="debt_steps"):
+        GaitDriveLevel({"debt_steps": -1}, 0)
+
+
 def test_drive_modes_and_schedule():
     d = GaitDriveLevel({"period_ticks": 2}, 0)
     assert [d.scheduled(t) for t in range(8)] == [0, 0, 1, 1, 2, 2, 3, 3]
