@@ -23,6 +23,8 @@ from concurrent.futures import ProcessPoolExecutor
 from multiprocessing import get_context
 from pathlib import Path
 
+from dacs_bus.plugin import load_plugin_class
+
 from ..deployment import Deployment, DeploymentError, load_deployment
 
 PAPER = Path(__file__).resolve().parents[1] / "paper.toml"
@@ -57,6 +59,10 @@ def apply_overrides(dep: Deployment, overrides: list[str]) -> Deployment:
                 if not isinstance(d, dict):
                     raise DeploymentError(f"--set {text!r}: {k!r} is not a table")
             d[path[-1]] = value
+            try:  # the level must accept what the override made of its params
+                load_plugin_class(lv.plugin)(lv.params, 0)
+            except (ValueError, TypeError, KeyError) as e:
+                raise DeploymentError(f"--set {text!r}: not accepted by plugin {lv.plugin!r}: {e}") from None
     return dep
 
 

@@ -24,6 +24,11 @@ def test_apply_overrides_copies_and_names_bad_levels():
     assert dep.robots[0].levels[0].params["learner"]["gamma"] == 0.95   # the original is untouched
     with pytest.raises(DeploymentError, match="no level 'nav'"):
         apply_overrides(dep, ["nav.x=1"])
+    # a value the level does not accept stops before any run, naming the override
+    with pytest.raises(DeploymentError, match="locomotion.learner.gamma=2.*not accepted by plugin 'locomotion'"):
+        apply_overrides(dep, ["locomotion.learner.gamma=2"])
+    with pytest.raises(DeploymentError, match="not accepted by plugin 'gait'.*unknown gait drive"):
+        apply_overrides(dep, ["gait.speed=1"])
 
 
 def test_bench_learn_reports_the_issue_keys_per_seed_and_phase():
