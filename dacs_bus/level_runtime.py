@@ -11,8 +11,9 @@ judgement of its transition into t); then ``report(t)`` (needed above at
 t+1). Then it waits for the above's ``cmd(t)``, whose judgement of our
 transition into t the plugin learns from (the top learns at once), writes the
 trace row, and publishes it as telemetry every ``telemetry_every`` ticks (each
-message wakes every monitor: the supervisor's progress display needs ~1 Hz). A ``cmd`` of a later tick while we
-wait means the level above skipped t (it restarted): we learn without one.
+message wakes every monitor; the supervisor's progress display needs ~1 Hz).
+A ``cmd`` of a later tick while we wait means the level above skipped t (it
+restarted): we learn without a judgement.
 
 A ``sense(t)`` resend for a tick already handled is answered by republishing
 the cached outputs of ticks t-1 and t, so a restarted neighbour catches up

@@ -1,8 +1,10 @@
 """The deterministic lockstep tick (ARCHITECTURE.md), as one reusable piece.
 
-The world is the clock: it publishes ``sense(t)``; each level, top-down,
-consumes what it needs for tick ``t`` and publishes its outputs; the world
-steps once it has ``act(t)`` from every robot whose controller is alive.
+The world is the clock: it publishes ``sense(t)``; each level consumes what it
+needs for tick ``t`` (``sense(t)``, the above's ``cmd(t-1)``, the below's
+``report(t-1)``), publishes its outputs, then learns from the above's
+``cmd(t)`` (order: ``dacs_bus.plugin``); the world steps once it has
+``act(t)`` from every robot whose controller is alive.
 
 :class:`TickInbox` holds the messages of each input *slot* by tick and says
 when a tick's required inputs are all present. Messages of ticks already

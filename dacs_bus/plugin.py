@@ -62,8 +62,8 @@ class Judgement:
 
 @dataclass
 class LevelOutputs:
-    action: Any  # the command for the level below at tick t+1 (an int), or at the bottom list[int]
-    # for the actuators at tick t
+    # the command for the level below at tick t+1 (an int); at the bottom, tick t's actuator action
+    action: Any
     r_g_below: float = 0.0
     performed_below: bool = False
     verdicts_below: tuple = ()  # our verdict on the below's transition into t for each of its commands

@@ -3,12 +3,15 @@
 * learning curves: cost per performed step against steps/20, one curve per
   gait, per phase (Figs. 6, 7), and the whole run against ticks with the
   crippling marked;
-* gait cycles: what the robot did in the last gait period of each phase: the
-  repeating cycle of (state, leg commands) at the end of that period,
-  extracted from the locomotion trace, then rendered by replaying the run's
-  actions in a fresh world (the physics is deterministic: the replay checks
-  that it meets the trace's states) as a frame strip (Figs. 8, 9), and
-  tabulated with each frame's r_e, r_g, r_s from the trace (Tables 1, 2);
+* gait cycles: what the robot did in each gait's last period of each phase:
+  the latest cycle of (state, leg commands) repeated three times with a
+  performed step in each repeat (:func:`find_cycle`), from the locomotion
+  trace, rendered by replaying the run's actions in a fresh world (the physics
+  is deterministic; the replay checks that it meets the trace's states) as a
+  frame strip (Figs. 8, 9), and tabulated with each frame's r_e, r_g, r_s from
+  the trace (Tables 1, 2). Where the trace cannot be replayed (rows lost when a
+  level was killed) or the phase never commanded the gait: the greedy policy
+  of the phase's checkpoint, replayed;
 * report.md with the figures, the tables and the summary figures.
 """
 from __future__ import annotations
@@ -251,10 +254,9 @@ def build_report(dep: Deployment, out: Path, wall_s: float | None = None) -> dic
     out = Path(out)
     summary = analyse(dep, out, wall_s)
     robot = dep.robots[0].name
-    steps = steps_from_trace(read_trace(out / "trace" / f"{robot}.locomotion.csv"))
-    figures = plot_learning(steps, dep, summary, out)
-    sections = []
     rows = read_trace(out / "trace" / f"{robot}.locomotion.csv")
+    figures = plot_learning(steps_from_trace(rows), dep, summary, out)
+    sections = []
     wanted = [(i, MODES.index(m)) for i in range(len(dep.phases)) for m in ("forward", "right")]
     try:
         cycles = {k: (p, f, "trace") for k, (p, f) in trace_cycles(dep, rows, wanted).items()}

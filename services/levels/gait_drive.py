@@ -47,7 +47,8 @@ DEFAULTS = {
     "turn_dx_tol_m": 0.03,
     # how far (in step minimums) going the wrong way may put a mode in debt; None: no floor.
     # A floor of 2 let swings wider than 3 minimums earn steps with no net progress (measured,
-    # README "Learning"); with no floor, 5 seeds made more net progress in every gait but one
+    # README "Learning"); with no floor, 5 seeds made more net progress in 5 of 8 gait-phases, and
+    # 2-4x more in the crippled turns
     "debt_steps": None,
 }
 
