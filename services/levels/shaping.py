@@ -4,10 +4,11 @@ The drive's r_g (Eq. 15) is 0 or -R_g: nothing tells the learner that a push
 brought the body half way to a step. Potential-based shaping (Ng, Harada &
 Russell 1999) adds ``weight * (gamma * Phi(after) - Phi(before))`` to each
 mode's r_g, with ``Phi`` the mode's net progress toward its next step as a
-fraction of the step (``sum along / minimum``, from -2 at the drive's debt
-floor to 1; clipping it at 0, so that paying off a debt earned nothing, was
-worse: 4 seeds, intact costs 10.9/10.6/9.0/5.4 against 5.8/5.9/5.9/5.8) and
-``Phi = 0`` after a performed step (the episode of Eq. 6 ends there). In the discounted return of a step the added terms telescope to
+fraction of the step (``sum along / minimum``, clipped to [-2, 1]; clipping
+it at 0, so that paying off a debt earned nothing, was worse: 4 seeds, intact
+costs 10.9/10.6/9.0/5.4 against 5.8/5.9/5.9/5.8) and ``Phi = 0`` after a
+performed step (the episode of Eq. 6 ends there). In the discounted return of
+a step the added terms telescope to
 ``-weight * Phi`` at the step's start, the same for every policy from there, so
 the best policy is unchanged; the credit for progress only comes earlier, on
 the transitions that made it.
