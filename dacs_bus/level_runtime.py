@@ -41,6 +41,7 @@ from .level_core import LevelCore
 from .lockstep import TickInbox
 from .plugin import Judgement, LevelInputs, LevelOutputs, LevelPlugin, load_plugin_class
 from .service import Service
+from .timing import mark
 
 log = logging.getLogger("dacs")
 
@@ -103,6 +104,7 @@ class LevelService(Service):
 
     def _on_message(self, _key: str, msg) -> None:
         """In Zenoh's receiving thread: file the message, step every tick now complete."""
+        mark(f"{self.spec.level}.{type(msg).__name__.lower()}_in", msg.tick)
         with self.lock:
             if self.stopping.is_set():
                 return
@@ -181,7 +183,9 @@ class LevelService(Service):
             self.health.ticks += 1
         self._sent = [x for x in self._sent if x[0] == t - 1] + [(t, out)]
         self._stepped = t
+        mark(f"{s.level}.stepped", t)
         self._publish(t, out)
+        mark(f"{s.level}.published", t)
         return True
 
     def _command_ready(self, t: int) -> bool:
@@ -218,6 +222,7 @@ class LevelService(Service):
                 return False
         with self._lock:
             row = self.core.finish(judgement) if self.core.pending else {}
+        mark(f"{s.level}.learned", t)
         self._stepped = None
         box.finish(t)
         if row and t % s.telemetry_every == 0:

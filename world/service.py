@@ -27,6 +27,7 @@ from dacs_bus.codec import Act, Done, Fault, Reset, Sense
 from dacs_bus.config import BusConfig
 from dacs_bus.lockstep import Deadline, phase_at
 from dacs_bus.service import Service
+from dacs_bus.timing import mark
 
 from . import ACTIONS, Simulation, load_world_file
 
@@ -139,6 +140,8 @@ class WorldService(Service):
 
     def _on_message(self, key: str, msg) -> None:
         """In Zenoh's receiving thread: file the message; step if the tick is complete."""
+        if isinstance(msg, Act):
+            mark("world.act_in", msg.tick)
         with self.lock:
             if self.stopping.is_set():
                 return
@@ -203,11 +206,14 @@ class WorldService(Service):
         for r in spec.robots:
             self._publish_sense(r, phase, self._readings[r])
         self._sent = time.monotonic()
+        mark("world.sense_out", self.tick)
 
     def _step(self) -> None:
         acts, self.acts = self.acts, None
         self._apply_pending()  # faults / resets that came in meanwhile
+        mark("world.physics_start", self.tick)
         self._readings = self.sim.step(acts)
+        mark("world.physics_end", self.tick)
         self.tick += 1
         self.health.ticks = self.tick
         if self.tick >= self.spec.ticks:

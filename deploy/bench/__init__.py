@@ -23,5 +23,5 @@ def run_benchmark(name: str, args) -> dict:
     if name == "overhead":
         from .overhead import bench_overhead
 
-        return bench_overhead(ticks=args.ticks)
+        return bench_overhead(ticks=args.ticks, timeline=args.timeline)
     raise ValueError(f"unknown benchmark {name!r}")

@@ -3,11 +3,14 @@ in-process and as separate processes over the bus, same seed, in one run.
 
 Ticks/s over the lockstep only (process start-up excluded: the world's own
 timing from tick 0 to the last). ``identical_trace``: both runs wrote the same
-steps.csv (and the same locomotion trace).
+steps.csv (and the same locomotion trace). ``timeline=True`` also times the
+bus run's events (:mod:`dacs_bus.timing`): per event its median and 90th
+percentile after the tick's sense went out, in ``timeline_us``.
 """
 from __future__ import annotations
 
 import json
+import os
 import tempfile
 import time
 from pathlib import Path
@@ -21,14 +24,21 @@ from ..supervisor import Supervisor
 PAPER = Path(__file__).resolve().parents[1] / "paper.toml"
 
 
-def bench_overhead(ticks: int | None = None, path: Path = PAPER, seed: int = 1) -> dict:
+def bench_overhead(ticks: int | None = None, path: Path = PAPER, seed: int = 1, timeline: bool = False) -> dict:
+    from dacs_bus import timing
+
     dep = load_deployment(path).with_overrides(seed=seed, ticks=ticks or 3000)
     with tempfile.TemporaryDirectory() as tmp:
         a, b = Path(tmp) / "inproc", Path(tmp) / "bus"
         t0 = time.monotonic()
         run_inproc(dep, a)
         inproc = dep.ticks / (time.monotonic() - t0)
-        status = Supervisor(dep, b, port=free_port(), progress=False).run()
+        if timeline:
+            os.environ[timing.ENV] = str(Path(tmp) / "timing")  # the services inherit it
+        try:
+            status = Supervisor(dep, b, port=free_port(), progress=False).run()
+        finally:
+            os.environ.pop(timing.ENV, None)
         if status != 0:
             raise RuntimeError(f"bus run failed with status {status}; see {b / 'logs'}")
         bus = json.loads((b / "world_stats.json").read_text())["ticks_per_s"]
@@ -36,6 +46,9 @@ def bench_overhead(ticks: int | None = None, path: Path = PAPER, seed: int = 1) 
         analyse(dep, b)
         same_steps = (a / "steps.csv").read_bytes() == (b / "steps.csv").read_bytes()
         same_trace = all((a / "trace" / f.name).read_bytes() == f.read_bytes() for f in (b / "trace").iterdir())
-    return {"inproc_ticks_per_s": round(inproc, 1), "bus_ticks_per_s": round(bus, 1),
-            "ratio": round(bus / inproc, 3), "identical_trace": bool(same_steps and same_trace),
-            "ticks": dep.ticks, "seed": seed}
+        out = {"inproc_ticks_per_s": round(inproc, 1), "bus_ticks_per_s": round(bus, 1),
+               "ratio": round(bus / inproc, 3), "identical_trace": bool(same_steps and same_trace),
+               "ticks": dep.ticks, "seed": seed}
+        if timeline:
+            out["timeline_us"] = timing.summarize(Path(tmp) / "timing")
+    return out
