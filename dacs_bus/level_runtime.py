@@ -80,6 +80,9 @@ class LevelService(Service):
         self._stepped: int | None = None  # a tick stepped and published, awaiting its judgement
         self._command: tuple[int, int] | None = None  # (tick of the cmd that carried it, command)
         self._waiting_since: float | None = None
+        lv = spec.level  # the timing events' names (dacs_bus.timing), made once, not per tick
+        self._ev_in = {Sense: f"{lv}.sense_in", Cmd: f"{lv}.cmd_in", Report: f"{lv}.report_in"}
+        self._ev_stepped, self._ev_published, self._ev_learned = f"{lv}.stepped", f"{lv}.published", f"{lv}.learned"
 
     def open(self) -> None:
         super().open()
@@ -104,7 +107,7 @@ class LevelService(Service):
 
     def _on_message(self, _key: str, msg) -> None:
         """In Zenoh's receiving thread: file the message, step every tick now complete."""
-        mark(f"{self.spec.level}.{type(msg).__name__.lower()}_in", msg.tick)
+        mark(self._ev_in.get(type(msg), "in"), msg.tick)
         with self.lock:
             if self.stopping.is_set():
                 return
@@ -183,9 +186,9 @@ class LevelService(Service):
             self.health.ticks += 1
         self._sent = [x for x in self._sent if x[0] == t - 1] + [(t, out)]
         self._stepped = t
-        mark(f"{s.level}.stepped", t)
+        mark(self._ev_stepped, t)
         self._publish(t, out)
-        mark(f"{s.level}.published", t)
+        mark(self._ev_published, t)
         return True
 
     def _command_ready(self, t: int) -> bool:
@@ -222,7 +225,7 @@ class LevelService(Service):
                 return False
         with self._lock:
             row = self.core.finish(judgement) if self.core.pending else {}
-        mark(f"{s.level}.learned", t)
+        mark(self._ev_learned, t)
         self._stepped = None
         box.finish(t)
         if row and t % s.telemetry_every == 0:

@@ -113,9 +113,10 @@ def summarize(dep: Deployment, steps: list[dict], wall_s: float | None,
 
 
 def analyse(dep: Deployment, out: Path, wall_s: float | None = None, robot: str | None = None,
-            level: str = "locomotion") -> dict:
+            level: str = "locomotion", rows: list[dict] | None = None) -> dict:
+    """``rows``: the level's trace, if the caller has read it already."""
     robot = robot or dep.robots[0].name
-    steps = steps_from_trace(read_trace(out / "trace" / f"{robot}.{level}.csv"))
+    steps = steps_from_trace(rows if rows is not None else read_trace(out / "trace" / f"{robot}.{level}.csv"))
     write_steps(out, steps)
     r = next(x for x in dep.robots if x.name == robot)
     drive = next((lv.name for lv in r.levels if lv.plugin == "gait"), None)

@@ -252,9 +252,9 @@ def gait_table(frames: list[dict]) -> str:
 
 def build_report(dep: Deployment, out: Path, wall_s: float | None = None) -> dict:
     out = Path(out)
-    summary = analyse(dep, out, wall_s)
     robot = dep.robots[0].name
     rows = read_trace(out / "trace" / f"{robot}.locomotion.csv")
+    summary = analyse(dep, out, wall_s, robot=robot, rows=rows)
     figures = plot_learning(steps_from_trace(rows), dep, summary, out)
     sections = []
     wanted = [(i, MODES.index(m)) for i in range(len(dep.phases)) for m in ("forward", "right")]

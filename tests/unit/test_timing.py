@@ -18,7 +18,11 @@ def test_summarize_lines_up_events_per_tick(tmp_path):
         "median_us": 1000, "p90_us": 1000, "ticks": 9}
 
 
-def test_mark_is_a_no_op_when_off():
-    if not timing.ENABLED:
-        timing.mark("x", 1)
-        assert timing._events == []
+def test_mark_records_only_when_on(monkeypatch):
+    monkeypatch.setattr(timing, "_events", [])
+    monkeypatch.setattr(timing, "ENABLED", False)
+    timing.mark("x", 1)
+    assert timing._events == []
+    monkeypatch.setattr(timing, "ENABLED", True)
+    timing.mark("x", 2)
+    assert [(e, k) for _, e, k in timing._events] == [("x", 2)]
