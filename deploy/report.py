@@ -309,11 +309,18 @@ def write_markdown(dep: Deployment, out: Path, summary: dict, figures: list[str]
         where = f"ticks {frames[0]['tick']}-{frames[-1]['tick']}" if how == "trace" else how
         L += [f"### {mode}, phase {pname}: {what} ({where})", "", f"![{img}]({img})", "", gait_table(frames), ""]
     L += ["## Reading", ""]
-    verdict = []
+    verdict, late = [], []
     for pname, ph in summary["phases"].items():
         conv = [g for g, v in ph["gaits"].items() if v["converged_at_tick"] is not None]
         verdict.append(f"in phase '{pname}' {len(conv)} of 4 gaits converged ({', '.join(conv) or 'none'})")
-    L.append("This run: " + "; ".join(verdict) + ". Costs are per performed step as defined in the README; "
+        late += [f"{g} ({pname}, at {ph['gaits'][g]['converged_at_tick']})" for g in conv
+                 if ph["gaits"][g]["converged_at_tick"] > 0.9 * ph["ticks"]]
+    note = ""
+    if late:
+        note = (" Of these, " + ", ".join(late) + " converged only in the last tenth of the phase. There the "
+                "definition's final level F (the mean of the last 20% of the steps) nearly contains the last "
+                "windows, so a tick that late is weak evidence either way: look at the curves and the strips.")
+    L.append("This run: " + "; ".join(verdict) + "." + note + " Costs are per performed step as defined in the README; "
              "a gait whose last period holds no repeating cycle with steps is shown by its last ticks. "
              "Late progress (README \"Definitions\"): " + "; ".join(
                  f"{pname}: " + ", ".join(f"{g} {v.get('late_progress_per_100_ticks')}" for g, v in ph["gaits"].items())

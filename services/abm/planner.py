@@ -3,7 +3,8 @@
 Same interface as :class:`services.abm.hybrid.HybridLearner`. The real
 transitions are learned exactly as there (paper Eqs. 3-8 on the joint table,
 factored prior for untried pairs). In addition the learner keeps a model and
-after every real transition makes ``plan_sweeps`` synchronous backups of the
+after every ``plan_every``-th real transition (default 1; each mirror image
+counts) makes ``plan_sweeps`` synchronous backups of the
 same Eq. 4 target over every known state and allowed action:
 
 * **tried pairs** (the joint table's entries): the empirical model of the pair
@@ -60,7 +61,8 @@ class PlanningLearner(HybridLearner):
 
     def __init__(self, n_actions: int = 625, *, plan_sweeps: int = 2, eta_plan: float = 1.0,
                  eta_model: float = 0.2, model_min_step: float = 0.1, leg_forget: float = 0.1,
-                 optimism: float = 0.0, g_init: float = -2.0, posture_block: int = 2, **kw: Any):
+                 optimism: float = 0.0, g_init: float = -2.0, posture_block: int = 2, plan_every: int = 1,
+                 **kw: Any):
         super().__init__(n_actions, **kw)
         if plan_sweeps < 0 or not 0 < eta_plan <= 1 or not 0 < eta_model <= 1 or not 0 <= leg_forget < 1 \
                 or not 0 < model_min_step <= 1:
@@ -72,12 +74,15 @@ class PlanningLearner(HybridLearner):
         # per leg, (pos_v, pos_h, option) -> {(pos_v', pos_h'): weight}
         self._legs: list[dict[tuple, dict[tuple, float]]] = [{} for _ in range(N_LEGS)]
         self._dirty = True
+        if plan_every < 1:
+            raise ValueError("plan_every must be >= 1")
+        self.plan_every, self._since_plan = int(plan_every), 0
 
     def config(self) -> dict:
         return {**super().config(), "plan_sweeps": self.plan_sweeps, "eta_plan": self.eta_plan,
                 "eta_model": self.eta_model, "model_min_step": self.model_min_step,
                 "leg_forget": self.leg_forget, "optimism": self.optimism, "g_init": self.g_init,
-                "posture_block": self.posture_block}
+                "posture_block": self.posture_block, "plan_every": self.plan_every}
 
     # ---- model storage ---------------------------------------------------
     def _model(self, c: Key) -> _Model:
@@ -227,8 +232,11 @@ class PlanningLearner(HybridLearner):
         m.pred = np.array(pred, dtype=np.int64).reshape(len(pred), k)
 
     def plan(self) -> None:
-        if not self.plan_sweeps:
+        """``plan_sweeps`` backups over all rows, once every ``plan_every`` updates."""
+        self._since_plan += 1
+        if not self.plan_sweeps or self._since_plan < self.plan_every:
             return
+        self._since_plan = 0
         refresh = self._dirty
         self._dirty = False
         for c in list(self._tables):
@@ -271,10 +279,11 @@ class PlanningLearner(HybridLearner):
                 f: getattr(m, f)[:n].astype("<i8" if f == "wl" else "<f8").tobytes()
                 for f in ("rm", "am", "wl", "g", "h", "look")}})
         legs = [[[list(k), [[list(o), wgt] for o, wgt in dd.items()]] for k, dd in L.items()] for L in self._legs]
-        d["plan"] = {"format": PLAN_FORMAT, "models": models, "legs": legs}
+        d["plan"] = {"format": PLAN_FORMAT, "models": models, "legs": legs, "since_plan": self._since_plan}
         return d
 
     def load_state_dict(self, d: Mapping[str, Any], strict: bool = True) -> None:
+        d = {**d, "config": {"plan_every": 1, **d["config"]}}  # states saved before plan_every
         super().load_state_dict(d, strict)
         p = d["plan"]
         self._models = {}
@@ -288,6 +297,7 @@ class PlanningLearner(HybridLearner):
                                  ("look", (A,), "<f8")):
                 getattr(m, f)[:n] = np.frombuffer(md[f], dtype=dt).reshape((n, *shape))
         self._legs = [{tuple(k): {tuple(o): float(wgt) for o, wgt in dd} for k, dd in L} for L in p["legs"]]
+        self._since_plan = int(p.get("since_plan", 0))
         self._dirty = True
 
 

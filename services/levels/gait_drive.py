@@ -50,6 +50,10 @@ DEFAULTS = {
     # README "Learning"); with no floor, 5 seeds made more net progress in 5 of 8 gait-phases, and
     # 2-4x more in the crippled turns
     "debt_steps": None,
+    # keep the progress beyond the minimum after a step (up to just under one minimum): a step is
+    # then a unit of net progress, so a gait that repeats exactly costs the same per step (see
+    # judge_transition)
+    "carry": False,
 }
 
 
@@ -65,6 +69,8 @@ class GaitDriveLevel(LevelPlugin):
         d = p["debt_steps"]
         if d is not None and (isinstance(d, bool) or not isinstance(d, (int, float)) or d < 0):
             raise ValueError(f"debt_steps: expected a number >= 0 or none, got {d!r}")
+        if not isinstance(p["carry"], bool):
+            raise ValueError(f"carry: expected true or false, got {p['carry']!r}")
         if not p["order"] or any(m not in MODES for m in p["order"]):
             raise ValueError(f"order: expected a non-empty list of {MODES}, got {p['order']!r}")
         if not isinstance(p["period_ticks"], int) or p["period_ticks"] < 1:
@@ -91,6 +97,13 @@ class GaitDriveLevel(LevelPlugin):
         minimums, so that one slip costs less; but then rocking with swings wider
         than ``(debt_steps + 1) * minimum`` earns steps.) Drifting across beyond
         the tolerance starts the count afresh (a step must be made on course).
+
+        With ``carry``, a step keeps the progress beyond the minimum (at most
+        just under one minimum, so one tick makes at most two steps' worth) for
+        the next step, and restarts only the drift. Without it the excess is
+        lost, and steps fall where the sum happens to cross the minimum: a
+        6-tick trot netting about 1.0 minimum per half cycle, repeated exactly,
+        made steps costing 5 and 11 in an irregular mix (measured, seed 1).
         """
         dx, dyaw = float(motion[0]), float(motion[2])
         p = self.p
@@ -109,7 +122,7 @@ class GaitDriveLevel(LevelPlugin):
                 a[0], a[1] = min(a[0], 0.0), 0.0
             ok = not belly and a[0] >= minimum and abs(a[1]) <= tol
             if ok:
-                a[0], a[1] = 0.0, 0.0
+                a[0], a[1] = (min(a[0] - minimum, 0.999 * minimum) if p["carry"] else 0.0), 0.0
             verdicts.append(ok)
         return tuple(verdicts)
 

@@ -40,9 +40,9 @@ class ProgressShaping:
         """The shaping term per mode for one transition judged ``verdicts`` by the
         drive; ``switched``: the drive switched gait after it (progress restarts)."""
         before = self.potentials()
-        self.judge.judge_transition(motion, belly)
+        mine = self.judge.judge_transition(motion, belly)
         for m, v in enumerate(verdicts):
-            if v:
+            if v and not mine[m]:  # out of step with the drive (e.g. after a restart): resynchronise
                 self.judge.acc[m] = [0.0, 0.0]
         after = [0.0 if v else phi for v, phi in zip(verdicts, self.potentials())]
         if switched:

@@ -1,6 +1,7 @@
 """PlanningLearner: posture model predicts untried successors; planning; round trip."""
 import msgpack
 import numpy as np
+import pytest
 
 from services.abm.actions import encode_action
 from services.abm.planner import PlanningLearner
@@ -48,3 +49,16 @@ def test_planner_round_trip():
     b.load_state_dict(msgpack.unpackb(msgpack.packb(a.state_dict())))
     assert _run(a, 40, s) == _run(b, 40, s)
     np.testing.assert_allclose(a.evaluations(0, s), b.evaluations(0, s))
+
+
+def test_planner_plans_every_nth_update_and_resumes_the_count():
+    a = PlanningLearner(seed=3, plan_sweeps=1, plan_every=3)
+    s = _run(a, 10)
+    assert a._since_plan == 1  # planned after updates 3, 6 and 9
+    b = PlanningLearner(seed=3, plan_sweeps=1, plan_every=3)
+    b.load_state_dict(msgpack.unpackb(msgpack.packb(a.state_dict())))
+    assert b._since_plan == 1
+    assert _run(a, 20, s) == _run(b, 20, s)
+    np.testing.assert_allclose(a.evaluations(0, s), b.evaluations(0, s))
+    with pytest.raises(ValueError, match="plan_every"):
+        PlanningLearner(plan_every=0)

@@ -48,6 +48,26 @@ def test_drive_debt_floor_lets_wide_swings_earn_steps():
         GaitDriveLevel({"debt_steps": -1}, 0)
 
 
+def test_drive_carry_counts_one_step_per_minimum_of_net_progress():
+    # a trot's half cycle: one push of 3.5 cm, then two ticks back 0.8 cm each: 1.9 cm net
+    half = [0.035, -0.008, -0.008]
+    for carry, want in ((False, 20), (True, 38)):
+        d = GaitDriveLevel({"period_ticks": 10000, "carry": carry}, 0)
+        drive_step(d, 0)
+        got = sum(drive_step(d, t, dx=half[(t - 1) % 3]).performed_below for t in range(1, 121))
+        # 40 half cycles, 77.6 cm at the last push: without carry the 1.5 cm beyond each step
+        # is lost and a step takes two half cycles; with it, a step per 2 cm
+        assert got == want, (carry, got)
+    # carry keeps just under one minimum at most: a 20 cm lurch is one step, not ten
+    d = GaitDriveLevel({"period_ticks": 10000, "carry": True}, 0)
+    drive_step(d, 0)
+    assert [drive_step(d, t, dx=0.2 if t == 1 else 0.0).performed_below for t in range(1, 5)] == \
+        [True, False, False, False]
+    assert math.isclose(d.acc[FWD][0], 0.999 * 0.02)
+    with pytest.raises(ValueError, match="carry"):
+        GaitDriveLevel({"carry": 1}, 0)
+
+
 def test_drive_modes_and_schedule():
     d = GaitDriveLevel({"period_ticks": 2}, 0)
     assert [d.scheduled(t) for t in range(8)] == [0, 0, 1, 1, 2, 2, 3, 3]
