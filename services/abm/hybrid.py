@@ -233,12 +233,8 @@ class HybridLearner:
         return float(self._scores(t, r, self._allowed(w)).max())
 
     # ---- Eq. 3 ---------------------------------------------------------
-    def act(self, command: Key, state: Key, afresh: bool = False,
-            guide: Callable[[np.ndarray], np.ndarray] | None = None) -> int:
-        """Eq. 3; ``afresh``: explore as in an unvisited state (index n = 0);
-        ``guide(actions)``: scores added for this choice only (e.g. a model's
-        predicted progress), over the allowed actions, scaled by the decay of
-        the exploration, ``d(n)`` (1 when ``afresh``)."""
+    def act(self, command: Key, state: Key, afresh: bool = False) -> int:
+        """Eq. 3; ``afresh``: explore as in an unvisited state (index n = 0)."""
         c, s = norm_key(command), norm_key(state)
         t = self._table(c)
         r = t.row(s)
@@ -246,10 +242,7 @@ class HybridLearner:
         sc = self._sticky(t, r, idx)
         if self.bonus > 0.0:                 # directed (count-based) exploration bonus
             sc = sc + self.bonus / (1.0 + t.kj[r, idx]) ** self.bonus_power
-        n = 0 if afresh else int(t.visits[r])
-        if guide is not None:
-            sc = sc + guide(idx) * self.exploration.decay(n)
-        u = self.exploration.select(sc, n, self.rng, None)
+        u = self.exploration.select(sc, 0 if afresh else int(t.visits[r]), self.rng, None)
         return int(idx[u])
 
     def _sticky(self, t: _Rows, r: int, idx: np.ndarray) -> np.ndarray:

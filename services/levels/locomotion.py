@@ -69,9 +69,8 @@ from ..abm.learner import TDLearner
 from ..abm.planner import PlanningLearner
 from ..abm.reinforcement import goal_reinforcement
 from .costs import StepCounter
-from .gait_drive import MODES, GaitDriveLevel
+from .gait_drive import MODES
 from .params import merged_params
-from .progress_model import ProgressModel
 from .shaping import ProgressShaping
 from .symmetry import mirror_action, mirror_mode, mirror_state, mirror_values, mirror_verdicts, parse_mirrors
 
@@ -93,8 +92,6 @@ DEFAULTS = {
     "shaping": 0.0,
     "shaping_judge": {},
     "stall_explore": 0,
-    "stall_guide": 0.0,
-    "explore_guide": 0.0,
 }
 LEARNERS = {"td": TDLearner, "hybrid": HybridLearner, "plan": PlanningLearner}
 SHORT = {"forward": "fwd", "backward": "back", "left": "left", "right": "right"}
@@ -187,20 +184,6 @@ class LocomotionLevel(LevelPlugin):
             if not p["learn_all_commands"]:
                 raise ValueError("shaping needs learn_all_commands = true")
             self.shaping = ProgressShaping(p["shaping"], self.learner.gamma, p["shaping_judge"])
-        for name in ("stall_guide", "explore_guide"):
-            g = p[name]
-            if isinstance(g, bool) or not isinstance(g, (int, float)) or g < 0:
-                raise ValueError(f"{name}: expected a number >= 0 (0 = off), got {g!r}")
-        if p["stall_guide"] and not k:
-            raise ValueError("stall_guide needs stall_explore > 0")
-        self.progress_model = None
-        if p["stall_guide"] or p["explore_guide"]:
-            if p["classifier"] != "ideal" or p["learner_kind"] == "td":
-                raise ValueError("stall_guide and explore_guide need classifier = 'ideal' and learner_kind "
-                                 "'hybrid' or 'plan'")
-            self.progress_model = ProgressModel()
-            judge = GaitDriveLevel(dict(p["shaping_judge"]), 0)
-            self._minima = [judge.step_minimum(m) for m in range(len(MODES))]
         self.classifier = make_classifier(p["classifier"], **p["classifier_params"])
         self.prev: tuple | None = None  # (tick, state, action, command)
         self._pending: tuple | None = None  # the transition learn() will learn from
@@ -245,13 +228,7 @@ class LocomotionLevel(LevelPlugin):
                              command != c)
         k = self.p["stall_explore"]
         stalled = bool(k) and self.steps.command == command and self.steps.n >= k
-        weight = float(self.p["stall_guide"] if stalled else self.p["explore_guide"])
-        guide = None
-        if weight:
-            pm = self.progress_model
-            guide = lambda idx: weight * pm.predict(w, command, idx)  # noqa: E731
-        kw = {"guide": guide} if guide else {}
-        u = self.learner.act(command, w, afresh=True, **kw) if stalled else self.learner.act(command, w, **kw)
+        u = self.learner.act(command, w, afresh=True) if stalled else self.learner.act(command, w)
         self.prev = (inputs.tick, w, u, command)
         wts = self.learner.weights
         row = {"command": command, "state": list(w) if isinstance(w, tuple) else [w],
@@ -276,8 +253,6 @@ class LocomotionLevel(LevelPlugin):
             rec.append(step.cost)
             del rec[:-20]
         verdicts = tuple(bool(v) for v in judgement.verdicts)
-        if self.progress_model is not None:
-            self._learn_progress(s, u, motion)
         if self.p["learn_all_commands"] and len(verdicts) == len(MODES):
             shaped = None
             if self.shaping is not None:
@@ -304,16 +279,6 @@ class LocomotionLevel(LevelPlugin):
                 r_g_by=None if r_gs is None else dict(enumerate(mirror_values(r_gs, m))),
                 **({"commanded": mirror_mode(c, m)} if hybrid else {}))
 
-    def _learn_progress(self, s, u: int, motion) -> None:
-        """The progress model (stall_guide) from one transition and, intact, its mirrors."""
-        dx, dyaw = float(motion[0]), float(motion[2])
-        along = (dx, -dx, dyaw, -dyaw)  # forward, backward, left, right
-        prog = tuple(a / m for a, m in zip(along, self._minima))
-        self.progress_model.update(s, u, prog)
-        for m in () if self.faults else self.mirrors:
-            f = self.p["state_features"]
-            self.progress_model.update(mirror_state(s, m, f), mirror_action(u, m), mirror_values(prog, m))
-
     def progress(self) -> str:
         return " ".join(f"{SHORT[m]} {sum(v) / len(v):.1f}" if (v := self.recent[c]) else f"{SHORT[m]} -"
                         for c, m in enumerate(MODES))
@@ -325,8 +290,7 @@ class LocomotionLevel(LevelPlugin):
             prev = [t, list(s) if isinstance(s, tuple) else s, u, c]
         return {"learner": self.learner.state_dict(), "classifier": self.classifier.state_dict(),
                 "prev": prev, "steps": self.steps.state_dict(), "recent": {str(k): v for k, v in self.recent.items()},
-                "faults": self.faults, "shaping": None if self.shaping is None else self.shaping.state_dict(),
-                "progress_model": None if self.progress_model is None else self.progress_model.state_dict()}
+                "faults": self.faults, "shaping": None if self.shaping is None else self.shaping.state_dict()}
 
     def load_state_dict(self, state: dict) -> None:
         self.learner.load_state_dict(state["learner"])
@@ -342,8 +306,6 @@ class LocomotionLevel(LevelPlugin):
         self.learner.clear_allowed_cache()  # prune_faulty reads the restored faults
         if self.shaping is not None and state.get("shaping") is not None:
             self.shaping.load_state_dict(state["shaping"])
-        if self.progress_model is not None and state.get("progress_model") is not None:
-            self.progress_model.load_state_dict(state["progress_model"])
 
     def policy(self, query: dict) -> dict:
         """Evaluations and greedy actions: one state (``state=i,j,...``) or all visited."""
