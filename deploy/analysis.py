@@ -42,6 +42,72 @@ def steps_from_trace(rows: list[dict]) -> list[dict]:
     return out
 
 
+def find_cycle(rows: list[dict], max_cycle: int = 16, repeats: int = 3) -> tuple[int, int] | None:
+    """The latest stretch of ``rows`` made of ``repeats`` identical cycles of
+    (state, action) with a performed step in each of them, the shortest cycle
+    at that place: (period P, index of the first row of its last cycle), or
+    None. (A repeating loop without steps, a stall, is not a gait.)"""
+    seq = [(r["state"], r["action"]) for r in rows]
+    # row i's action led to row i + 1, whose "performed" is the drive's verdict on it
+    step = [i + 1 < len(rows) and rows[i + 1]["performed"] == "1" for i in range(len(rows))]
+    for end in range(len(seq), 0, -1):
+        for p in range(1, max_cycle + 1):
+            start = end - repeats * p
+            if start < 0:
+                break
+            tail = seq[start:end]
+            if all(any(step[start + k * p: start + (k + 1) * p]) for k in range(repeats)) and \
+                    all(tail[i] == tail[i + p] for i in range(len(tail) - p)):
+                return p, end - p
+    return None
+
+
+def last_period(rows: list[dict], phase: int, command: int) -> list[dict]:
+    """The trace rows of the last uninterrupted stretch of ``command`` in ``phase``."""
+    mine = [i for i, r in enumerate(rows) if int(r["phase"]) == phase and int(r["command"]) == command]
+    if not mine:
+        return []
+    end = mine[-1]
+    start = end
+    while start > 0 and int(rows[start - 1]["phase"]) == phase and int(rows[start - 1]["command"]) == command:
+        start -= 1
+    return rows[start: end + 1]
+
+
+def periods(rows: list[dict], phase: int, command: int) -> list[list[dict]]:
+    """The uninterrupted stretches of ``command`` in ``phase`` (its gait periods), in order."""
+    out: list[list[dict]] = []
+    prev = None
+    for i, r in enumerate(rows):
+        if int(r["phase"]) == phase and int(r["command"]) == command:
+            if prev != i - 1:
+                out.append([])
+            out[-1].append(r)
+            prev = i
+    return out
+
+
+def cycle_settled(rows: list[dict], phase: int, command: int, start: int) -> dict:
+    """When the gait's cycle stopped changing: the periods of ``command`` in
+    ``phase``, from the last back, that walk the same cycle as the last one
+    (the same set of (state, action) pairs in the latest three repeats with
+    steps, :func:`find_cycle`); ``settled_at_tick`` is the first tick of the
+    earliest of them, from the phase's start (None when the last period has no
+    such cycle). Unlike the cost criterion, this is blind to how the drive's
+    step boundaries fall within a cycle."""
+    sets = []
+    for per in periods(rows, phase, command):
+        c = find_cycle(per)
+        sets.append(None if c is None else
+                    (frozenset((r["state"], r["action"]) for r in per[c[1]: c[1] + c[0]]), int(per[0]["tick"])))
+    if not sets or sets[-1] is None:
+        return {"settled_at_tick": None, "periods": 0, "cycle_length": None}
+    last, k = sets[-1][0], len(sets) - 1
+    while k > 0 and sets[k - 1] is not None and sets[k - 1][0] == last:
+        k -= 1
+    return {"settled_at_tick": sets[k][1] - start, "periods": len(sets) - k, "cycle_length": len(last)}
+
+
 def write_steps(out: Path, steps: list[dict]) -> None:
     cols = ["tick", "phase", "command", "cost", "ticks"]
     for name, rows in (("steps.csv", steps), ("transitions.csv", [s for s in steps if s["transition"]])):
@@ -75,7 +141,8 @@ def late_progress(drive_rows: list[dict], start: int, ticks: int, late: float = 
 
 
 def summarize(dep: Deployment, steps: list[dict], wall_s: float | None,
-              drive_rows: list[dict] | None = None) -> dict:
+              drive_rows: list[dict] | None = None, rows: list[dict] | None = None) -> dict:
+    """``rows``: the locomotion trace (for when each gait's cycle settled)."""
     starts, acc = [], 0
     for p in dep.phases:
         starts.append(acc)
@@ -95,6 +162,11 @@ def summarize(dep: Deployment, steps: list[dict], wall_s: float | None,
         if drive_rows:
             for m, v in late_progress(drive_rows, starts[i], p.ticks).items():
                 gaits[m]["late_progress_per_100_ticks"] = v
+        if rows:
+            for c, m in enumerate(MODES):
+                cs = cycle_settled(rows, i, c, starts[i])
+                gaits[m].update({"cycle_settled_at_tick": cs["settled_at_tick"], "cycle_periods": cs["periods"],
+                                 "cycle_length": cs["cycle_length"]})
         phases[p.name] = {
             "start_tick": starts[i], "ticks": p.ticks, "faults": p.faults, "gaits": gaits,
             "all_converged": all(g["converged_at_tick"] is not None for g in gaits.values()),
@@ -116,11 +188,13 @@ def analyse(dep: Deployment, out: Path, wall_s: float | None = None, robot: str 
             level: str = "locomotion", rows: list[dict] | None = None) -> dict:
     """``rows``: the level's trace, if the caller has read it already."""
     robot = robot or dep.robots[0].name
-    steps = steps_from_trace(rows if rows is not None else read_trace(out / "trace" / f"{robot}.{level}.csv"))
+    if rows is None:
+        rows = read_trace(out / "trace" / f"{robot}.{level}.csv")
+    steps = steps_from_trace(rows)
     write_steps(out, steps)
     r = next(x for x in dep.robots if x.name == robot)
     drive = next((lv.name for lv in r.levels if lv.plugin == "gait"), None)
     path = out / "trace" / f"{robot}.{drive}.csv"
-    summary = summarize(dep, steps, wall_s, read_trace(path) if drive and path.exists() else None)
+    summary = summarize(dep, steps, wall_s, read_trace(path) if drive and path.exists() else None, rows)
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     return summary

@@ -32,7 +32,7 @@ from services.abm.actions import decode_action  # noqa: E402
 from services.levels.gait_drive import MODES, GaitDriveLevel  # noqa: E402
 from services.levels.locomotion import LocomotionLevel  # noqa: E402
 
-from .analysis import analyse, read_trace, steps_from_trace  # noqa: E402
+from .analysis import analyse, find_cycle, last_period, read_trace, steps_from_trace  # noqa: E402
 from .deployment import Deployment  # noqa: E402
 
 LEG_ACTIONS = ("hold", "v_ex", "v_rt", "h_ex", "h_rt")
@@ -90,38 +90,6 @@ def plot_learning(steps: list[dict], dep: Deployment, summary: dict, out: Path) 
     plt.close(fig)
     files.append("learning_run.png")
     return files
-
-
-def find_cycle(rows: list[dict], max_cycle: int = 16, repeats: int = 3) -> tuple[int, int] | None:
-    """The latest stretch of ``rows`` made of ``repeats`` identical cycles of
-    (state, action) with a performed step in each of them, the shortest cycle
-    at that place: (period P, index of the first row of its last cycle), or
-    None. (A repeating loop without steps, a stall, is not a gait.)"""
-    seq = [(r["state"], r["action"]) for r in rows]
-    # row i's action led to row i + 1, whose "performed" is the drive's verdict on it
-    step = [i + 1 < len(rows) and rows[i + 1]["performed"] == "1" for i in range(len(rows))]
-    for end in range(len(seq), 0, -1):
-        for p in range(1, max_cycle + 1):
-            start = end - repeats * p
-            if start < 0:
-                break
-            tail = seq[start:end]
-            if all(any(step[start + k * p: start + (k + 1) * p]) for k in range(repeats)) and \
-                    all(tail[i] == tail[i + p] for i in range(len(tail) - p)):
-                return p, end - p
-    return None
-
-
-def last_period(rows: list[dict], phase: int, command: int) -> list[dict]:
-    """The trace rows of the last uninterrupted stretch of ``command`` in ``phase``."""
-    mine = [i for i, r in enumerate(rows) if int(r["phase"]) == phase and int(r["command"]) == command]
-    if not mine:
-        return []
-    end = mine[-1]
-    start = end
-    while start > 0 and int(rows[start - 1]["phase"]) == phase and int(rows[start - 1]["command"]) == command:
-        start -= 1
-    return rows[start: end + 1]
 
 
 def trace_cycles(dep: Deployment, rows: list[dict], wanted: list[tuple[int, int]], show: int = 6,
@@ -289,11 +257,17 @@ def write_markdown(dep: Deployment, out: Path, summary: dict, figures: list[str]
     L = [f"# DACS run '{dep.name}', seed {dep.seed}", "",
          f"{summary['ticks']} ticks, {summary['steps']} performed steps, wall {summary['wall_s']} s "
          f"({summary['ticks_per_s']} ticks/s).", ""]
-    L += ["## Convergence", "", "| phase | gait | steps | converged at tick (from phase start) | final cost/step |",
-          "|---|---|---|---|---|"]
+    L += ["## Convergence", "", "| phase | gait | steps | converged at tick (from phase start) | final cost/step "
+          "| cycle settled at tick (periods, length) |", "|---|---|---|---|---|---|"]
     for pname, ph in summary["phases"].items():
         for g, v in ph["gaits"].items():
-            L.append(f"| {pname} | {g} | {v['steps']} | {v['converged_at_tick']} | {v['final_cost_per_step']} |")
+            cyc = v.get("cycle_settled_at_tick")
+            cyc = "none" if cyc is None else f"{cyc} ({v['cycle_periods']}, {v['cycle_length']})"
+            L.append(f"| {pname} | {g} | {v['steps']} | {v['converged_at_tick']} | {v['final_cost_per_step']} "
+                     f"| {cyc} |")
+    L += ["", "\"Cycle settled\": from that tick on, every period of the gait walked the same cycle of (state, "
+          "action) pairs as its last period (the cycle of the strips below), over that many periods. "
+          "It does not depend on where the drive's step boundaries fall within a cycle, as costs per step do."]
     L.append("")
     for pname, ph in summary["phases"].items():
         tr = ph["transitions"]

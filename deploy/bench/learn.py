@@ -84,6 +84,7 @@ def _one(args) -> dict:
                "steps": {g: v["steps"] for g, v in ph["gaits"].items()},
                "final": {g: v["final_cost_per_step"] for g, v in ph["gaits"].items()},
                "late_progress": {g: v.get("late_progress_per_100_ticks") for g, v in ph["gaits"].items()},
+               "cycle_settled": {g: v.get("cycle_settled_at_tick") for g, v in ph["gaits"].items()},
                "transitions": ph["transitions"]}
         for name, ph in s["phases"].items()}}
 
@@ -125,5 +126,8 @@ def bench_learn(seeds: int = 5, ticks: int | None = None, path: Path = PAPER, wo
                                 for g in gaits},
             # cm (forward, backward) or degrees (left, right) along the gait per 100 ticks, last 20% of the phase
             "mean_late_progress": {g: round(statistics.mean(r["phases"][p.name]["late_progress"][g] or 0.0
-                                                            for r in runs), 2) for g in gaits}}
+                                                            for r in runs), 2) for g in gaits},
+            # per gait, over the seeds: from which tick (from the phase's start) its gait periods walked
+            # the same cycle as its last (deploy.analysis.cycle_settled); None: the last had no cycle
+            "cycle_settled": {g: [r["phases"][p.name]["cycle_settled"][g] for r in runs] for g in gaits}}
     return out

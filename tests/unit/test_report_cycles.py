@@ -2,8 +2,7 @@
 progress of each gait from the drive's trace."""
 import math
 
-from deploy.analysis import late_progress
-from deploy.report import find_cycle, last_period
+from deploy.analysis import cycle_settled, find_cycle, last_period, late_progress
 
 
 def _rows(pattern, performed, n, command=0, phase=0, start=0):
@@ -29,6 +28,26 @@ def test_last_period_of_a_command_in_a_phase():
                                                                      start=15)
     assert [r["tick"] for r in last_period(rows, 0, 0)] == ["10", "11", "12", "13", "14"]
     assert last_period(rows, 1, 3) == []
+
+
+def test_cycle_settled_counts_back_the_periods_walking_the_last_cycle():
+    a = [("1 1", "0 1"), ("1 -1", "2 0"), ("-1 -1", "3 3")]
+    b = [("1 1", "0 2"), ("1 -1", "2 0"), ("-1 -1", "3 4")]
+    steps = [False, True, False]
+    other = [("x", "y")]
+    # forward periods of 30 ticks, one other command between them, phase starting at tick 100
+    plan = [b, a, a[1:] + a[:1], a]  # the third walks a's cycle from another phase of it: the same cycle
+    rows, t = [], 100
+    for cyc in plan:
+        rows += _rows(cyc, steps, 30, command=0, start=t)
+        rows += _rows(other, [False], 30, command=2, start=t + 30)
+        t += 60
+    got = cycle_settled(rows, 0, 0, 100)
+    assert got == {"settled_at_tick": 60, "periods": 3, "cycle_length": 3}
+    # the last period stalls: no settled cycle
+    rows += _rows([("0 0", "1 1")], [False], 30, command=0, start=t)
+    assert cycle_settled(rows, 0, 0, 100)["settled_at_tick"] is None
+    assert cycle_settled(rows, 1, 0, 100) == {"settled_at_tick": None, "periods": 0, "cycle_length": None}
 
 
 def test_late_progress_attributes_motion_to_the_command_in_force():
