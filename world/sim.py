@@ -155,6 +155,7 @@ class Simulation:
         p.setGravity(0, 0, -ph.gravity, physicsClientId=c)
         p.setPhysicsEngineParameter(fixedTimeStep=ph.timestep, numSubSteps=0,
                                     numSolverIterations=ph.solver_iterations,
+                                    enableConeFriction=int(ph.cone_friction),
                                     deterministicOverlappingPairs=1, physicsClientId=c)
         self.terrain = Terrain(c, self.spec)
         self._robots: dict[str, _Robot] = {}

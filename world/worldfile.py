@@ -103,6 +103,10 @@ class PhysicsParams:
     solver_iterations: int = 10
     settle_substeps: int = 60         # at construction, before the first readings
     gravity: float = 9.81             # m/s^2
+    # Bullet's implicit friction cone (its default); false: the pyramid approximation, with
+    # friction directions that follow the contact, not the world axes (README "The robot and
+    # the world": a fixed gait cycle then varies about half as much from cycle to cycle)
+    cone_friction: bool = True
 
 
 @dataclass(frozen=True)
@@ -358,7 +362,7 @@ def _physics(ctx: _Ctx, d: Any, where: str) -> PhysicsParams:
     t = ctx.table(d, where, {
         "timestep": _number(1e-4, 0.05), "substeps": _integer(1, 1000),
         "solver_iterations": _integer(1, 500), "settle_substeps": _integer(0, 10000),
-        "gravity": _number(0.0, 100.0),
+        "gravity": _number(0.0, 100.0), "cone_friction": _bool,
     })
     return PhysicsParams(**t)
 

@@ -116,3 +116,16 @@ def test_unknown_keys_are_always_rejected(key):
         parse_world({key: 1}, source="gen.toml")
     with pytest.raises(WorldFileError, match=rf"walls\[0\]\.{key}: unknown key"):
         parse_world({"walls": [{"center": [0, 0], "length": 1, key: 1}]}, source="gen.toml")
+
+
+def test_cone_friction_switch_reaches_the_engine(tmp_path):
+    spec = load_world_file(write(tmp_path, "[physics]\ncone_friction = false\n"))
+    assert spec.physics.cone_friction is False and WorldSpec().physics.cone_friction is True
+    from world.scripted_gaits import GAITS
+    turned = []
+    for s in (WorldSpec(), spec):  # the scripted left turn turns by different amounts
+        with Simulation(s) as sim:
+            turned.append(sum(sim.step({"r0": GAITS["left"][t % 4]})["r0"]["motion"][2] for t in range(12)))
+    assert abs(turned[0] - turned[1]) > 1e-3, turned
+    with pytest.raises(WorldFileError, match=r"physics\.cone_friction"):
+        load_world_file(write(tmp_path, "[physics]\ncone_friction = 1\n", "bad.toml"))
