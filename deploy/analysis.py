@@ -93,8 +93,9 @@ def cycle_settled(rows: list[dict], phase: int, command: int, start: int) -> dic
     (the same set of (state, action) pairs in the latest three repeats with
     steps, :func:`find_cycle`); ``settled_at_tick`` is the first tick of the
     earliest of them, from the phase's start (None when the last period has no
-    such cycle). Unlike the cost criterion, this is blind to how the drive's
-    step boundaries fall within a cycle."""
+    such cycle); ``cycle_length`` counts the cycle's distinct (state, action)
+    pairs. Unlike the cost criterion, this is blind to how the drive's step
+    boundaries fall within a cycle."""
     sets = []
     for per in periods(rows, phase, command):
         c = find_cycle(per)

@@ -103,9 +103,9 @@ class PhysicsParams:
     solver_iterations: int = 10
     settle_substeps: int = 60         # at construction, before the first readings
     gravity: float = 9.81             # m/s^2
-    # Bullet's implicit friction cone (its default); false: the pyramid approximation, with
-    # friction directions that follow the contact, not the world axes (README "The robot and
-    # the world": a fixed gait cycle then varies about half as much from cycle to cycle)
+    # Bullet's implicit friction cone (its default); false: its pyramid approximation. With the
+    # skid feet, a fixed gait cycle then varies about half as much from cycle to cycle and less
+    # with the heading (measured: README "The robot and the world")
     cone_friction: bool = True
 
 

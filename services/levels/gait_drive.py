@@ -51,8 +51,8 @@ DEFAULTS = {
     # 2-4x more in the crippled turns
     "debt_steps": None,
     # keep the progress beyond the minimum after a step (up to just under one minimum): a step is
-    # then a unit of net progress, so a gait that repeats exactly costs the same per step (see
-    # judge_transition)
+    # then a unit of net progress (see judge_transition). Off: over seeds 1-10 it did not make more
+    # gaits converge, and the crippled right turn was slower (README "Learning")
     "carry": False,
 }
 
