@@ -18,7 +18,7 @@ def _out_dir(dep, out: str | None) -> Path:
 
 
 def _load(args):
-    dep = load_deployment(args.file).with_overrides(seed=args.seed, ticks=args.ticks)
+    dep = load_deployment(args.file).with_overrides(seed=args.seed, ticks=args.ticks, world_file=args.world)
     out = _out_dir(dep, args.out)
     out.mkdir(parents=True, exist_ok=True)
     return dep, out
@@ -181,6 +181,7 @@ def build_parser() -> argparse.ArgumentParser:
         sp.add_argument("--seed", type=int, help="run seed (overrides the file)")
         sp.add_argument("--ticks", type=int, help="ticks in all; phases scaled in proportion")
         sp.add_argument("--quiet", action="store_true", help="no live progress")
+        sp.add_argument("--world", help="world file (TOML) to run in, instead of the deployment's")
 
     up = sub.add_parser("up", help="start a deployment, every service its own process")
     deploy_opts(up)
@@ -212,6 +213,7 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--ticks", type=int, default=None, help="learn/overhead: ticks per run")
     b.add_argument("--n", type=int, default=2000, help="bus: round trips")
     b.add_argument("--file", default=None, help="learn: deployment file (default deploy/paper.toml)")
+    b.add_argument("--world", default=None, help="learn: world file (TOML) instead of the deployment's")
     b.add_argument("--set", dest="overrides", action="append", default=[], metavar="LEVEL.KEY=VALUE",
                    help="learn: override a level parameter (repeatable)")
     b.add_argument("--all-phases", action="store_true", help="learn: run every phase, not only the first")

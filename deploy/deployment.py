@@ -89,13 +89,28 @@ class Deployment:
             return level.seed
         return (self.seed * 1_000_003 + zlib.crc32(f"{robot}.{level.name}".encode())) % (2**32)
 
-    def with_overrides(self, seed: int | None = None, ticks: int | None = None) -> "Deployment":
-        """``--seed`` replaces the run seed; ``--ticks`` scales every phase in proportion."""
+    def with_overrides(self, seed: int | None = None, ticks: int | None = None,
+                       world_file: str | None = None) -> "Deployment":
+        """``--seed`` replaces the run seed; ``--ticks`` scales every phase in proportion;
+        ``--world`` replaces the world file (a path, or relative to the repository)."""
         import copy
 
         d = copy.deepcopy(self)
         if seed is not None:
             d.seed = int(seed)
+        if world_file is not None:
+            wf = Path(world_file)
+            if not wf.exists():
+                wf = Path(__file__).resolve().parent.parent / world_file
+            if not wf.is_file():
+                raise DeploymentError(f"--world {world_file!r}: expected an existing world file (TOML)")
+            from world import WorldFileError, load_world_file
+
+            try:
+                load_world_file(wf)
+            except WorldFileError as e:
+                raise DeploymentError(f"--world: {e}") from None
+            d.world_file = str(wf.resolve())
         if ticks is not None:
             total = self.ticks
             if ticks < len(d.phases):

@@ -19,7 +19,7 @@ def run_benchmark(name: str, args) -> dict:
 
         kw = {"path": Path(args.file)} if args.file else {}
         return bench_learn(seeds=args.seeds, ticks=args.ticks, overrides=args.overrides,
-                           all_phases=args.all_phases, first_seed=args.first_seed, **kw)
+                           all_phases=args.all_phases, first_seed=args.first_seed, world=args.world, **kw)
     if name == "overhead":
         from .overhead import bench_overhead
 

@@ -67,14 +67,14 @@ def apply_overrides(dep: Deployment, overrides: list[str]) -> Deployment:
 
 
 def _one(args) -> dict:
-    path, seed, ticks, overrides, all_phases = args
+    path, seed, ticks, overrides, all_phases, world = args
     from ..analysis import analyse
     from ..inproc import run_inproc
 
     dep = apply_overrides(load_deployment(path), overrides)
     if not all_phases:
         dep.phases = dep.phases[:1]
-    dep = dep.with_overrides(seed=seed, ticks=ticks)
+    dep = dep.with_overrides(seed=seed, ticks=ticks, world_file=world)
     with tempfile.TemporaryDirectory() as tmp:
         run_inproc(dep, Path(tmp))
         s = analyse(dep, Path(tmp))
@@ -90,11 +90,13 @@ def _one(args) -> dict:
 
 
 def bench_learn(seeds: int = 5, ticks: int | None = None, path: Path = PAPER, workers: int = 2,
-                overrides: list[str] = (), all_phases: bool = False, first_seed: int = 1) -> dict:
+                overrides: list[str] = (), all_phases: bool = False, first_seed: int = 1,
+                world: str | None = None) -> dict:
     overrides = list(overrides)
-    base = apply_overrides(load_deployment(path), overrides)  # a bad --set stops here, before any run
+    # a bad --set or --world stops here, before any run
+    base = apply_overrides(load_deployment(path), overrides).with_overrides(world_file=world)
     phases = base.phases if all_phases else base.phases[:1]
-    jobs = [(str(path), s, ticks, overrides, all_phases) for s in range(first_seed, first_seed + seeds)]
+    jobs = [(str(path), s, ticks, overrides, all_phases, world) for s in range(first_seed, first_seed + seeds)]
     runs = []
     with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")) as ex:
         for r in ex.map(_one, jobs):  # progress on stderr: stdout's last line stays the JSON
@@ -111,7 +113,7 @@ def bench_learn(seeds: int = 5, ticks: int | None = None, path: Path = PAPER, wo
     out = {"ticks_to_converge": per_seed,
            "median": statistics.median(done) if done and len(done) == len(per_seed) else None,
            "converged_all": bool(runs) and len(done) == len(per_seed),
-           "file": str(path), "overrides": overrides, "seeds": [r["seed"] for r in runs],
+           "file": str(path), "world": base.world_file, "overrides": overrides, "seeds": [r["seed"] for r in runs],
            "ticks_per_run": ticks or sum(p.ticks for p in phases), "phases": {}, "runs": runs}
     for p in phases:
         t = [r["phases"][p.name]["converged_all_at_tick"] for r in runs]

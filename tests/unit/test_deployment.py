@@ -50,6 +50,18 @@ def test_good_file(tmp_path):
     assert d.level_seed("r0", d.robots[0].levels[0]) != d.level_seed("r0", d.robots[0].levels[1])
 
 
+def test_world_override(tmp_path):
+    d = load_deployment(write(tmp_path, GOOD))
+    w = d.with_overrides(world_file="world/flat_pyramid.toml")  # relative to the repository
+    assert w.world_file.endswith("flat_pyramid.toml") and d.world_file != w.world_file
+    with pytest.raises(DeploymentError, match="--world 'nope.toml': expected an existing world file"):
+        d.with_overrides(world_file="nope.toml")
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[physics]\ncone_friction = 1\n")
+    with pytest.raises(DeploymentError, match=r"--world: .*bad.toml: physics\.cone_friction"):
+        d.with_overrides(world_file=str(bad))
+
+
 @pytest.mark.parametrize("old,new,field,expected", [
     ('port = 7500', 'port = "x"', "bus.port", "an integer"),
     ('port = 7500', 'port = 70000', "bus.port", "TCP port"),
