@@ -289,9 +289,13 @@ def write_markdown(dep: Deployment, out: Path, summary: dict, figures: list[str]
         verdict.append(f"in phase '{pname}' {len(conv)} of 4 gaits converged ({', '.join(conv) or 'none'})")
         late += [f"{g} ({pname}, at {ph['gaits'][g]['converged_at_tick']})" for g in conv
                  if ph["gaits"][g]["converged_at_tick"] > 0.9 * ph["ticks"]]
-    note = ""
+    settled = [f"{g} ({pname}) from tick {v['cycle_settled_at_tick']} ({v['cycle_periods']} periods)"
+               for pname, ph in summary["phases"].items() for g, v in ph["gaits"].items()
+               if (v.get("cycle_periods") or 0) >= 2]
+    note = (" Gaits that walked the same cycle in each of their last two or more periods: " + ", ".join(settled)
+            + "." if settled else " No gait walked the same cycle in each of its last two periods.")
     if late:
-        note = (" Of these, " + ", ".join(late) + " converged only in the last tenth of the phase. There the "
+        note += (" Of the converged, " + ", ".join(late) + " converged only in the last tenth of the phase. There the "
                 "definition's final level F (the mean of the last 20% of the steps) nearly contains the last "
                 "windows, so a tick that late is weak evidence either way: look at the curves and the strips.")
     L.append("This run: " + "; ".join(verdict) + "." + note + " Costs are per performed step as defined in the README; "
