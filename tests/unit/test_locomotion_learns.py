@@ -1,12 +1,14 @@
 """The locomotion ABM of ``deploy/paper.toml`` learns all four gaits in real physics
 (in-process, seed 1, the intact phase of 8,000 ticks): each gait's cost per
-performed step falls from the phase's first 2,000 ticks to its last 2,000, to a
-gait that really moves the body the commanded way.
+performed step falls from its first 20 steps to the phase's last 2,000 ticks, to
+a gait that really moves the body the commanded way. (In the pyramid-friction
+world the turns are learned within the first 2,000 ticks, so the whole first
+2,000 ticks is no longer "before learning".)
 
-Measured on the development machine (seed 1): late means 3.9-6.4 per step with
-160-450 steps per gait in the phase, late net progress 82-99 cm and 246-287
-degrees per 100 ticks; the bounds leave room for another machine's floating
-point to take the trace elsewhere.
+Measured on the development machine (seed 1): first 20 steps 6.5-40.8 per step,
+late means 3.9-7.9, late net progress 61 cm and 255-466 degrees per 100 ticks; the
+bounds leave room for another machine's floating point to take the trace
+elsewhere.
 """
 import csv
 import json
@@ -28,12 +30,11 @@ def test_paper_locomotion_learns_four_gaits_in_the_intact_phase(tmp_path):
     rows = list(csv.DictReader(open(tmp_path / "steps.csv")))
     gaits = json.loads((tmp_path / "summary.json").read_text())["phases"]["intact"]["gaits"]
     for gait in ("forward", "backward", "left", "right"):
-        early = [float(r["cost"]) for r in rows if r["command"] == gait and int(r["tick"]) < 2000]
+        early = [float(r["cost"]) for r in rows if r["command"] == gait][:20]
         late = [float(r["cost"]) for r in rows if r["command"] == gait and int(r["tick"]) >= 6000]
         assert len(late) >= 20, f"{gait}: only {len(late)} performed steps in ticks 6000-8000"
         late_mean = sum(late) / len(late)
         assert late_mean < 25.0, f"{gait}: {late_mean:.1f} per step late"
-        if early:
-            assert late_mean < sum(early) / len(early), f"{gait}: the cost per step did not fall"
+        assert late_mean < sum(early) / len(early), f"{gait}: the cost per step did not fall"
         # cm (forward, backward) or degrees (turns) along the gait per 100 ticks in force
         assert gaits[gait]["late_progress_per_100_ticks"] > 20.0, (gait, gaits[gait])
