@@ -62,18 +62,6 @@ def find_cycle(rows: list[dict], max_cycle: int = 16, repeats: int = 3) -> tuple
     return None
 
 
-def last_period(rows: list[dict], phase: int, command: int) -> list[dict]:
-    """The trace rows of the last uninterrupted stretch of ``command`` in ``phase``."""
-    mine = [i for i, r in enumerate(rows) if int(r["phase"]) == phase and int(r["command"]) == command]
-    if not mine:
-        return []
-    end = mine[-1]
-    start = end
-    while start > 0 and int(rows[start - 1]["phase"]) == phase and int(rows[start - 1]["command"]) == command:
-        start -= 1
-    return rows[start: end + 1]
-
-
 def periods(rows: list[dict], phase: int, command: int) -> list[list[dict]]:
     """The uninterrupted stretches of ``command`` in ``phase`` (its gait periods), in order."""
     out: list[list[dict]] = []
@@ -85,6 +73,12 @@ def periods(rows: list[dict], phase: int, command: int) -> list[list[dict]]:
             out[-1].append(r)
             prev = i
     return out
+
+
+def last_period(rows: list[dict], phase: int, command: int) -> list[dict]:
+    """The trace rows of the last uninterrupted stretch of ``command`` in ``phase``."""
+    stretches = periods(rows, phase, command)
+    return stretches[-1] if stretches else []
 
 
 def cycle_settled(rows: list[dict], phase: int, command: int, start: int) -> dict:
