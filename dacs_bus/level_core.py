@@ -55,7 +55,8 @@ class LevelCore:
     """A plugin plus its files. ``out_dir=None`` keeps nothing on disk."""
 
     def __init__(self, plugin: LevelPlugin, robot: str, level: str, out_dir: str | os.PathLike | None,
-                 checkpoint_every: int = 1000, resume: bool = True):
+                 checkpoint_every: int = 1000, resume: bool = True,
+                 init_from: str | os.PathLike | None = None):
         self.plugin, self.robot, self.level = plugin, robot, level
         self.checkpoint_every = int(checkpoint_every)
         self.out = Path(out_dir) if out_dir is not None else None
@@ -68,18 +69,25 @@ class LevelCore:
                 self.restore(self.checkpoint_path)
             if plugin.trace_fields:
                 self.trace = TraceWriter(self.out / "trace" / f"{robot}.{level}.csv", plugin.trace_fields)
+        if init_from is not None and self.last_tick is None:
+            # a fresh start from another run's learned state (``dacs up --init``): its
+            # plugin state only; this run's own checkpoints, once written, take over
+            self.restore(Path(init_from), plugin_only=True)
 
     @property
     def checkpoint_path(self) -> Path:
         return self.out / "checkpoints" / f"{self.robot}.{self.level}.ckpt"
 
-    def restore(self, path: Path) -> None:
+    def restore(self, path: Path, plugin_only: bool = False) -> None:
         state, meta = load_checkpoint(path)
         try:
             self.plugin.load_state_dict(state["plugin"])
         except Exception as e:
             raise CheckpointError(f"{path}: field 'state.plugin': not loadable by "
                                   f"{type(self.plugin).__name__}: {e}") from None
+        if plugin_only:
+            log.info("%s.%s: starts from the learned state in %s", self.robot, self.level, path)
+            return
         self.last_tick, self.phase = state.get("tick"), state.get("phase")
         log.info("%s.%s: resumed from %s at tick %s", self.robot, self.level, path, self.last_tick)
 

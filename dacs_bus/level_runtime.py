@@ -57,6 +57,7 @@ class LevelSpec:
     below: str | None = None  # level name below, None at the bottom (then actions go to the world)
     out_dir: str | None = None
     checkpoint_every: int = 1000
+    init_from: str | None = None  # a checkpoint to start from when there is none of its own
     telemetry_every: int = 1  # publish every n-th tick's trace row (the trace file has them all)
     report_timeout_s: float = 2.0
 
@@ -71,7 +72,8 @@ class LevelService(Service):
             raise ValueError(f"level {spec.level!r}: plugin {spec.plugin!r} has bottom={plugin.bottom} "
                              f"but below={spec.below!r}")
         self.plugin = plugin
-        self.core = LevelCore(plugin, spec.robot, spec.level, spec.out_dir, spec.checkpoint_every)
+        self.core = LevelCore(plugin, spec.robot, spec.level, spec.out_dir, spec.checkpoint_every,
+                              init_from=spec.init_from)
         self.inbox_ticks = TickInbox()
         if self.core.last_tick is not None:
             self.inbox_ticks.done_tick = self.core.last_tick

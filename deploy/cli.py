@@ -18,7 +18,8 @@ def _out_dir(dep, out: str | None) -> Path:
 
 
 def _load(args):
-    dep = load_deployment(args.file).with_overrides(seed=args.seed, ticks=args.ticks, world_file=args.world)
+    dep = load_deployment(args.file).with_overrides(seed=args.seed, ticks=args.ticks, world_file=args.world,
+                                                    sets=args.sets, init_from=args.init, init_phase=args.init_phase)
     out = _out_dir(dep, args.out)
     out.mkdir(parents=True, exist_ok=True)
     return dep, out
@@ -182,6 +183,12 @@ def build_parser() -> argparse.ArgumentParser:
         sp.add_argument("--ticks", type=int, help="ticks in all; phases scaled in proportion")
         sp.add_argument("--quiet", action="store_true", help="no live progress")
         sp.add_argument("--world", help="world file (TOML) to run in, instead of the deployment's")
+        sp.add_argument("--set", dest="sets", action="append", default=[], metavar="LEVEL.KEY=VALUE",
+                        help="override a level parameter (repeatable; VALUE is TOML)")
+        sp.add_argument("--init", metavar="DIR",
+                        help="start every level from the learned state of the earlier run in DIR")
+        sp.add_argument("--init-phase", type=int, metavar="N",
+                        help="with --init: its state at the end of phase N (0 = the first)")
 
     up = sub.add_parser("up", help="start a deployment, every service its own process")
     deploy_opts(up)

@@ -78,6 +78,8 @@ class Deployment:
     phases: list[PhaseDecl]
     robots: list[RobotDecl]
     report: dict
+    init_from: str | None = None  # a results folder whose checkpoints every level starts from
+    init_phase: int | None = None  # ... its checkpoints at the end of that phase, not the final ones
 
     @property
     def ticks(self) -> int:
@@ -90,12 +92,32 @@ class Deployment:
         return (self.seed * 1_000_003 + zlib.crc32(f"{robot}.{level.name}".encode())) % (2**32)
 
     def with_overrides(self, seed: int | None = None, ticks: int | None = None,
-                       world_file: str | None = None) -> "Deployment":
+                       world_file: str | None = None, sets: list[str] = (),
+                       init_from: str | None = None, init_phase: int | None = None) -> "Deployment":
         """``--seed`` replaces the run seed; ``--ticks`` scales every phase in proportion;
-        ``--world`` replaces the world file (a path, or relative to the repository)."""
+        ``--world`` replaces the world file (a path, or relative to the repository);
+        ``--set LEVEL.KEY=VALUE`` overrides a level parameter (:func:`apply_set`);
+        ``--init DIR`` [``--init-phase N``] starts every level from the checkpoints of
+        the earlier run in DIR (:meth:`init_checkpoint`)."""
         import copy
 
         d = copy.deepcopy(self)
+        for text in sets:
+            apply_set(d, text)
+        if init_phase is not None and init_from is None and d.init_from is None:
+            raise DeploymentError(f"--init-phase {init_phase}: needs --init DIR")
+        if init_from is not None:
+            d.init_from = str(Path(init_from).resolve())
+        if init_phase is not None:
+            d.init_phase = int(init_phase)
+        if d.init_from is not None:
+            for robot in d.robots:
+                for lv in robot.levels:
+                    ck = d.init_checkpoint(robot.name, lv.name)
+                    if not ck.is_file():
+                        raise DeploymentError(f"--init {d.init_from}: no checkpoint {ck} for level "
+                                              f"{robot.name}.{lv.name}; expected the results folder of a run "
+                                              f"of the same robots and levels")
         if seed is not None:
             d.seed = int(seed)
         if world_file is not None:
@@ -123,6 +145,50 @@ class Deployment:
                     p.ticks = max(1, round(ticks * self.phases[i].ticks / total))
                     acc += p.ticks
         return d
+
+
+    def init_checkpoint(self, robot: str, level: str) -> Path | None:
+        """The checkpoint a level starts from (``--init``): ``DIR/checkpoints/ROBOT.LEVEL.ckpt``,
+        or with ``--init-phase N`` the one written at the end of phase N; None without --init."""
+        if self.init_from is None:
+            return None
+        tag = "" if self.init_phase is None else f".phase{self.init_phase}"
+        return Path(self.init_from) / "checkpoints" / f"{robot}.{level}{tag}.ckpt"
+
+
+def parse_set(text: str) -> tuple[str, list[str], object]:
+    """``LEVEL.KEY[.SUBKEY...]=VALUE`` -> (level, key path, value); VALUE is read as TOML,
+    else taken as a string."""
+    name, sep, raw = text.partition("=")
+    parts = name.strip().split(".")
+    if not sep or len(parts) < 2 or not all(parts):
+        raise DeploymentError(f"--set {text!r}: expected LEVEL.KEY=VALUE, e.g. gait.period_ticks=400")
+    try:
+        value = tomllib.loads(f"v = {raw.strip()}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = raw.strip()
+    return parts[0], parts[1:], value
+
+
+def apply_set(dep: "Deployment", text: str) -> None:
+    """Apply one ``--set`` to every robot's level of that name, in place; the level's
+    plugin must accept the parameters it makes."""
+    level, path, value = parse_set(text)
+    hits = [lv for r in dep.robots for lv in r.levels if lv.name == level]
+    if not hits:
+        names = sorted({lv.name for r in dep.robots for lv in r.levels})
+        raise DeploymentError(f"--set {text!r}: no level {level!r}; expected one of {names}")
+    for lv in hits:
+        d = lv.params
+        for k in path[:-1]:
+            d = d.setdefault(k, {})
+            if not isinstance(d, dict):
+                raise DeploymentError(f"--set {text!r}: {k!r} is not a table")
+        d[path[-1]] = value
+        try:
+            load_plugin_class(lv.plugin)(lv.params, 0)
+        except (ValueError, TypeError, KeyError) as e:
+            raise DeploymentError(f"--set {text!r}: not accepted by plugin {lv.plugin!r}: {e}") from None
 
 
 class _Reader:

@@ -28,7 +28,7 @@ def build_cores(dep: Deployment, out: Path | None) -> dict[str, list[LevelCore]]
             raise ValueError(f"robot {robot.name}: an external controller needs the bus (dacs up)")
         cores[robot.name] = [
             LevelCore(load_plugin_class(lv.plugin)(lv.params, dep.level_seed(robot.name, lv)), robot.name, lv.name,
-                      out, dep.checkpoint_every)
+                      out, dep.checkpoint_every, init_from=dep.init_checkpoint(robot.name, lv.name))
             for lv in robot.levels
         ]
     return cores

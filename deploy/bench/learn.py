@@ -14,56 +14,16 @@ mean final cost.
 """
 from __future__ import annotations
 
-import copy
 import statistics
 import sys
 import tempfile
-import tomllib
 from concurrent.futures import ProcessPoolExecutor
 from multiprocessing import get_context
 from pathlib import Path
 
-from dacs_bus.plugin import load_plugin_class
-
-from ..deployment import Deployment, DeploymentError, load_deployment
+from ..deployment import load_deployment
 
 PAPER = Path(__file__).resolve().parents[1] / "paper.toml"
-
-
-def parse_override(text: str) -> tuple[str, list[str], object]:
-    """``LEVEL.KEY[.SUBKEY...]=VALUE`` -> (level, key path, value)."""
-    name, sep, raw = text.partition("=")
-    parts = name.strip().split(".")
-    if not sep or len(parts) < 2 or not all(parts):
-        raise DeploymentError(f"--set {text!r}: expected LEVEL.KEY=VALUE, e.g. gait.period_ticks=400")
-    try:
-        value = tomllib.loads(f"v = {raw.strip()}")["v"]
-    except tomllib.TOMLDecodeError:
-        value = raw.strip()
-    return parts[0], parts[1:], value
-
-
-def apply_overrides(dep: Deployment, overrides: list[str]) -> Deployment:
-    """A copy of ``dep`` with each ``--set`` applied to every robot's level of that name."""
-    dep = copy.deepcopy(dep)
-    for text in overrides:
-        level, path, value = parse_override(text)
-        hits = [lv for r in dep.robots for lv in r.levels if lv.name == level]
-        if not hits:
-            names = sorted({lv.name for r in dep.robots for lv in r.levels})
-            raise DeploymentError(f"--set {text!r}: no level {level!r}; expected one of {names}")
-        for lv in hits:
-            d = lv.params
-            for k in path[:-1]:
-                d = d.setdefault(k, {})
-                if not isinstance(d, dict):
-                    raise DeploymentError(f"--set {text!r}: {k!r} is not a table")
-            d[path[-1]] = value
-            try:  # the level must accept what the override made of its params
-                load_plugin_class(lv.plugin)(lv.params, 0)
-            except (ValueError, TypeError, KeyError) as e:
-                raise DeploymentError(f"--set {text!r}: not accepted by plugin {lv.plugin!r}: {e}") from None
-    return dep
 
 
 def _one(args) -> dict:
@@ -71,7 +31,7 @@ def _one(args) -> dict:
     from ..analysis import analyse
     from ..inproc import run_inproc
 
-    dep = apply_overrides(load_deployment(path), overrides)
+    dep = load_deployment(path).with_overrides(sets=overrides)
     if not all_phases:
         dep.phases = dep.phases[:1]
     dep = dep.with_overrides(seed=seed, ticks=ticks, world_file=world)
@@ -94,7 +54,7 @@ def bench_learn(seeds: int = 5, ticks: int | None = None, path: Path = PAPER, wo
                 world: str | None = None) -> dict:
     overrides = list(overrides)
     # a bad --set or --world stops here, before any run
-    base = apply_overrides(load_deployment(path), overrides).with_overrides(world_file=world)
+    base = load_deployment(path).with_overrides(sets=overrides, world_file=world)
     phases = base.phases if all_phases else base.phases[:1]
     jobs = [(str(path), s, ticks, overrides, all_phases, world) for s in range(first_seed, first_seed + seeds)]
     runs = []

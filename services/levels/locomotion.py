@@ -51,7 +51,14 @@
   aliased posture states hide), choose the action exploring as in an unvisited
   state (Eq. 3's zeta at n = 0) until the next step. (The judgement of the
   transition into tick t comes after the action of t is out, so the count is
-  the one up to t-1.)
+  the one up to t-1.) ``stall_on = "progress"`` (needs ``shaping``) counts
+  instead the ticks since the mode's net progress toward its next step last
+  reached a new high (or since its last step): a mode whose steps are long
+  but steadily earned is not stalled, a rocking loop is.
+* ``frozen`` (default false): act on the learned evaluations and learn nothing:
+  the greedy action (Eq. 3 with zeta = 0, no stall exploration, no readapting),
+  no update. With ``dacs run --init DIR`` it replays a learned policy, e.g. to
+  see how a fixed policy's step costs scatter (README "Learning").
 * Report up: this tick's cost ``a_e r_e + a_s r_s`` (the level above's r_e).
 """
 from __future__ import annotations
@@ -92,6 +99,8 @@ DEFAULTS = {
     "shaping": 0.0,
     "shaping_judge": {},
     "stall_explore": 0,
+    "stall_on": "step",
+    "frozen": False,
 }
 LEARNERS = {"td": TDLearner, "hybrid": HybridLearner, "plan": PlanningLearner}
 SHORT = {"forward": "fwd", "backward": "back", "left": "left", "right": "right"}
@@ -171,6 +180,12 @@ class LocomotionLevel(LevelPlugin):
             raise ValueError(f"stall_explore: expected an int >= 0 (ticks; 0 = off), got {k!r}")
         if k and p["learner_kind"] == "td":
             raise ValueError("stall_explore needs learner_kind 'hybrid' or 'plan'")
+        if p["stall_on"] not in ("step", "progress"):
+            raise ValueError(f"stall_on: expected 'step' or 'progress', got {p['stall_on']!r}")
+        if p["stall_on"] == "progress" and not p["shaping"]:
+            raise ValueError("stall_on = 'progress' needs shaping (it reads the shaping's progress)")
+        if not isinstance(p["frozen"], bool):
+            raise ValueError(f"frozen: expected true or false, got {p['frozen']!r}")
         self.p = p
         self.faults: list = []  # the last faults reading (readapt_on_fault)
         lp = dict(p["learner"])
@@ -189,6 +204,7 @@ class LocomotionLevel(LevelPlugin):
         self._pending: tuple | None = None  # the transition learn() will learn from
         self.steps = StepCounter()
         self.recent: dict[int, list[float]] = {c: [] for c in range(len(MODES))}
+        self.record = [-1, 0.0, 0]  # stall_on "progress": (command, best progress, ticks since)
 
     def _allowed_actions(self, state: tuple[int, ...]) -> np.ndarray:
         failed = frozenset((int(leg), str(d)) for leg, d in self.faults) if self.p["prune_faulty"] else frozenset()
@@ -211,7 +227,7 @@ class LocomotionLevel(LevelPlugin):
         sense = inputs.sense
         faults = [list(f) for f in sense.get("faults", [])]
         if faults != self.faults:
-            if self.p["readapt_on_fault"]:
+            if self.p["readapt_on_fault"] and not self.p["frozen"]:
                 self.learner.readapt()
             self.faults = faults
             if self.p["prune_faulty"]:
@@ -227,8 +243,14 @@ class LocomotionLevel(LevelPlugin):
             self._pending = (inputs.tick, s, u, w, c, r_e, r_s, sense["motion"], bool(sense["belly_contact"]),
                              command != c)
         k = self.p["stall_explore"]
-        stalled = bool(k) and self.steps.command == command and self.steps.n >= k
-        u = self.learner.act(command, w, afresh=True) if stalled else self.learner.act(command, w)
+        if self.p["stall_on"] == "progress":
+            stalled = bool(k) and self.record[0] == command and self.record[2] >= k
+        else:
+            stalled = bool(k) and self.steps.command == command and self.steps.n >= k
+        if self.p["frozen"]:
+            u = self.learner.greedy(command, w)
+        else:
+            u = self.learner.act(command, w, afresh=True) if stalled else self.learner.act(command, w)
         self.prev = (inputs.tick, w, u, command)
         wts = self.learner.weights
         row = {"command": command, "state": list(w) if isinstance(w, tuple) else [w],
@@ -253,14 +275,29 @@ class LocomotionLevel(LevelPlugin):
             rec.append(step.cost)
             del rec[:-20]
         verdicts = tuple(bool(v) for v in judgement.verdicts)
-        if self.p["learn_all_commands"] and len(verdicts) == len(MODES):
+        if self.p["frozen"]:
+            pass
+        elif self.p["learn_all_commands"] and len(verdicts) == len(MODES):
             shaped = None
             if self.shaping is not None:
                 shaped = self.shaping.transition(motion, belly, verdicts, switched=switched)
+                self._track_record(c, performed, switched)
             self._learn_shared(s, u, w, c, r_e, r_s, verdicts, shaped)
         else:
             self.learner.update_parts(c, s, u, w, r_e, r_s, r_g, performed)
         return {"judged": c, "r_g": r_g, "r_t": r_t, "performed": performed, "progress": self.progress()}
+
+    def _track_record(self, c: int, performed: bool, switched: bool) -> None:
+        """stall_on "progress": the commanded mode's best net progress since its last
+        step (the shaping's copy of the drive's bookkeeping) and the ticks since."""
+        along = self.shaping.judge.acc[c][0]
+        rec = self.record
+        if performed or switched or rec[0] != c:
+            self.record = [c, along, 0]
+        elif along > rec[1]:
+            rec[1], rec[2] = along, 0
+        else:
+            rec[2] += 1
 
     def _learn_shared(self, s, u, w, c: int, r_e: float, r_s: float, verdicts: tuple, shaped) -> None:
         """Every command's evaluations from one transition (learn_all_commands), and
@@ -290,7 +327,8 @@ class LocomotionLevel(LevelPlugin):
             prev = [t, list(s) if isinstance(s, tuple) else s, u, c]
         return {"learner": self.learner.state_dict(), "classifier": self.classifier.state_dict(),
                 "prev": prev, "steps": self.steps.state_dict(), "recent": {str(k): v for k, v in self.recent.items()},
-                "faults": self.faults, "shaping": None if self.shaping is None else self.shaping.state_dict()}
+                "faults": self.faults, "shaping": None if self.shaping is None else self.shaping.state_dict(),
+                "record": list(self.record)}
 
     def load_state_dict(self, state: dict) -> None:
         self.learner.load_state_dict(state["learner"])
@@ -303,6 +341,7 @@ class LocomotionLevel(LevelPlugin):
         self.steps.load_state_dict(state["steps"])
         self.recent = {int(k): list(v) for k, v in state["recent"].items()}
         self.faults = [list(f) for f in state.get("faults", [])]
+        self.record = list(state.get("record", [-1, 0.0, 0]))  # absent in older checkpoints
         self.learner.clear_allowed_cache()  # prune_faulty reads the restored faults
         if self.shaping is not None and state.get("shaping") is not None:
             self.shaping.load_state_dict(state["shaping"])
