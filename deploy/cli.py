@@ -224,6 +224,8 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--set", dest="overrides", action="append", default=[], metavar="LEVEL.KEY=VALUE",
                    help="learn: override a level parameter (repeatable)")
     b.add_argument("--all-phases", action="store_true", help="learn: run every phase, not only the first")
+    b.add_argument("--frozen", action="store_true",
+                   help="learn: also replay each phase's learned policy frozen, judged the same way")
     b.add_argument("--first-seed", type=int, default=1, help="learn: seeds first-seed .. first-seed+seeds-1")
     b.add_argument("--timeline", action="store_true",
                    help="overhead: also time the bus run's lockstep events (median / p90 per event)")

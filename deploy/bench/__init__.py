@@ -19,7 +19,8 @@ def run_benchmark(name: str, args) -> dict:
 
         kw = {"path": Path(args.file)} if args.file else {}
         return bench_learn(seeds=args.seeds, ticks=args.ticks, overrides=args.overrides,
-                           all_phases=args.all_phases, first_seed=args.first_seed, world=args.world, **kw)
+                           all_phases=args.all_phases, first_seed=args.first_seed, world=args.world,
+                           frozen=args.frozen, **kw)
     if name == "overhead":
         from .overhead import bench_overhead
 

@@ -11,6 +11,13 @@ last of its four gaits' (None if one did not converge), and its figure overall
 (``ticks_to_converge``, ``median``, ``converged_all``) the latest over the
 phases run. ``phases`` has the same per phase, with each gait's counts and
 mean final cost.
+
+``--frozen`` then replays, per seed and phase, the policy learned by that
+phase's end, frozen (greedy, no exploration, no learning: ``locomotion.frozen``,
+``--init``), for as many ticks and in the same conditions (that phase's faults),
+and judges it by the same criterion: ``phases.<name>.frozen`` has its
+per-gait convergence ticks. A fixed policy's step costs still scatter with the
+physics, so this is how far the criterion can be met at all.
 """
 from __future__ import annotations
 
@@ -26,8 +33,29 @@ from ..deployment import load_deployment
 PAPER = Path(__file__).resolve().parents[1] / "paper.toml"
 
 
+def _frozen(dep, learned: Path, tmp: Path) -> dict:
+    """Per phase of ``dep`` run into ``learned``: the convergence ticks per gait of its
+    end-of-phase policy, frozen, replayed alone for the phase's ticks."""
+    from ..analysis import analyse
+    from ..inproc import run_inproc
+
+    out = {}
+    for i, phase in enumerate(dep.phases):
+        last = i == len(dep.phases) - 1  # its policy is in the final checkpoints
+        rep = dep.with_overrides(sets=["locomotion.frozen=true"], init_from=str(learned),
+                                 init_phase=None if last else i)
+        rep.phases = [phase]
+        run_inproc(rep, tmp / f"frozen{i}")
+        ph = analyse(rep, tmp / f"frozen{i}")["phases"][phase.name]
+        out[phase.name] = {"converged_all_at_tick": ph["converged_all_at_tick"],
+                           "gaits": {g: v["converged_at_tick"] for g, v in ph["gaits"].items()},
+                           "final": {g: v["final_cost_per_step"] for g, v in ph["gaits"].items()},
+                           "late_progress": {g: v.get("late_progress_per_100_ticks") for g, v in ph["gaits"].items()}}
+    return out
+
+
 def _one(args) -> dict:
-    path, seed, ticks, overrides, all_phases, world = args
+    path, seed, ticks, overrides, all_phases, world, frozen = args
     from ..analysis import analyse
     from ..inproc import run_inproc
 
@@ -36,8 +64,9 @@ def _one(args) -> dict:
         dep.phases = dep.phases[:1]
     dep = dep.with_overrides(seed=seed, ticks=ticks, world_file=world)
     with tempfile.TemporaryDirectory() as tmp:
-        run_inproc(dep, Path(tmp))
-        s = analyse(dep, Path(tmp))
+        run_inproc(dep, Path(tmp) / "learn")
+        s = analyse(dep, Path(tmp) / "learn")
+        replay = _frozen(dep, Path(tmp) / "learn", Path(tmp)) if frozen else {}
     return {"seed": seed, "phases": {
         name: {"converged_all_at_tick": ph["converged_all_at_tick"],
                "gaits": {g: v["converged_at_tick"] for g, v in ph["gaits"].items()},
@@ -45,18 +74,20 @@ def _one(args) -> dict:
                "final": {g: v["final_cost_per_step"] for g, v in ph["gaits"].items()},
                "late_progress": {g: v.get("late_progress_per_100_ticks") for g, v in ph["gaits"].items()},
                "cycle_settled": {g: v.get("cycle_settled_at_tick") for g, v in ph["gaits"].items()},
-               "transitions": ph["transitions"]}
+               "transitions": ph["transitions"],
+               **({"frozen": replay[name]} if frozen else {})}
         for name, ph in s["phases"].items()}}
 
 
 def bench_learn(seeds: int = 5, ticks: int | None = None, path: Path = PAPER, workers: int = 2,
                 overrides: list[str] = (), all_phases: bool = False, first_seed: int = 1,
-                world: str | None = None) -> dict:
+                world: str | None = None, frozen: bool = False) -> dict:
     overrides = list(overrides)
     # a bad --set or --world stops here, before any run
     base = load_deployment(path).with_overrides(sets=overrides, world_file=world)
     phases = base.phases if all_phases else base.phases[:1]
-    jobs = [(str(path), s, ticks, overrides, all_phases, world) for s in range(first_seed, first_seed + seeds)]
+    jobs = [(str(path), s, ticks, overrides, all_phases, world, frozen)
+            for s in range(first_seed, first_seed + seeds)]
     runs = []
     with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")) as ex:
         for r in ex.map(_one, jobs):  # progress on stderr: stdout's last line stays the JSON
@@ -92,4 +123,12 @@ def bench_learn(seeds: int = 5, ticks: int | None = None, path: Path = PAPER, wo
             # per gait, over the seeds: from which tick (from the phase's start) its gait periods walked
             # the same cycle as its last (deploy.analysis.cycle_settled); None: the last had no cycle
             "cycle_settled": {g: [r["phases"][p.name]["cycle_settled"][g] for r in runs] for g in gaits}}
+        if frozen:
+            fr = [r["phases"][p.name]["frozen"] for r in runs]
+            out["phases"][p.name]["frozen"] = {
+                "ticks_to_converge": [f["converged_all_at_tick"] for f in fr],
+                "gaits_converged": {g: sum(f["gaits"][g] is not None for f in fr) for g in gaits},
+                "gaits": {g: [f["gaits"][g] for f in fr] for g in gaits},
+                "mean_late_progress": {g: round(statistics.mean(f["late_progress"][g] or 0.0 for f in fr), 2)
+                                       for g in gaits}}
     return out

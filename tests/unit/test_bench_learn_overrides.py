@@ -39,3 +39,14 @@ def test_bench_learn_reports_the_issue_keys_per_seed_and_phase():
     assert set(out["phases"]) == {"intact", "crippled"}
     steps = out["runs"][0]["phases"]["intact"]["steps"]
     assert set(steps) == {"forward", "backward", "left", "right"}
+
+
+def test_bench_learn_frozen_replays_each_phase():
+    from deploy.bench.learn import bench_learn
+
+    out = bench_learn(seeds=1, ticks=120, workers=1, overrides=["gait.period_ticks=15"], all_phases=True,
+                      frozen=True)
+    for name in ("intact", "crippled"):
+        fr = out["phases"][name]["frozen"]
+        assert set(fr["gaits"]) == {"forward", "backward", "left", "right"} and fr["ticks_to_converge"] == [None]
+        assert set(out["runs"][0]["phases"][name]["frozen"]["late_progress"]) == set(fr["gaits"])
