@@ -28,6 +28,7 @@ import numpy as np  # noqa: E402
 
 from dacs_bus.checkpoint import load_checkpoint  # noqa: E402
 from dacs_bus.lockstep import phase_at  # noqa: E402
+from dacs_bus.plugin import load_plugin_class  # noqa: E402
 from services.abm.actions import decode_action  # noqa: E402
 from services.levels.gait_drive import MODES, GaitDriveLevel  # noqa: E402
 from services.levels.locomotion import LocomotionLevel  # noqa: E402
@@ -102,7 +103,7 @@ def trace_cycles(dep: Deployment, rows: list[dict], wanted: list[tuple[int, int]
 
     robot = dep.robots[0]
     lv = robot.levels[0]
-    level = LocomotionLevel(lv.params, dep.level_seed(robot.name, lv))
+    level = load_plugin_class(lv.plugin)(lv.params, dep.level_seed(robot.name, lv))  # its classify()
     spans = {}
     for phase, command in wanted:
         period = last_period(rows, phase, command)
@@ -231,11 +232,12 @@ def build_report(dep: Deployment, out: Path, wall_s: float | None = None) -> dic
         why = "the phase never commanded it"
     except RuntimeError as e:  # e.g. rows lost when a level was killed
         cycles, why = {}, f"the trace cannot be replayed: {e}"
+    learned = load_plugin_class(dep.robots[0].levels[0].plugin).adaptive  # else a fixed (scripted) level
     for i, command in wanted:  # the rest: greedy replay of the phase's checkpoint
         path = out / "checkpoints" / f"{robot}.locomotion.phase{i}.ckpt"
         if not path.exists():
             path = out / "checkpoints" / f"{robot}.locomotion.ckpt"
-        if (i, command) not in cycles and path.exists():
+        if (i, command) not in cycles and path.exists() and learned:
             period, frames = replay_cycle(dep, path, command, [f for ph in dep.phases[: i + 1] for f in ph.faults])
             cycles[(i, command)] = (period, frames, f"greedy replay of the phase's checkpoint ({why})")
     for (i, command), (period, frames, how) in sorted(cycles.items()):
@@ -245,15 +247,16 @@ def build_report(dep: Deployment, out: Path, wall_s: float | None = None) -> dic
         net = f"net {sum(f['dx'] for f in frames) * 100:+.1f} cm, {math.degrees(sum(f['dyaw'] for f in frames)):+.0f} deg"
         what = f"cycle of {period} frames" if period else f"no repeating cycle, {len(frames)} ticks"
         where = f"ticks {frames[0]['tick']}-{frames[-1]['tick']}" if how == "trace" else "greedy replay"
-        strip(frames, out / name, f"learned {mode} gait, {label} (phase '{p.name}', {where}): {what}, {net}")
+        strip(frames, out / name, f"{'learned' if learned else 'scripted'} {mode} gait, {label} (phase '{p.name}', {where}): {what}, {net}")
         figures.append(name)
         sections.append((p.name, mode, period, frames, name, how))
     (out / "figures.json").write_text(json.dumps(figures) + "\n")
-    write_markdown(dep, out, summary, figures, sections)
+    write_markdown(dep, out, summary, figures, sections, learned)
     return summary
 
 
-def write_markdown(dep: Deployment, out: Path, summary: dict, figures: list[str], sections: list) -> None:
+def write_markdown(dep: Deployment, out: Path, summary: dict, figures: list[str], sections: list,
+                   learned: bool = True) -> None:
     L = [f"# DACS run '{dep.name}', seed {dep.seed}", "",
          f"{summary['ticks']} ticks, {summary['steps']} performed steps, wall {summary['wall_s']} s "
          f"({summary['ticks_per_s']} ticks/s).", ""]
@@ -275,7 +278,8 @@ def write_markdown(dep: Deployment, out: Path, summary: dict, figures: list[str]
                  f"late {tr['late_mean_cost']}; all gaits converged: {ph['all_converged']}")
     L += ["", "## Learning curves", ""]
     L += [f"![{f}]({f})" for f in figures if f.startswith("learning_")]
-    L += ["", "## Learned gaits (the last cycle each gait walked in its phase's last period)", "",
+    L += ["", f"## {'Learned' if learned else 'Scripted'} gaits (the last cycle each gait walked in its phase's "
+          "last period)", "",
           "The frames are what the robot did: the trace's actions replayed in a fresh world. A cycle is",
           "the latest stretch of three identical repeats of (state, action), each with a performed step.", ""]
     for pname, mode, period, frames, img, how in sections:

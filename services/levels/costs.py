@@ -73,3 +73,28 @@ def converged_at(ticks: list[int], costs: list[float], window: int = 20, tol: fl
         else:
             break
     return None if k is None else ticks[k + window - 1]
+
+
+class RecentCosts:
+    """The last ``n`` step costs per command, for the live progress line
+    (``fwd 6.0 back 6.1 left - right 1.8``)."""
+
+    def __init__(self, names: tuple[str, ...], n: int = 20):
+        self.names, self.n = names, n
+        self.costs: dict[int, list[float]] = {c: [] for c in range(len(names))}
+
+    def add(self, step: Step | None) -> None:
+        if step is not None:
+            rec = self.costs[step.command]
+            rec.append(step.cost)
+            del rec[:-self.n]
+
+    def line(self) -> str:
+        return " ".join(f"{name} {sum(v) / len(v):.1f}" if (v := self.costs[c]) else f"{name} -"
+                        for c, name in enumerate(self.names))
+
+    def state_dict(self) -> dict:
+        return {str(k): list(v) for k, v in self.costs.items()}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.costs = {int(k): list(v) for k, v in state.items()}

@@ -75,7 +75,7 @@ from ..abm.hybrid import HybridLearner
 from ..abm.learner import TDLearner
 from ..abm.planner import PlanningLearner
 from ..abm.reinforcement import goal_reinforcement
-from .costs import StepCounter
+from .costs import RecentCosts, StepCounter
 from .gait_drive import MODES
 from .params import merged_params
 from .shaping import ProgressShaping
@@ -103,7 +103,7 @@ DEFAULTS = {
     "frozen": False,
 }
 LEARNERS = {"td": TDLearner, "hybrid": HybridLearner, "plan": PlanningLearner}
-SHORT = {"forward": "fwd", "backward": "back", "left": "left", "right": "right"}
+SHORT = ("fwd", "back", "left", "right")  # MODES on the progress line
 
 
 STATE_FEATURES = {
@@ -115,6 +115,15 @@ STATE_FEATURES = {
     # posture only (pos_v, pos_h per leg): at most 2^8 = 256 states
     "posture": lambda fq, pq, leg: (int(pq[leg][0]), int(pq[leg][1])),
 }
+
+
+def sensor_reinforcement(sense: dict, p: dict) -> tuple[float, float]:
+    """(r_e, r_s) of the transition into this tick from its readings (Eqs. 16, 17):
+    r_e = -R_high when the actuators' work exceeded ``difficult_work_j``, else -R_low;
+    r_s = -R_s when the belly touches."""
+    r_e = -p["R_high"] if float(sense["work"]) > p["difficult_work_j"] else -p["R_low"]
+    r_s = -p["R_s"] if sense["belly_contact"] else 0.0
+    return r_e, r_s
 
 
 def quantized_state(sense: dict, features: str = "paper") -> tuple[int, ...]:
@@ -203,7 +212,7 @@ class LocomotionLevel(LevelPlugin):
         self.prev: tuple | None = None  # (tick, state, action, command)
         self._pending: tuple | None = None  # the transition learn() will learn from
         self.steps = StepCounter()
-        self.recent: dict[int, list[float]] = {c: [] for c in range(len(MODES))}
+        self.recent = RecentCosts(SHORT)
         self.record = [-1, 0.0, 0]  # stall_on "progress": (command, best progress, ticks since)
 
     def _allowed_actions(self, state: tuple[int, ...]) -> np.ndarray:
@@ -217,9 +226,7 @@ class LocomotionLevel(LevelPlugin):
 
     def reinforcement(self, sense: dict) -> tuple[float, float]:
         """(r_e, r_s) of the transition into this tick (Eqs. 16, 17)."""
-        r_e = -self.p["R_high"] if float(sense["work"]) > self.p["difficult_work_j"] else -self.p["R_low"]
-        r_s = -self.p["R_s"] if sense["belly_contact"] else 0.0
-        return r_e, r_s
+        return sensor_reinforcement(sense, self.p)
 
     def step(self, inputs: LevelInputs) -> LevelOutputs:
         """Classify tick t's readings and choose its action (Eq. 3); the transition
@@ -269,11 +276,7 @@ class LocomotionLevel(LevelPlugin):
         tick, s, u, w, c, r_e, r_s, motion, belly, switched = pending
         r_g, performed = float(judgement.r_g), bool(judgement.performed)
         r_t = self.learner.weights.total(r_e, r_g, r_s)  # Eq. 1
-        step = self.steps.feed(tick, c, r_t, performed)
-        if step is not None:
-            rec = self.recent[c]
-            rec.append(step.cost)
-            del rec[:-20]
+        self.recent.add(self.steps.feed(tick, c, r_t, performed))
         verdicts = tuple(bool(v) for v in judgement.verdicts)
         if self.p["frozen"]:
             pass
@@ -317,8 +320,7 @@ class LocomotionLevel(LevelPlugin):
                 **({"commanded": mirror_mode(c, m)} if hybrid else {}))
 
     def progress(self) -> str:
-        return " ".join(f"{SHORT[m]} {sum(v) / len(v):.1f}" if (v := self.recent[c]) else f"{SHORT[m]} -"
-                        for c, m in enumerate(MODES))
+        return self.recent.line()
 
     def state_dict(self) -> dict:
         prev = None
@@ -326,7 +328,7 @@ class LocomotionLevel(LevelPlugin):
             t, s, u, c = self.prev
             prev = [t, list(s) if isinstance(s, tuple) else s, u, c]
         return {"learner": self.learner.state_dict(), "classifier": self.classifier.state_dict(),
-                "prev": prev, "steps": self.steps.state_dict(), "recent": {str(k): v for k, v in self.recent.items()},
+                "prev": prev, "steps": self.steps.state_dict(), "recent": self.recent.state_dict(),
                 "faults": self.faults, "shaping": None if self.shaping is None else self.shaping.state_dict(),
                 "record": list(self.record)}
 
@@ -339,7 +341,7 @@ class LocomotionLevel(LevelPlugin):
             prev = (t, tuple(s) if isinstance(s, list) else s, u, c)
         self.prev = prev
         self.steps.load_state_dict(state["steps"])
-        self.recent = {int(k): list(v) for k, v in state["recent"].items()}
+        self.recent.load_state_dict(state["recent"])
         self.faults = [list(f) for f in state.get("faults", [])]
         self.record = list(state.get("record", [-1, 0.0, 0]))  # absent in older checkpoints
         self.learner.clear_allowed_cache()  # prune_faulty reads the restored faults
