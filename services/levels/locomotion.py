@@ -51,10 +51,7 @@
   aliased posture states hide), choose the action exploring as in an unvisited
   state (Eq. 3's zeta at n = 0) until the next step. (The judgement of the
   transition into tick t comes after the action of t is out, so the count is
-  the one up to t-1.) ``stall_on = "progress"`` (needs ``shaping``) counts
-  instead the ticks since the mode's net progress toward its next step last
-  reached a new high (or since its last step): a mode whose steps are long
-  but steadily earned is not stalled, a rocking loop is.
+  the one up to t-1.)
 * ``frozen`` (default false): act on the learned evaluations and learn nothing:
   the greedy action (Eq. 3 with zeta = 0, no stall exploration, no readapting),
   no update. With ``dacs run --init DIR`` it replays a learned policy, e.g. to
@@ -99,7 +96,6 @@ DEFAULTS = {
     "shaping": 0.0,
     "shaping_judge": {},
     "stall_explore": 0,
-    "stall_on": "step",
     "frozen": False,
 }
 LEARNERS = {"td": TDLearner, "hybrid": HybridLearner, "plan": PlanningLearner}
@@ -189,10 +185,6 @@ class LocomotionLevel(LevelPlugin):
             raise ValueError(f"stall_explore: expected an int >= 0 (ticks; 0 = off), got {k!r}")
         if k and p["learner_kind"] == "td":
             raise ValueError("stall_explore needs learner_kind 'hybrid' or 'plan'")
-        if p["stall_on"] not in ("step", "progress"):
-            raise ValueError(f"stall_on: expected 'step' or 'progress', got {p['stall_on']!r}")
-        if p["stall_on"] == "progress" and not p["shaping"]:
-            raise ValueError("stall_on = 'progress' needs shaping (it reads the shaping's progress)")
         if not isinstance(p["frozen"], bool):
             raise ValueError(f"frozen: expected true or false, got {p['frozen']!r}")
         self.p = p
@@ -213,7 +205,6 @@ class LocomotionLevel(LevelPlugin):
         self._pending: tuple | None = None  # the transition learn() will learn from
         self.steps = StepCounter()
         self.recent = RecentCosts(SHORT)
-        self.record = [-1, 0.0, 0]  # stall_on "progress": (command, best progress, ticks since)
 
     def _allowed_actions(self, state: tuple[int, ...]) -> np.ndarray:
         failed = frozenset((int(leg), str(d)) for leg, d in self.faults) if self.p["prune_faulty"] else frozenset()
@@ -250,10 +241,7 @@ class LocomotionLevel(LevelPlugin):
             self._pending = (inputs.tick, s, u, w, c, r_e, r_s, sense["motion"], bool(sense["belly_contact"]),
                              command != c)
         k = self.p["stall_explore"]
-        if self.p["stall_on"] == "progress":
-            stalled = bool(k) and self.record[0] == command and self.record[2] >= k
-        else:
-            stalled = bool(k) and self.steps.command == command and self.steps.n >= k
+        stalled = bool(k) and self.steps.command == command and self.steps.n >= k
         if self.p["frozen"]:
             u = self.learner.greedy(command, w)
         else:
@@ -278,29 +266,16 @@ class LocomotionLevel(LevelPlugin):
         r_t = self.learner.weights.total(r_e, r_g, r_s)  # Eq. 1
         self.recent.add(self.steps.feed(tick, c, r_t, performed))
         verdicts = tuple(bool(v) for v in judgement.verdicts)
-        if self.p["frozen"]:
+        if self.p["frozen"]:  # a replayed policy: costs counted, nothing learned
             pass
         elif self.p["learn_all_commands"] and len(verdicts) == len(MODES):
             shaped = None
             if self.shaping is not None:
                 shaped = self.shaping.transition(motion, belly, verdicts, switched=switched)
-                self._track_record(c, performed, switched)
             self._learn_shared(s, u, w, c, r_e, r_s, verdicts, shaped)
         else:
             self.learner.update_parts(c, s, u, w, r_e, r_s, r_g, performed)
         return {"judged": c, "r_g": r_g, "r_t": r_t, "performed": performed, "progress": self.progress()}
-
-    def _track_record(self, c: int, performed: bool, switched: bool) -> None:
-        """stall_on "progress": the commanded mode's best net progress since its last
-        step (the shaping's copy of the drive's bookkeeping) and the ticks since."""
-        along = self.shaping.judge.acc[c][0]
-        rec = self.record
-        if performed or switched or rec[0] != c:
-            self.record = [c, along, 0]
-        elif along > rec[1]:
-            rec[1], rec[2] = along, 0
-        else:
-            rec[2] += 1
 
     def _learn_shared(self, s, u, w, c: int, r_e: float, r_s: float, verdicts: tuple, shaped) -> None:
         """Every command's evaluations from one transition (learn_all_commands), and
@@ -329,8 +304,7 @@ class LocomotionLevel(LevelPlugin):
             prev = [t, list(s) if isinstance(s, tuple) else s, u, c]
         return {"learner": self.learner.state_dict(), "classifier": self.classifier.state_dict(),
                 "prev": prev, "steps": self.steps.state_dict(), "recent": self.recent.state_dict(),
-                "faults": self.faults, "shaping": None if self.shaping is None else self.shaping.state_dict(),
-                "record": list(self.record)}
+                "faults": self.faults, "shaping": None if self.shaping is None else self.shaping.state_dict()}
 
     def load_state_dict(self, state: dict) -> None:
         self.learner.load_state_dict(state["learner"])
@@ -343,7 +317,6 @@ class LocomotionLevel(LevelPlugin):
         self.steps.load_state_dict(state["steps"])
         self.recent.load_state_dict(state["recent"])
         self.faults = [list(f) for f in state.get("faults", [])]
-        self.record = list(state.get("record", [-1, 0.0, 0]))  # absent in older checkpoints
         self.learner.clear_allowed_cache()  # prune_faulty reads the restored faults
         if self.shaping is not None and state.get("shaping") is not None:
             self.shaping.load_state_dict(state["shaping"])

@@ -143,26 +143,6 @@ def test_stall_explore_explores_afresh_after_k_ticks_without_a_step():
     assert flags == [False, False, False, False, True, True, False]
 
 
-def test_stall_on_progress_counts_ticks_since_a_new_high_of_progress():
-    from dacs_bus.plugin import Judgement, LevelInputs
-
-    lv = LocomotionLevel({"stall_explore": 2, "stall_on": "progress", "shaping": 1.0,
-                          "state_features": "posture"}, seed=2)
-    flags = []
-    real = lv.learner.act
-    lv.learner.act = lambda c, s, afresh=False: (flags.append(afresh), real(c, s, afresh=afresh))[1]
-    # forward motion per transition (step minimum 2 cm): steady progress, then rocking
-    dxs = [0.005, 0.005, 0.005, -0.004, 0.004, -0.004, 0.004, 0.003, 0.0]
-    for t, dx in enumerate([0.0] + dxs):
-        sense = dict(_sense([1, 1, 1, -1]), motion=[dx, 0.0, 0.0])
-        lv.step(LevelInputs(tick=t, phase=0, sense=sense, command=0))
-        lv.learn(Judgement(r_g=-1.0, performed=False, verdicts=(False,) * 4))
-    # slow but steady progress (ticks 1-3) is no stall, though no step was made; rocking
-    # (4-7: back to, but not beyond, the best) is: 2 ticks without a new high by tick 5,
-    # so ticks 6-8 explore; the new high at tick 8 ends it (from tick 9)
-    assert flags == [False] * 6 + [True] * 3 + [False]
-
-
 def test_frozen_acts_greedily_and_learns_nothing():
     from dacs_bus.plugin import Judgement, LevelInputs
 
@@ -177,8 +157,6 @@ def test_frozen_acts_greedily_and_learns_nothing():
 
 
 @pytest.mark.parametrize("params, match", [
-    ({"stall_on": "tick"}, "stall_on: expected 'step' or 'progress'"),
-    ({"stall_on": "progress"}, "stall_on = 'progress' needs shaping"),
     ({"frozen": 1}, "frozen: expected true or false"),
     ({"stall_explore": -1}, "stall_explore: expected an int >= 0"),
     ({"stall_explore": 2.5}, "stall_explore: expected an int >= 0"),
