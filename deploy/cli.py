@@ -21,6 +21,12 @@ def _load(args):
     dep = load_deployment(args.file).with_overrides(seed=args.seed, ticks=args.ticks, world_file=args.world,
                                                     sets=args.sets, init_from=args.init, init_phase=args.init_phase)
     out = _out_dir(dep, args.out)
+    earlier = [d for d in ("checkpoints", "trace") if (out / d).is_dir() and any((out / d).iterdir())]
+    if earlier:
+        # its levels would resume from those checkpoints in a world started afresh
+        held = " and ".join(d + "/" for d in earlier)
+        raise DeploymentError(f"--out {out}: holds an earlier run's {held}; expected a new or empty folder "
+                              f"(to start from that run's learned state: --init {out})")
     out.mkdir(parents=True, exist_ok=True)
     return dep, out
 

@@ -83,7 +83,7 @@ def plot_learning(steps: list[dict], dep: Deployment, summary: dict, out: Path) 
     ax.set_xlabel("tick")
     ax.set_ylabel("cost per step (mean of 20)")
     ax.set_title("whole run")
-    if ax.lines:
+    if ax.get_legend_handles_labels()[0]:  # the phase lines carry no label
         ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0))  # outside: the curves fill the axes
     ax.grid(alpha=0.3)
     fig.tight_layout()

@@ -25,14 +25,18 @@ acceleration keeps the body from rocking over the diagonal support line (tipping
 a > g * margin / height = 9.81 * 0.038 / 0.055 = 6.8 m/s^2); the fast extension and the
 delayed retraction let a landing pair take the load before the other pair lets go.
 
-Friction: feet 1.0 along the body's forward axis and 0.1 across it (Bullet's
-``anisotropicFriction``), like skids. A tank turn with fore-aft legs needs the feet to
-slide sideways; with isotropic friction (``foot_lateral`` = 1) the turns gave only 2-18
-deg per cycle, depending on the heading (about 2-3 deg when the robot is aligned with a
-world axis: Bullet's friction directions are world-aligned), while with the skids they
-give 19-55 deg per cycle at every heading and forward/backward stay at 7.7-9.6 cm per
-cycle. The price: on a side slope steeper than about 6 deg (tan = 0.1) the robot slides
-sideways.
+Friction: feet 0.5 along the body's forward axis and a tenth of that across it
+(Bullet's ``anisotropicFriction``), like skids; Bullet multiplies it by the surface's
+friction (1.0 for the default ground); the belly 0.3. The world's default friction
+model is Bullet's pyramid (``cone_friction = false``, README "The robot and the
+world"). A tank turn with fore-aft legs needs the feet to slide sideways; with
+isotropic friction (``foot_lateral`` = 1) the scripted turns gave only 0-12 deg per
+cycle, depending on the heading (Bullet's friction directions are world-aligned),
+while with the skids they give 39-44 deg per cycle at every heading, and forward /
+backward 8.1-8.4 cm per cycle (measured at headings 0-75 deg; with the cone and
+friction 1.0, before session 5: 19-55 deg and 7.7-9.6 cm). The price: on a side slope
+steeper than about 3 deg (tan = 0.05) the robot slides sideways (on a 10 deg ramp,
+24 cm per tick); facing up a 20 deg slope it holds (0.14 mm per tick).
 
 Only the body and the four feet collide; the legs' links do not collide with each other
 or with the body (no self collision).
@@ -86,9 +90,9 @@ class QuadrupedParams:
     lift_delay: float = 0.06          # s, a retraction starts this long after the tick starts
     position_gain: float = 0.5        # PyBullet POSITION_CONTROL gains (tracking the reference)
     velocity_gain: float = 1.0
-    foot_friction: float = 1.0        # along the body x axis; x the surface's friction (Bullet)
+    foot_friction: float = 0.5        # along the body x axis; x the surface's friction (Bullet)
     foot_lateral: float = 0.1         # factor on the feet's friction across the body (y)
-    body_friction: float = 0.6
+    body_friction: float = 0.3
     fault_damping: float = 0.05       # N s/m, joint damping of a disabled (free) actuator
 
     @property

@@ -32,10 +32,10 @@ cost per robot-tick at 8 robots is 0.96-1.04 x that at 1 robot. About 80 % of th
 stepSimulation (a Featherstone multibody with 8 prismatic links per robot, ~45-60 us a
 substep); the rest is the per-substep reference update and work sum.
 
-Other behaviour worth knowing: with the default 10 solver iterations a robot holding
-still on a 20 deg slope creeps downhill (7.5 mm per tick; none measured up to 17 deg,
-none at 20 deg with 50 iterations); the scripted forward gait veers by up to 2 deg per
-cycle.
+Other behaviour worth knowing: a robot holding still facing up a slope creeps downhill
+by 0.01 mm per tick at 10 deg, 0.14 at 20 deg and 0.48 at 24 deg; standing across a
+slope steeper than about 3 deg it slides (:mod:`world.robot`, "Friction"); the scripted
+forward gait veers by up to 1 deg per cycle.
 """
 
 from __future__ import annotations

@@ -70,8 +70,8 @@ from typing import Any
 CLIFF_MIN_HEIGHT = 0.2
 
 # name -> (friction factor, drag N s/m) used when a substance omits them. Measured: 16
-# ticks of the forward gait move the robot 0.37 m on ground, 0.32 m in mud, 0.14 m on ice
-# and 0.12 m in water.
+# ticks of the forward gait move the robot 0.327 m on ground, 0.308 m in mud, 0.283 m in
+# sand, 0.164 m in water and 0.057 m on ice.
 SUBSTANCE_DEFAULTS: dict[str, tuple[float, float]] = {
     "ground": (1.0, 0.0),
     "ice": (0.05, 0.0),
@@ -103,10 +103,11 @@ class PhysicsParams:
     solver_iterations: int = 10
     settle_substeps: int = 60         # at construction, before the first readings
     gravity: float = 9.81             # m/s^2
-    # Bullet's implicit friction cone (its default); false: its pyramid approximation. With the
-    # skid feet, a fixed gait cycle then varies about half as much from cycle to cycle and less
-    # with the heading (measured: README "The robot and the world")
-    cone_friction: bool = True
+    # false (default): Bullet's pyramid approximation of friction; true: its implicit friction
+    # cone (Bullet's own default). With the skid feet, a fixed gait cycle varies about twice as
+    # much from cycle to cycle with the cone, and more with the heading (README "The robot and
+    # the world")
+    cone_friction: bool = False
 
 
 @dataclass(frozen=True)

@@ -52,8 +52,8 @@ def test_good_file(tmp_path):
 
 def test_world_override(tmp_path):
     d = load_deployment(write(tmp_path, GOOD))
-    w = d.with_overrides(world_file="world/flat_pyramid.toml")  # relative to the repository
-    assert w.world_file.endswith("flat_pyramid.toml") and d.world_file != w.world_file
+    w = d.with_overrides(world_file="world/flat_cone.toml")  # relative to the repository
+    assert w.world_file.endswith("flat_cone.toml") and d.world_file != w.world_file
     with pytest.raises(DeploymentError, match="--world 'nope.toml': expected an existing world file"):
         d.with_overrides(world_file="nope.toml")
     bad = tmp_path / "bad.toml"

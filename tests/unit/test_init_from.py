@@ -48,3 +48,15 @@ def test_init_errors_name_what_is_missing(tmp_path):
     with pytest.raises(DeploymentError, match="--init-phase 0: needs --init DIR"):
         dep.with_overrides(init_phase=0)
     assert dep.init_checkpoint("r0", "locomotion") is None
+
+
+def test_a_run_into_an_earlier_runs_folder_is_refused(tmp_path, capsys):
+    from deploy.cli import main
+
+    out = tmp_path / "out"
+    assert main(["run", str(PAPER), "--ticks", "20", "--out", str(out), "--quiet"]) == 0
+    before = sorted(p.name for p in (out / "checkpoints").iterdir())
+    assert main(["run", str(PAPER), "--ticks", "20", "--out", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "holds an earlier run's checkpoints/ and trace/" in err and f"--init {out}" in err
+    assert sorted(p.name for p in (out / "checkpoints").iterdir()) == before   # nothing touched

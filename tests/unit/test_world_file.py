@@ -119,8 +119,8 @@ def test_unknown_keys_are_always_rejected(key):
 
 
 def test_cone_friction_switch_reaches_the_engine(tmp_path):
-    spec = load_world_file(write(tmp_path, "[physics]\ncone_friction = false\n"))
-    assert spec.physics.cone_friction is False and WorldSpec().physics.cone_friction is True
+    spec = load_world_file(write(tmp_path, "[physics]\ncone_friction = true\n"))
+    assert spec.physics.cone_friction is True and WorldSpec().physics.cone_friction is False
     from world.scripted_gaits import GAITS
     turned = []
     for s in (WorldSpec(), spec):  # the scripted left turn turns by different amounts

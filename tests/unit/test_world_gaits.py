@@ -10,7 +10,7 @@ from world.scripted_gaits import CARELESS, GAITS, HOLD_ALL
 from world.worldfile import RobotStart
 
 # Lower bounds per 4-frame cycle (measured on flat ground at headings 0..75 deg:
-# forward 7.7..9.2 cm, backward -7.9..-9.6 cm, turns 19..55 deg per cycle).
+# forward 8.1..8.4 cm, backward -8.1..-8.3 cm, turns 39..44 deg per cycle).
 MIN_FORWARD_M = 0.05
 MIN_TURN_RAD = math.radians(10.0)
 
@@ -73,7 +73,7 @@ def test_performed_push_frames_move_several_cm(sim):
         m = sim.step({"r0": GAITS["forward"][t % 4]})["r0"]["motion"]
         if t >= 4 and t % 2 == 1:                # frames 2 and 4 push the body
             push.append(m[0])
-    assert min(push) > 0.02, push             # measured 2.4..5.3 cm per push frame
+    assert min(push) > 0.02, push             # measured 4.2..4.4 cm per push frame
 
 
 def test_gaits_keep_the_belly_off_the_ground(sim):
