@@ -87,3 +87,21 @@ def test_level_killed_mid_run_resumes_from_checkpoint(up_factory):
     assert summary["ticks"] == 6000
     ticks = [int(r.split(",")[0]) for r in (up.out / "trace" / "r0.locomotion.csv").read_text().splitlines()[1:]]
     assert max(ticks) == 5999
+
+
+def test_init_and_frozen_over_the_bus_equal_in_process(up_factory, tmp_path):
+    from dacs_bus.checkpoint import load_checkpoint
+
+    first = tmp_path / "first"
+    r = dacs("run", PAPER, "--ticks", 240, "--out", first, "--quiet", timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    replay = ("--ticks", 120, "--init", first, "--init-phase", 0, "--set", "locomotion.frozen=true")
+    up = up_factory(PAPER, *replay, name="frozen_bus")
+    assert up.proc.wait(timeout=300) == 0, up.output()[-3000:]
+    r = dacs("run", PAPER, *replay, "--out", tmp_path / "frozen_inproc", "--quiet", timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    learner = lambda d, f: load_checkpoint(d / "checkpoints" / f)[0]["plugin"]["learner"]  # noqa: E731
+    learned = learner(first, "r0.locomotion.phase0.ckpt")
+    assert learner(up.out, "r0.locomotion.ckpt") == learned      # each service started from it,
+    for f in ("r0.locomotion.csv", "r0.gait.csv"):               # and both ways replay it alike
+        assert (up.out / "trace" / f).read_bytes() == (tmp_path / "frozen_inproc" / "trace" / f).read_bytes()
