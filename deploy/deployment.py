@@ -146,7 +146,6 @@ class Deployment:
                     acc += p.ticks
         return d
 
-
     def init_checkpoint(self, robot: str, level: str) -> Path | None:
         """The checkpoint a level starts from (``--init``): ``DIR/checkpoints/ROBOT.LEVEL.ckpt``,
         or with ``--init-phase N`` the one written at the end of phase N; None without --init."""

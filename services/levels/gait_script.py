@@ -21,7 +21,7 @@ from .gait_drive import MODES
 from .locomotion import DEFAULTS as LOCOMOTION_DEFAULTS
 from .locomotion import SHORT, quantized_state, sensor_reinforcement
 from .params import merged_params
-from .scripted import _check_script
+from .scripted import check_script
 
 REINFORCEMENT = ("R_low", "R_high", "R_s", "difficult_work_j")
 DEFAULTS = {"gaits": None, **{k: LOCOMOTION_DEFAULTS[k] for k in REINFORCEMENT}}
@@ -42,7 +42,7 @@ class GaitScriptLevel(LevelPlugin):
         self.gaits = {}
         for m in MODES:
             try:
-                self.gaits[MODES.index(m)] = _check_script(gaits[m])
+                self.gaits[MODES.index(m)] = check_script(gaits[m])
             except ValueError as e:
                 raise ValueError(f"gaits.{m}: {e}".replace("params.script", "frames")) from None
         self.p = p

@@ -21,7 +21,7 @@ DEFAULT_SCRIPT = [
 ]
 
 
-def _check_script(script) -> list[list[int]]:
+def check_script(script) -> list[list[int]]:
     if not isinstance(script, list) or not script:
         raise ValueError("params.script: expected a non-empty list of 4-int actions")
     for i, a in enumerate(script):
@@ -37,7 +37,7 @@ class ScriptedController(LevelPlugin):
 
     def __init__(self, params: dict, seed: int) -> None:
         super().__init__(params, seed)
-        self.script = _check_script(params.get("script", DEFAULT_SCRIPT))
+        self.script = check_script(params.get("script", DEFAULT_SCRIPT))
         self.n = 0
 
     def step(self, inputs: LevelInputs) -> LevelOutputs:
