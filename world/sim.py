@@ -49,6 +49,7 @@ import numpy as np
 import pybullet as p
 
 from . import sensors as S
+from .foot_friction import AnchorFriction, FootContact
 from .robot import (ACTIONS, H_EX, H_RT, HOLD, N_LEGS, V_EX, V_RT, QuadrupedParams,
                     build_quadruped, h_joint, v_joint)
 from .terrain import ROBOT_GROUP, TERRAIN_GROUP, Terrain
@@ -66,7 +67,8 @@ class _Robot:
     __slots__ = ("name", "index", "body", "start_pos", "start_orn", "h_target", "v_target",
                  "disabled", "foot_factor", "drag", "work", "readings", "ground_ref",
                  "fallen", "pose0", "snapshot", "snapshot_readings", "feet", "plan", "plan_t",
-                 "moving", "active", "force_of", "enabled", "forces", "kp", "kd")
+                 "moving", "active", "force_of", "enabled", "forces", "kp", "kd", "friction",
+                 "friction_snapshot")
 
     def __init__(self, name: str, index: int):
         self.name = name
@@ -87,6 +89,8 @@ class _Robot:
         self.forces: list[float] = []
         self.kp: list[float] = []
         self.kd: list[float] = []
+        self.friction: AnchorFriction | None = None  # foot_contact = "anchor"
+        self.friction_snapshot: list = []
 
 
 def _trapezoid(d: float, vmax: float, amax: float) -> tuple[float, float, float]:
@@ -158,6 +162,7 @@ class Simulation:
                                     enableConeFriction=int(ph.cone_friction),
                                     deterministicOverlappingPairs=1, physicsClientId=c)
         self.terrain = Terrain(c, self.spec)
+        self._surface_mu: dict[tuple[int, int], float] = {}
         self._robots: dict[str, _Robot] = {}
         for i, name in enumerate(names):
             self._robots[name] = self._add_robot(name, i)
@@ -167,6 +172,7 @@ class Simulation:
             self._send_motors(r)
         for _ in range(ph.settle_substeps):
             self._apply_drag()
+            self._apply_foot_friction()
             p.stepSimulation(physicsClientId=c)
         for r in self._robots.values():
             pos, orn = p.getBasePositionAndOrientation(r.body, physicsClientId=c)
@@ -177,6 +183,7 @@ class Simulation:
             r.readings = self._read(r, self._rays([r])[0])
             r.snapshot = self._capture(r)
             r.snapshot_readings = r.readings
+            r.friction_snapshot = r.friction.state() if r.friction else []
         self._state = p.saveState(physicsClientId=c)
 
     # ------------------------------------------------------------ construction
@@ -190,6 +197,10 @@ class Simulation:
         r.start_pos = [x, y, z + self.params.stand_height + 0.002]
         r.start_orn = p.getQuaternionFromEuler([0, 0, math.radians(start.yaw_deg)])
         r.body = build_quadruped(self.client, self.params, r.start_pos, r.start_orn)
+        if self.spec.physics.foot_contact == "anchor":  # the feet's friction is ours, not Bullet's
+            r.friction = AnchorFriction(N_LEGS)
+            for link in r.feet:
+                p.changeDynamics(r.body, link, lateralFriction=0.0, physicsClientId=self.client)
         for link in range(-1, 2 * N_LEGS):
             p.setCollisionFilterGroupMask(r.body, link, ROBOT_GROUP, -1, physicsClientId=self.client)
         self._set_start_joints(r)
@@ -351,8 +362,9 @@ class Simulation:
             factor = fs.friction if fs is not None else 1.0
             if factor != r.foot_factor[leg]:
                 r.foot_factor[leg] = factor
-                p.changeDynamics(r.body, r.feet[leg], lateralFriction=self.params.foot_friction * factor,
-                                 physicsClientId=c)
+                if r.friction is None:  # else the anchor model reads the factor
+                    p.changeDynamics(r.body, r.feet[leg], lateralFriction=self.params.foot_friction * factor,
+                                     physicsClientId=c)
 
     def _apply_drag(self) -> None:
         if not self._any_substance:
@@ -364,6 +376,55 @@ class Simulation:
                 pos, _ = p.getBasePositionAndOrientation(r.body, physicsClientId=c)
                 p.applyExternalForce(r.body, -1, [-r.drag * v for v in lin], pos, p.WORLD_FRAME,
                                      physicsClientId=c)
+
+    def _apply_foot_friction(self) -> None:
+        """foot_contact = "anchor": each foot's friction force for this substep
+        (:mod:`world.foot_friction`), from the last substep's contacts."""
+        c, pr = self.client, self.params
+        for r in self._robots.values():
+            if r.friction is None:
+                continue
+            n_feet = len(r.feet)
+            normal = [[0.0, 0.0, 0.0] for _ in range(n_feet)]
+            force = [0.0] * n_feet
+            mu = [0.0] * n_feet
+            for cp in p.getContactPoints(bodyA=r.body, physicsClientId=c):
+                link, fn = cp[3], cp[9]
+                if link < 1 or link % 2 == 0 or cp[2] == r.body or fn <= 0.0:  # feet: the odd (v) links
+                    continue
+                leg = link // 2
+                nb = cp[7]  # on B, pointing from B (the surface) to A (the foot)
+                acc = normal[leg]
+                acc[0] += fn * nb[0]
+                acc[1] += fn * nb[1]
+                acc[2] += fn * nb[2]
+                force[leg] += fn
+                mu[leg] = self._surface_friction(cp[2], cp[4])
+            if not any(force):
+                r.friction.forces([None] * n_feet)
+                continue
+            states = p.getLinkStates(r.body, r.feet, computeLinkVelocity=1, physicsClientId=c)
+            _, orn = p.getBasePositionAndOrientation(r.body, physicsClientId=c)
+            m = p.getMatrixFromQuaternion(orn)
+            fwd = (m[0], m[3], m[6])
+            contacts = []
+            for leg, st in enumerate(states):
+                if force[leg] <= 0.0:
+                    contacts.append(None)
+                    continue
+                f = r.foot_factor[leg]
+                mx = pr.foot_friction * mu[leg] * (1.0 if f is None else f)
+                contacts.append(FootContact(normal=tuple(normal[leg]), force=force[leg], mu_x=mx,
+                                            mu_y=mx * pr.foot_lateral, position=st[0], velocity=st[6], forward=fwd))
+            for link, st, fw in zip(r.feet, states, r.friction.forces(contacts)):
+                if fw is not None:
+                    p.applyExternalForce(r.body, link, fw, st[0], p.WORLD_FRAME, physicsClientId=c)
+
+    def _surface_friction(self, body: int, link: int) -> float:
+        key = (body, link)
+        if key not in self._surface_mu:
+            self._surface_mu[key] = p.getDynamicsInfo(body, link, physicsClientId=self.client)[1]
+        return self._surface_mu[key]
 
     # ------------------------------------------------------------ API
     @property
@@ -435,6 +496,7 @@ class Simulation:
                     if not r.active:
                         r.moving = False
             self._apply_drag()
+            self._apply_foot_friction()
             p.stepSimulation(physicsClientId=c)
             for r in robots:
                 states = get_states(r.body, _ALL_JOINTS, physicsClientId=c)
@@ -481,6 +543,8 @@ class Simulation:
             r.fallen = False
             r.work = 0.0
             r.foot_factor = [None] * N_LEGS  # force a friction refresh
+            if r.friction is not None:
+                r.friction.restore(r.friction_snapshot)
             self._update_substance(r)
             self._send_motors(r)
             r.readings = copy.deepcopy(r.snapshot_readings)

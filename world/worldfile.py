@@ -108,6 +108,9 @@ class PhysicsParams:
     # much from cycle to cycle with the cone, and more with the heading (README "The robot and
     # the world")
     cone_friction: bool = False
+    # "bullet" (default): Bullet computes the feet's friction; "anchor": our own, in the foot's
+    # frame, the same at every heading (world/foot_friction.py)
+    foot_contact: str = "bullet"
 
 
 @dataclass(frozen=True)
@@ -280,6 +283,12 @@ def _bool(ctx: _Ctx, v: Any, where: str) -> bool:
     return v
 
 
+def _foot_contact(ctx: _Ctx, v: Any, where: str) -> str:
+    if v not in ("bullet", "anchor"):
+        ctx.fail(where, '"bullet" or "anchor"', v)
+    return v
+
+
 def _text(ctx: _Ctx, v: Any, where: str) -> str:
     if not isinstance(v, str):
         ctx.fail(where, "a string", v)
@@ -363,7 +372,7 @@ def _physics(ctx: _Ctx, d: Any, where: str) -> PhysicsParams:
     t = ctx.table(d, where, {
         "timestep": _number(1e-4, 0.05), "substeps": _integer(1, 1000),
         "solver_iterations": _integer(1, 500), "settle_substeps": _integer(0, 10000),
-        "gravity": _number(0.0, 100.0), "cone_friction": _bool,
+        "gravity": _number(0.0, 100.0), "cone_friction": _bool, "foot_contact": _foot_contact,
     })
     return PhysicsParams(**t)
 
