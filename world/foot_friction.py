@@ -15,7 +15,8 @@ a friction force of our own, the same at every heading:
 * the bound is a box in the foot's frame: ``|f_x| <= mu_x N`` along the body's
   forward axis (projected into the contact plane), ``|f_y| <= mu_y N`` across it
   (N the contact's normal force, mu the foot's friction times the surface's);
-  a component at its bound slides, and its anchor follows the foot.
+  a component at its bound slides, and its anchor follows the foot, trailing it
+  by ``bound / K`` (so a foot that stops sliding sticks, held at the bound).
 
 The forces lag the solver by one substep (they use the contact forces and
 velocities of the previous one); with K = 2000 N/m and D = 30 N s/m at 0.5 ms
@@ -56,9 +57,13 @@ class AnchorFriction:
     d: float = ANCHOR_D
     anchors: list = field(default_factory=list)
 
+    last: list = field(default_factory=list)  # the forces of the last call (the sensors read them)
+
     def __post_init__(self) -> None:
         if not self.anchors:
             self.anchors = [None] * self.n_feet
+        if not self.last:
+            self.last = [None] * self.n_feet
 
     def forces(self, contacts: list[FootContact | None]) -> list[Vec | None]:
         """The friction force (world frame) on each foot; None for a foot in the air,
@@ -91,17 +96,20 @@ class AnchorFriction:
             f = [0.0, 0.0]
             for j, cap in enumerate((c.mu_x * c.force, c.mu_y * c.force)):
                 fj = -k * dl[j] - d * vl[j]
-                if abs(fj) > cap:  # sliding: the anchor follows so that the spring holds just the bound
+                if abs(fj) > cap:  # sliding: the anchor follows, so that the spring alone pulls with the bound
                     fj = math.copysign(cap, fj)
-                    dl[j] = -(fj + d * vl[j]) / k
+                    dl[j] = -fj / k
                 f[j] = fj
             self.anchors[i] = (pos[0] - dl[0] * t1[0] - dl[1] * t2[0], pos[1] - dl[0] * t1[1] - dl[1] * t2[1],
                                pos[2] - dl[0] * t1[2] - dl[1] * t2[2])
             out.append((f[0] * t1[0] + f[1] * t2[0], f[0] * t1[1] + f[1] * t2[1], f[0] * t1[2] + f[1] * t2[2]))
+        self.last = out
         return out
 
-    def state(self) -> list:
-        return list(self.anchors)
+    def state(self) -> tuple[list, list]:
+        return list(self.anchors), list(self.last)
 
-    def restore(self, state: list) -> None:
-        self.anchors = [None if a is None else tuple(float(x) for x in a) for a in state]
+    def restore(self, state: tuple[list, list]) -> None:
+        anchors, last = state
+        self.anchors = [None if a is None else tuple(float(x) for x in a) for a in anchors]
+        self.last = [None if f is None else tuple(float(x) for x in f) for f in last]

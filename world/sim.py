@@ -90,7 +90,7 @@ class _Robot:
         self.kp: list[float] = []
         self.kd: list[float] = []
         self.friction: AnchorFriction | None = None  # foot_contact = "anchor"
-        self.friction_snapshot: list = []
+        self.friction_snapshot: tuple = ([], [])
 
 
 def _trapezoid(d: float, vmax: float, amax: float) -> tuple[float, float, float]:
@@ -183,7 +183,7 @@ class Simulation:
             r.readings = self._read(r, self._rays([r])[0])
             r.snapshot = self._capture(r)
             r.snapshot_readings = r.readings
-            r.friction_snapshot = r.friction.state() if r.friction else []
+            r.friction_snapshot = r.friction.state() if r.friction else ([], [])
         self._state = p.saveState(physicsClientId=c)
 
     # ------------------------------------------------------------ construction
@@ -388,7 +388,9 @@ class Simulation:
             normal = [[0.0, 0.0, 0.0] for _ in range(n_feet)]
             force = [0.0] * n_feet
             mu = [0.0] * n_feet
-            for cp in p.getContactPoints(bodyA=r.body, physicsClientId=c):
+            # in a fixed order, so that sums do not depend on the order Bullet lists them in
+            # (it differs after a reset's restoreState: a reset must repeat a fresh run exactly)
+            for cp in sorted(p.getContactPoints(bodyA=r.body, physicsClientId=c), key=lambda cp: (cp[3], cp[5])):
                 link, fn = cp[3], cp[9]
                 if link < 1 or link % 2 == 0 or cp[2] == r.body or fn <= 0.0:  # feet: the odd (v) links
                     continue
@@ -674,6 +676,11 @@ class Simulation:
                     belly_force += fn
                     if dist <= S.CONTACT_DIST_M:
                         belly_contact = True
+        if r.friction is not None:  # foot_contact = "anchor": the friction is ours, not in the contacts
+            for leg, fr in enumerate(r.friction.last):
+                if fr is not None:
+                    foot[leg][0] += fr[0] * up[0] + fr[1] * up[1] + fr[2] * up[2]
+                    foot[leg][1] += fr[0] * fwd[0] + fr[1] * fwd[1] + fr[2] * fwd[2]
         js = p.getJointStates(r.body, _ALL_JOINTS, physicsClientId=c)
         lpos = [[float(js[v_joint(leg)][0]), float(js[h_joint(leg)][0])] for leg in range(N_LEGS)]
         roll, pitch, yaw = p.getEulerFromQuaternion(orn)
