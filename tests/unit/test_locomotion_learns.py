@@ -1,14 +1,13 @@
 """The locomotion ABM of ``deploy/paper.toml`` learns all four gaits in real physics
 (in-process, seed 1, the intact phase of 8,000 ticks): each gait's cost per
 performed step falls from its first 20 steps to the phase's last 2,000 ticks, to
-a gait that really moves the body the commanded way. (In the pyramid-friction
-world the turns are learned within the first 2,000 ticks, so the whole first
-2,000 ticks is no longer "before learning".)
+a gait that really moves the body the commanded way. (The turns are learned within
+the first 2,000 ticks, so the whole first 2,000 ticks is not "before learning".)
 
-Measured on the development machine (seed 1): first 20 steps 6.5-40.8 per step,
-late means 3.9-7.9, late net progress 61 cm and 255-466 degrees per 100 ticks; the
-bounds leave room for another machine's floating point to take the trace
-elsewhere.
+Measured on the development machine (seed 1, the anchor-friction world): first 20
+steps 12.3-57.5 per step, late means 5.3-7.8, late net progress 106-112 cm and
+253-265 degrees per 100 ticks; the bounds leave room for another machine's floating
+point to take the trace elsewhere.
 """
 import csv
 import json
