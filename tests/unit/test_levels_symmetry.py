@@ -145,25 +145,6 @@ def test_stall_explore_explores_afresh_after_k_ticks_without_a_step():
     assert flags == [False, False, False, False, True, True, False]
 
 
-def test_stall_explore_visits_leaves_well_visited_states_alone():
-    from dacs_bus.plugin import Judgement, LevelInputs
-
-    def flags(visits):
-        lv = LocomotionLevel({"stall_explore": 2, "stall_explore_visits": visits, "state_features": "posture"},
-                             seed=2)
-        out = []
-        real = lv.learner.act
-        lv.learner.act = lambda c, s, afresh=False: (out.append(afresh), real(c, s, afresh=afresh))[1]
-        for t in range(8):  # one posture, no step: a stall from tick 3 on
-            lv.step(LevelInputs(tick=t, phase=0, sense=_sense([1, 1, 1, -1]), command=0))
-            lv.learn(Judgement(r_g=-1.0, performed=False, verdicts=(False,) * 4))
-        return out
-
-    assert flags(None) == [False] * 3 + [True] * 5
-    assert flags(5) == [False] * 3 + [True] * 3 + [False] * 2   # from 5 visits of the state on: none
-    assert flags(0) == [False] * 8
-
-
 def test_frozen_acts_greedily_and_learns_nothing():
     from dacs_bus.plugin import Judgement, LevelInputs
 
@@ -179,7 +160,6 @@ def test_frozen_acts_greedily_and_learns_nothing():
 
 @pytest.mark.parametrize("params, match", [
     ({"frozen": 1}, "frozen: expected true or false"),
-    ({"stall_explore_visits": -1}, "stall_explore_visits: expected an int >= 0 or none"),
     ({"stall_explore": -1}, "stall_explore: expected an int >= 0"),
     ({"stall_explore": 2.5}, "stall_explore: expected an int >= 0"),
     ({"stall_explore": 5, "learner_kind": "td"}, "stall_explore needs"),
