@@ -51,9 +51,7 @@
   aliased posture states hide), choose the action exploring as in an unvisited
   state (Eq. 3's zeta at n = 0) until the next step. (The judgement of the
   transition into tick t comes after the action of t is out, so the count is
-  the one up to t-1.) ``stall_explore_visits`` (default none: always): only in a
-  state the commanded mode has visited fewer times than that (the visits restart at
-  a fault with ``readapt_on_fault``), so that settled gaits are left alone.
+  the one up to t-1.)
 * ``frozen`` (default false): act on the learned evaluations and learn nothing:
   the greedy action (Eq. 3 with zeta = 0, no stall exploration, no readapting),
   no update. With ``dacs run --init DIR`` it replays a learned policy, e.g. to
@@ -100,7 +98,6 @@ DEFAULTS = {
     "shaping": 0.0,
     "shaping_judge": {},
     "stall_explore": 0,
-    "stall_explore_visits": None,
     "frozen": False,
 }
 LEARNERS = {"td": TDLearner, "hybrid": HybridLearner, "plan": PlanningLearner}
@@ -190,9 +187,6 @@ class LocomotionLevel(LevelPlugin):
             raise ValueError(f"stall_explore: expected an int >= 0 (ticks; 0 = off), got {k!r}")
         if k and p["learner_kind"] == "td":
             raise ValueError("stall_explore needs learner_kind 'hybrid' or 'plan'")
-        v = p["stall_explore_visits"]
-        if v is not None and (isinstance(v, bool) or not isinstance(v, int) or v < 0):
-            raise ValueError(f"stall_explore_visits: expected an int >= 0 or none, got {v!r}")
         if not isinstance(p["frozen"], bool):
             raise ValueError(f"frozen: expected true or false, got {p['frozen']!r}")
         self.p = p
@@ -250,9 +244,6 @@ class LocomotionLevel(LevelPlugin):
                              command != c)
         k = self.p["stall_explore"]
         stalled = bool(k) and self.steps.command == command and self.steps.n >= k
-        young = self.p["stall_explore_visits"]
-        if stalled and young is not None:
-            stalled = self.learner.visits(command, w) < young
         if self.p["frozen"]:
             u = self.learner.greedy(command, w)
         else:
