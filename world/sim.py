@@ -59,6 +59,7 @@ from .worldfile import WorldSpec
 # 2 rear, 1 and 3 front; all feet down. The scripted gaits start from it.
 START_H = (-1, 1, -1, 1)
 _ALL_JOINTS = list(range(2 * N_LEGS))
+_FOOT_LEG = {v_joint(leg): leg for leg in range(N_LEGS)}  # a foot's link -> its leg
 
 
 class _Robot:
@@ -388,13 +389,11 @@ class Simulation:
             normal = [[0.0, 0.0, 0.0] for _ in range(n_feet)]
             force = [0.0] * n_feet
             mu = [0.0] * n_feet
-            # in a fixed order, so that sums do not depend on the order Bullet lists them in
-            # (it differs after a reset's restoreState: a reset must repeat a fresh run exactly)
+            # in a fixed order, so that the sums do not depend on the order Bullet lists them in
             for cp in sorted(p.getContactPoints(bodyA=r.body, physicsClientId=c), key=lambda cp: (cp[3], cp[5])):
-                link, fn = cp[3], cp[9]
-                if link < 1 or link % 2 == 0 or cp[2] == r.body or fn <= 0.0:  # feet: the odd (v) links
+                leg, fn = _FOOT_LEG.get(cp[3]), cp[9]
+                if leg is None or cp[2] == r.body or fn <= 0.0:
                     continue
-                leg = link // 2
                 nb = cp[7]  # on B, pointing from B (the surface) to A (the foot)
                 acc = normal[leg]
                 acc[0] += fn * nb[0]
