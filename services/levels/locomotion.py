@@ -52,6 +52,10 @@
   state (Eq. 3's zeta at n = 0) until the next step. (The judgement of the
   transition into tick t comes after the action of t is out, so the count is
   the one up to t-1.)
+* ``mask_faulty`` (default false; posture state only): the position of an actuator
+  the world reports failed reads +1 in the state, whatever it is. A free actuator's
+  carriage ends each cycle wherever the ground left it (measured, leg0 h free: -3.2
+  to +2.1 cm in a scripted trot), so its sign only splits states at random.
 * ``frozen`` (default false): act on the learned evaluations and learn nothing:
   the greedy action (Eq. 3 with zeta = 0, no stall exploration, no readapting),
   no update. With ``dacs run --init DIR`` it replays a learned policy, e.g. to
@@ -99,6 +103,7 @@ DEFAULTS = {
     "shaping_judge": {},
     "stall_explore": 0,
     "frozen": False,
+    "mask_faulty": False,
 }
 LEARNERS = {"td": TDLearner, "hybrid": HybridLearner, "plan": PlanningLearner}
 SHORT = ("fwd", "back", "left", "right")  # MODES on the progress line
@@ -187,6 +192,8 @@ class LocomotionLevel(LevelPlugin):
             raise ValueError(f"stall_explore: expected an int >= 0 (ticks; 0 = off), got {k!r}")
         if k and p["learner_kind"] == "td":
             raise ValueError("stall_explore needs learner_kind 'hybrid' or 'plan'")
+        if p["mask_faulty"] and p["state_features"] != "posture":
+            raise ValueError("mask_faulty needs state_features = 'posture'")
         if not isinstance(p["frozen"], bool):
             raise ValueError(f"frozen: expected true or false, got {p['frozen']!r}")
         self.p = p
@@ -214,7 +221,14 @@ class LocomotionLevel(LevelPlugin):
 
     def classify(self, sense: dict):
         if self.p["classifier"] == "ideal":
-            return self.classifier(quantized_state(sense, self.p["state_features"]))
+            q = quantized_state(sense, self.p["state_features"])
+            if self.p["mask_faulty"] and sense.get("faults"):
+                # a free actuator's position is wherever the ground left it: not a state
+                q = list(q)
+                for leg, d in sense["faults"]:
+                    q[2 * int(leg) + (0 if d == "v" else 1)] = 1
+                q = tuple(q)
+            return self.classifier(q)
         return self.classifier(raw_features(sense))
 
     def reinforcement(self, sense: dict) -> tuple[float, float]:

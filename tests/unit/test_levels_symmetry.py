@@ -145,6 +145,17 @@ def test_stall_explore_explores_afresh_after_k_ticks_without_a_step():
     assert flags == [False, False, False, False, True, True, False]
 
 
+def test_mask_faulty_hides_a_failed_actuators_position():
+    lv = LocomotionLevel({"mask_faulty": True, "state_features": "posture"}, seed=0)
+    intact = _sense([1, -1, 1, -1])
+    assert lv.classify(intact) == (1, 1, 1, -1, 1, 1, 1, -1)
+    for h in (1, -1):   # leg1's horizontal actuator failed: its position no longer tells states apart
+        crippled = dict(_sense([1, h, 1, -1]), faults=[[1, "h"]])
+        assert lv.classify(crippled) == (1, 1, 1, 1, 1, 1, 1, -1)
+    plain = LocomotionLevel({"state_features": "posture"}, seed=0)
+    assert plain.classify(dict(_sense([1, -1, 1, -1]), faults=[[1, "h"]])) == (1, 1, 1, -1, 1, 1, 1, -1)
+
+
 def test_frozen_acts_greedily_and_learns_nothing():
     from dacs_bus.plugin import Judgement, LevelInputs
 
@@ -160,6 +171,7 @@ def test_frozen_acts_greedily_and_learns_nothing():
 
 @pytest.mark.parametrize("params, match", [
     ({"frozen": 1}, "frozen: expected true or false"),
+    ({"mask_faulty": True, "state_features": "contact"}, "mask_faulty needs state_features = 'posture'"),
     ({"stall_explore": -1}, "stall_explore: expected an int >= 0"),
     ({"stall_explore": 2.5}, "stall_explore: expected an int >= 0"),
     ({"stall_explore": 5, "learner_kind": "td"}, "stall_explore needs"),
