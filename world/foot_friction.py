@@ -20,7 +20,8 @@ a friction force of our own, the same at every heading:
 
 The forces lag the solver by one substep (they use the contact forces and
 velocities of the previous one); with K = 2000 N/m and D = 30 N s/m at 0.5 ms
-substeps that is stable and a sticking foot creeps less than a millimetre.
+substeps that is stable, and a robot holding still facing up a slope creeps 0.003 mm
+per tick at 10 deg and 0.006 at 20 deg (measured; Bullet's pyramid: 0.01 and 0.14).
 """
 from __future__ import annotations
 

@@ -168,6 +168,7 @@ class Simulation:
         for i, name in enumerate(names):
             self._robots[name] = self._add_robot(name, i)
         self._any_substance = bool(self.spec.substances)
+        self._own_friction = any(r.friction is not None for r in self._robots.values())
         for r in self._robots.values():
             self._update_substance(r)
             self._send_motors(r)
@@ -381,6 +382,8 @@ class Simulation:
     def _apply_foot_friction(self) -> None:
         """foot_contact = "anchor": each foot's friction force for this substep
         (:mod:`world.foot_friction`), from the last substep's contacts."""
+        if not self._own_friction:  # Bullet's friction: nothing to do, every substep
+            return
         c, pr = self.client, self.params
         for r in self._robots.values():
             if r.friction is None:
