@@ -1,8 +1,9 @@
 """``dacs bench overhead``: the paper deployment for a fixed number of ticks
 in-process and as separate processes over the bus, same seed, in one run.
 
-Ticks/s over the lockstep only (process start-up excluded: the world's own
-timing from tick 0 to the last). ``identical_trace``: both runs wrote the same
+Ticks/s over the lockstep only, in both: start-up (building the world, loading
+plugins, starting processes) is excluded (the bus run: the world's own timing from
+tick 0 to the last; in-process: the runner's loop). ``identical_trace``: both runs wrote the same
 steps.csv (and the same locomotion trace). ``timeline=True`` also times the
 bus run's events (:mod:`dacs_bus.timing`): per event its median and 90th
 percentile after the tick's sense went out, in ``timeline_us``.
@@ -12,7 +13,6 @@ from __future__ import annotations
 import json
 import os
 import tempfile
-import time
 from pathlib import Path
 
 from ..analysis import analyse
@@ -30,9 +30,7 @@ def bench_overhead(ticks: int | None = None, path: Path = PAPER, seed: int = 1, 
     dep = load_deployment(path).with_overrides(seed=seed, ticks=ticks or 3000)
     with tempfile.TemporaryDirectory() as tmp:
         a, b = Path(tmp) / "inproc", Path(tmp) / "bus"
-        t0 = time.monotonic()
-        run_inproc(dep, a)
-        inproc = dep.ticks / (time.monotonic() - t0)
+        inproc = dep.ticks / run_inproc(dep, a)["wall_s"]  # the lockstep only, as the bus's
         if timeline:
             os.environ[timing.ENV] = str(Path(tmp) / "timing")  # the services inherit it
         try:
