@@ -9,7 +9,9 @@ sweep, e.g. ``--set gait.period_ticks=400`` or ``--set locomotion.learner.eta=0.
 the definition of ``services.levels.costs``; a seed's figure per phase is the
 last of its four gaits' (None if one did not converge), and its figure overall
 (``ticks_to_converge``, ``median``, ``converged_all``) the latest over the
-phases run. ``phases`` has the same per phase, with each gait's counts and
+phases run. ``median`` counts a seed that did not converge as converging
+later than every other (so it is a tick once more than half the seeds converged,
+else None). ``phases`` has the same per phase, with each gait's counts and
 mean final cost.
 
 ``--frozen`` then replays, per seed and phase, the policy learned by that
@@ -31,6 +33,16 @@ from pathlib import Path
 from ..deployment import load_deployment
 
 PAPER = Path(__file__).resolve().parents[1] / "paper.toml"
+
+
+def median_ticks(ticks: list) -> float | None:
+    """The median of convergence ticks, a None (not converged) ranking after every
+    tick: None when the middle of the sorted list is not converged."""
+    if not ticks:
+        return None
+    inf = float("inf")
+    m = statistics.median(inf if t is None else t for t in ticks)
+    return None if m == inf else m
 
 
 def _frozen(dep, learned: Path, tmp: Path) -> dict:
@@ -102,7 +114,7 @@ def bench_learn(seeds: int = 5, ticks: int | None = None, path: Path = PAPER, wo
                 else max(ph["converged_all_at_tick"] for ph in r["phases"].values()) for r in runs]
     done = [x for x in per_seed if x is not None]
     out = {"ticks_to_converge": per_seed,
-           "median": statistics.median(done) if done and len(done) == len(per_seed) else None,
+           "median": median_ticks(per_seed),
            "converged_all": bool(runs) and len(done) == len(per_seed),
            "file": str(path), "world": base.world_file, "overrides": overrides, "seeds": [r["seed"] for r in runs],
            "ticks_per_run": ticks or sum(p.ticks for p in phases), "phases": {}, "runs": runs}
@@ -112,7 +124,7 @@ def bench_learn(seeds: int = 5, ticks: int | None = None, path: Path = PAPER, wo
         gaits = runs[0]["phases"][p.name]["gaits"] if runs else {}
         out["phases"][p.name] = {
             "ticks_to_converge": t, "converged_all": len(done) == len(t),
-            "median": statistics.median(done) if len(done) == len(t) else None,
+            "median": median_ticks(t),
             "median_of_converged": statistics.median(done) if done else None,
             "gaits_converged": {g: sum(r["phases"][p.name]["gaits"][g] is not None for r in runs) for g in gaits},
             "mean_final_cost": {g: round(statistics.mean(r["phases"][p.name]["final"][g] or 0.0 for r in runs), 2)

@@ -31,6 +31,16 @@ def test_sets_copy_and_name_bad_levels():
         dep.with_overrides(sets=["gait.speed=1"])
 
 
+def test_median_ranks_a_seed_that_did_not_converge_last():
+    from deploy.bench.learn import median_ticks
+
+    assert median_ticks([4673, None, 6096, 6872, None]) == 6872
+    assert median_ticks([None, 7515, None, None, None]) is None
+    assert median_ticks([3000, None]) is None  # the middle pair holds a non-converged seed
+    assert median_ticks([3000, 5000]) == 4000
+    assert median_ticks([]) is None
+
+
 def test_bench_learn_reports_the_issue_keys_per_seed_and_phase():
     from deploy.bench.learn import bench_learn
 
