@@ -16,7 +16,10 @@ Faults (paper Sec. IV malfunction): a disabled actuator's motor is switched off 
 and its joint gets a tiny damping (``QuadrupedParams.fault_damping``), so the joint slides
 freely between its end stops: a disabled horizontal actuator still carries vertical load
 but pushes nothing horizontally (its end stops still hold); a disabled vertical one hangs
-extended in the air and collapses to retracted when it carries load. Commands to a
+extended in the air and collapses to retracted when it carries load. With ``[physics]
+h_fault = "no_traction"`` a disabled horizontal actuator's foot also loses its friction
+(restored with the actuator), so no horizontal force passes at all, end stops or not: the
+paper's leg that "can support only a vertical load". Commands to a
 disabled actuator are ignored; on restoring, its target is the stroke end nearest its
 position.
 
@@ -168,6 +171,7 @@ class Simulation:
         for i, name in enumerate(names):
             self._robots[name] = self._add_robot(name, i)
         self._any_substance = bool(self.spec.substances)
+        self._no_traction = self.spec.physics.h_fault == "no_traction"
         self._own_friction = any(r.friction is not None for r in self._robots.values())
         for r in self._robots.values():
             self._update_substance(r)
@@ -365,8 +369,16 @@ class Simulation:
             if factor != r.foot_factor[leg]:
                 r.foot_factor[leg] = factor
                 if r.friction is None:  # else the anchor model reads the factor
-                    p.changeDynamics(r.body, r.feet[leg], lateralFriction=self.params.foot_friction * factor,
-                                     physicsClientId=c)
+                    self._set_bullet_foot_friction(r, leg)
+
+    def _traction(self, r: _Robot, leg: int) -> float:
+        """0 for the foot of a disabled horizontal actuator when ``h_fault = "no_traction"``, else 1."""
+        return 0.0 if self._no_traction and (leg, "h") in r.disabled else 1.0
+
+    def _set_bullet_foot_friction(self, r: _Robot, leg: int) -> None:
+        f = r.foot_factor[leg]
+        p.changeDynamics(r.body, r.feet[leg], physicsClientId=self.client,
+                         lateralFriction=self.params.foot_friction * (1.0 if f is None else f) * self._traction(r, leg))
 
     def _apply_drag(self) -> None:
         if not self._any_substance:
@@ -417,7 +429,7 @@ class Simulation:
                     contacts.append(None)
                     continue
                 f = r.foot_factor[leg]
-                mx = pr.foot_friction * mu[leg] * (1.0 if f is None else f)
+                mx = pr.foot_friction * mu[leg] * (1.0 if f is None else f) * self._traction(r, leg)
                 contacts.append(FootContact(normal=tuple(normal[leg]), force=force[leg], mu_x=mx,
                                             mu_y=mx * pr.foot_lateral, position=st[0], velocity=st[6], forward=fwd))
             for link, st, fw in zip(r.feet, states, r.friction.forces(contacts)):
@@ -579,6 +591,8 @@ class Simulation:
                 r.v_target[leg] = pr.v_limit if q >= 0 else -pr.v_limit
             else:
                 r.h_target[leg] = pr.h_limit if q >= 0 else -pr.h_limit
+        if direction == "h" and self._no_traction and r.friction is None:
+            self._set_bullet_foot_friction(r, leg)  # the anchor model reads it every substep
         self._send_motors(r)
         r.readings = dict(r.readings, faults=self._faults(r))
 

@@ -111,6 +111,11 @@ class PhysicsParams:
     # "bullet" (default): Bullet computes the feet's friction; "anchor": our own, in the foot's
     # frame, the same at every heading (world/foot_friction.py)
     foot_contact: str = "bullet"
+    # what a disabled horizontal actuator leaves of its leg (world/sim.py, "Faults"): "free"
+    # (default): the carriage slides freely and its foot keeps its friction, so the end stops
+    # still pass horizontal force; "no_traction": its foot also has no friction, so the leg
+    # carries only vertical load (the paper's "unable to apply any horizontal force")
+    h_fault: str = "free"
 
 
 @dataclass(frozen=True)
@@ -289,6 +294,12 @@ def _foot_contact(ctx: _Ctx, v: Any, where: str) -> str:
     return v
 
 
+def _h_fault(ctx: _Ctx, v: Any, where: str) -> str:
+    if v not in ("free", "no_traction"):
+        ctx.fail(where, '"free" or "no_traction"', v)
+    return v
+
+
 def _text(ctx: _Ctx, v: Any, where: str) -> str:
     if not isinstance(v, str):
         ctx.fail(where, "a string", v)
@@ -373,6 +384,7 @@ def _physics(ctx: _Ctx, d: Any, where: str) -> PhysicsParams:
         "timestep": _number(1e-4, 0.05), "substeps": _integer(1, 1000),
         "solver_iterations": _integer(1, 500), "settle_substeps": _integer(0, 10000),
         "gravity": _number(0.0, 100.0), "cone_friction": _bool, "foot_contact": _foot_contact,
+        "h_fault": _h_fault,
     })
     return PhysicsParams(**t)
 

@@ -99,3 +99,33 @@ def test_faults_persist_across_reset(sim):
 def test_set_fault_validation(sim, args, word):
     with pytest.raises(ValueError, match=word):
         sim.set_fault(*args)
+
+
+@pytest.mark.parametrize("contact", ["bullet", "anchor"])
+def test_no_traction_fault_takes_the_feet_friction_until_restored(contact):
+    """``h_fault = "no_traction"``: the disabled actuator's foot still bears load but
+    passes no horizontal force, end stops or not (the default "free" one does: they hold)."""
+    from world.worldfile import PhysicsParams, WorldSpec
+
+    def leg0_horizontal(h_fault):
+        s = Simulation(WorldSpec(physics=PhysicsParams(foot_contact=contact, h_fault=h_fault)))
+        try:
+            intact = forward_per_cycle(s)
+            s.set_fault("r0", 0, "h", True)
+            s.reset()
+            f, loaded = [], 0
+            for t in range(40):
+                r = s.step({"r0": GAITS["forward"][t % 4]})["r0"]
+                f.append(abs(r["force"][0][1]))
+                loaded += r["force_q"][0][0] == 1
+            s.set_fault("r0", 0, "h", False)
+            return max(f), loaded, intact, forward_per_cycle(s)
+        finally:
+            s.close()
+
+    f_nt, loaded, intact, restored = leg0_horizontal("no_traction")
+    f_free = leg0_horizontal("free")[0]
+    assert f_nt < 0.5 and loaded >= 10, (f_nt, loaded)   # measured 0.19 N (anchor), 0.16 (Bullet); 20 of 40
+    assert restored == pytest.approx(intact, rel=0.1)      # the friction comes back with the actuator
+    if contact == "anchor":                                # our sensor reads the friction: the free
+        assert f_free > 2.0, f_free                         # carriage's foot pushes via its end stops (6 N)
