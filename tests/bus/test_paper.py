@@ -15,7 +15,7 @@ from .conftest import dacs, wait_for
 
 pytestmark = pytest.mark.bus
 PAPER = Path(__file__).resolve().parents[2] / "deploy" / "paper.toml"
-TICKS = 400
+TICKS = 800  # seed 3 performs steps in both phases by then (26; at 400 ticks none)
 
 
 def check_outputs(out: Path) -> dict:
@@ -25,6 +25,7 @@ def check_outputs(out: Path) -> dict:
         assert (out / f).exists() and (out / f).stat().st_size > 0, f
     summary = json.loads((out / "summary.json").read_text())
     steps = list(csv.DictReader(open(out / "steps.csv")))
+    assert steps, f"{out / 'steps.csv'}: no performed step"
     assert list(steps[0].keys()) == ["tick", "phase", "command", "cost", "ticks"]
     assert summary["steps"] == len(steps)
     names = list(summary["phases"])

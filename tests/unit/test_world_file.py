@@ -129,3 +129,19 @@ def test_cone_friction_switch_reaches_the_engine(tmp_path):
     assert abs(turned[0] - turned[1]) > 1e-3, turned
     with pytest.raises(WorldFileError, match=r"physics\.cone_friction"):
         load_world_file(write(tmp_path, "[physics]\ncone_friction = 1\n", "bad.toml"))
+
+
+def test_h_fault_is_parsed_and_checked(tmp_path):
+    spec = load_world_file(write(tmp_path, '[physics]\nh_fault = "no_traction"\n'))
+    assert spec.physics.h_fault == "no_traction" and WorldSpec().physics.h_fault == "free"
+    with pytest.raises(WorldFileError, match=r'bad.toml: physics\.h_fault: expected "free" or "no_traction"'):
+        load_world_file(write(tmp_path, '[physics]\nh_fault = "limp"\n', "bad.toml"))
+
+
+def test_every_shipped_world_file_loads():
+    from pathlib import Path
+
+    files = sorted((Path(__file__).resolve().parents[2] / "world").glob("*.toml"))
+    assert len(files) >= 5
+    for f in files:
+        assert load_world_file(f).name == f.stem, f
