@@ -81,6 +81,29 @@ def last_period(rows: list[dict], phase: int, command: int) -> list[dict]:
     return stretches[-1] if stretches else []
 
 
+def period_cycles(rows: list[dict], steps: list[dict], phase: int, command: int) -> list[dict]:
+    """Per gait period of ``command`` in ``phase``, in order: ``cycle`` (a letter per
+    distinct set of (state, action) pairs of the period's last cycle, :func:`find_cycle`,
+    the first seen is "A"; None if it has no cycle with steps), ``length`` (ticks),
+    ``steps`` performed in the period and their mean ``cost``. A gait whose letters
+    change from period to period, or whose cost does with the same letter, shows why
+    its rolling means leave the convergence band."""
+    ids: dict[frozenset, str] = {}
+    out = []
+    mode = MODES[command]
+    for per in periods(rows, phase, command):
+        t0, t1 = int(per[0]["tick"]), int(per[-1]["tick"])
+        c = find_cycle(per)
+        cid = None
+        if c is not None:
+            key = frozenset((r["state"], r["action"]) for r in per[c[1]: c[1] + c[0]])
+            cid = ids.setdefault(key, chr(ord("A") + len(ids)) if len(ids) < 26 else "?")
+        costs = [s["cost"] for s in steps if s["command"] == mode and t0 <= s["tick"] <= t1]
+        out.append({"cycle": cid, "length": None if c is None else c[0], "steps": len(costs),
+                    "cost": round(sum(costs) / len(costs), 1) if costs else None})
+    return out
+
+
 def cycle_settled(rows: list[dict], phase: int, command: int, start: int) -> dict:
     """When the gait's cycle stopped changing: the periods of ``command`` in
     ``phase``, from the last back, that walk the same cycle as the last one

@@ -33,7 +33,7 @@ from services.abm.actions import decode_action  # noqa: E402
 from services.levels.gait_drive import MODES, GaitDriveLevel  # noqa: E402
 from services.levels.locomotion import LocomotionLevel  # noqa: E402
 
-from .analysis import analyse, find_cycle, last_period, read_trace, steps_from_trace  # noqa: E402
+from .analysis import analyse, find_cycle, last_period, period_cycles, read_trace, steps_from_trace  # noqa: E402
 from .deployment import Deployment  # noqa: E402
 
 LEG_ACTIONS = ("hold", "v_ex", "v_rt", "h_ex", "h_rt")
@@ -224,7 +224,9 @@ def build_report(dep: Deployment, out: Path, wall_s: float | None = None) -> dic
     robot = dep.robots[0].name
     rows = read_trace(out / "trace" / f"{robot}.locomotion.csv")
     summary = analyse(dep, out, wall_s, robot=robot, rows=rows)
-    figures = plot_learning(steps_from_trace(rows), dep, summary, out)
+    steps = steps_from_trace(rows)
+    figures = plot_learning(steps, dep, summary, out)
+    per_period = {(i, m): period_cycles(rows, steps, i, MODES.index(m)) for i in range(len(dep.phases)) for m in MODES}
     sections = []
     wanted = [(i, MODES.index(m)) for i in range(len(dep.phases)) for m in ("forward", "right")]
     try:
@@ -251,12 +253,32 @@ def build_report(dep: Deployment, out: Path, wall_s: float | None = None) -> dic
         figures.append(name)
         sections.append((p.name, mode, period, frames, name, how))
     (out / "figures.json").write_text(json.dumps(figures) + "\n")
-    write_markdown(dep, out, summary, figures, sections, learned)
+    write_markdown(dep, out, summary, figures, sections, learned, per_period)
     return summary
 
 
+def period_table(dep: Deployment, per_period: dict) -> list[str]:
+    """Markdown: per phase, per gait, per period its cycle, steps and mean cost."""
+    L = ["## Gait periods", "",
+         "Per gait and period (in order): the cycle it walked last in the period (a letter per distinct "
+         "cycle of (state, action) pairs, and the ticks of its shortest repeat with a step in each; - none "
+         "with steps), then its "
+         "performed steps / their mean cost.", ""]
+    for i, p in enumerate(dep.phases):
+        n = max((len(per_period.get((i, m), [])) for m in MODES), default=0)
+        if not n:
+            continue
+        L += [f"| {p.name} | " + " | ".join(str(k + 1) for k in range(n)) + " |", "|---" * (n + 1) + "|"]
+        for m in MODES:
+            cells = [f"{c['cycle'] or '-'}{c['length'] or ''} {c['steps']}/{'-' if c['cost'] is None else c['cost']}"
+                     for c in per_period.get((i, m), [])]
+            L.append(f"| {m} | " + " | ".join(cells + [""] * (n - len(cells))) + " |")
+        L.append("")
+    return L
+
+
 def write_markdown(dep: Deployment, out: Path, summary: dict, figures: list[str], sections: list,
-                   learned: bool = True) -> None:
+                   learned: bool = True, per_period: dict | None = None) -> None:
     L = [f"# DACS run '{dep.name}', seed {dep.seed}", "",
          f"{summary['ticks']} ticks, {summary['steps']} performed steps, wall {summary['wall_s']} s "
          f"({summary['ticks_per_s']} ticks/s).", ""]
@@ -276,6 +298,8 @@ def write_markdown(dep: Deployment, out: Path, summary: dict, figures: list[str]
         tr = ph["transitions"]
         L.append(f"- phase {pname}: transitions {tr['count']}, mean cost early {tr['early_mean_cost']}, "
                  f"late {tr['late_mean_cost']}; all gaits converged: {ph['all_converged']}")
+    if per_period:
+        L += [""] + period_table(dep, per_period)[:-1]
     L += ["", "## Learning curves", ""]
     L += [f"![{f}]({f})" for f in figures if f.startswith("learning_")]
     L += ["", f"## {'Learned' if learned else 'Scripted'} gaits (the last cycle each gait walked in its phase's "

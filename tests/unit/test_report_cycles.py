@@ -58,3 +58,22 @@ def test_late_progress_attributes_motion_to_the_command_in_force():
     assert p["right"] == 100 * 2.0 * 5 / 5      # ticks 1-5 under right: 2 degrees clockwise each
     assert p["forward"] == 100 * 1.0            # ticks 6-9 under forward: 1 cm each
     assert p["left"] is None and p["backward"] is None
+
+
+def test_period_cycles_names_each_distinct_cycle_and_costs_each_period():
+    from deploy.analysis import period_cycles
+
+    a = [("1 1", "0 1"), ("1 -1", "2 0"), ("-1 -1", "3 3")]
+    b = [("1 1", "0 2"), ("1 -1", "2 0")]
+    rows, t = [], 0
+    for pattern, perf in ((a, [False, True, False]), (b, [False, True]), (a, [False, True, False]),
+                          ([("z", "z")], [False])):
+        rows += _rows(pattern, perf, 30, start=t)
+        rows += _rows([("x", "y")], [False], 10, command=1, start=t + 30)  # another gait between periods
+        t += 40
+    steps = [{"tick": int(r["tick"]), "command": "forward", "cost": 5.0 + i % 2} for i, r in enumerate(rows)
+             if r["command"] == "0" and r["performed"] == "1"]
+    out = period_cycles(rows, steps, 0, 0)
+    assert [(c["cycle"], c["length"]) for c in out] == [("A", 3), ("B", 2), ("A", 3), (None, None)]
+    assert [c["steps"] for c in out] == [10, 15, 10, 0] and out[3]["cost"] is None
+    assert out[0]["cost"] == 5.5
