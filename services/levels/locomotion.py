@@ -51,10 +51,7 @@
   aliased posture states hide), choose the action exploring as in an unvisited
   state (Eq. 3's zeta at n = 0) until the next step. (The judgement of the
   transition into tick t comes after the action of t is out, so the count is
-  the one up to t-1.) ``stall_explore_faulty`` (ticks, default none: the same as
-  ``stall_explore``) is the threshold while the world reports a failed actuator:
-  the learned intact gaits may loop on the crippled body, where a fresh start's
-  would not.
+  the one up to t-1.)
 * ``mask_faulty`` (default false; posture state only): the position of an actuator
   the world reports failed reads +1 in the state, whatever it is. A free actuator's
   carriage ends each cycle wherever the ground left it (measured, leg0 h free: -3.2
@@ -105,7 +102,6 @@ DEFAULTS = {
     "shaping": 0.0,
     "shaping_judge": {},
     "stall_explore": 0,
-    "stall_explore_faulty": None,
     "frozen": False,
     "mask_faulty": False,
 }
@@ -191,14 +187,11 @@ class LocomotionLevel(LevelPlugin):
             raise ValueError("symmetry needs classifier = 'ideal' and learn_all_commands = true")
         if p["readapt_on_fault"] and p["learner_kind"] == "td":
             raise ValueError("readapt_on_fault needs learner_kind 'hybrid' or 'plan'")
-        for key in ("stall_explore", "stall_explore_faulty"):
-            k = p[key]
-            if key == "stall_explore_faulty" and k is None:
-                continue
-            if isinstance(k, bool) or not isinstance(k, int) or k < 0:
-                raise ValueError(f"{key}: expected an int >= 0 (ticks; 0 = off), got {k!r}")
-            if k and p["learner_kind"] == "td":
-                raise ValueError(f"{key} needs learner_kind 'hybrid' or 'plan'")
+        k = p["stall_explore"]
+        if isinstance(k, bool) or not isinstance(k, int) or k < 0:
+            raise ValueError(f"stall_explore: expected an int >= 0 (ticks; 0 = off), got {k!r}")
+        if k and p["learner_kind"] == "td":
+            raise ValueError("stall_explore needs learner_kind 'hybrid' or 'plan'")
         if p["mask_faulty"] and p["state_features"] != "posture":
             raise ValueError("mask_faulty needs state_features = 'posture'")
         if not isinstance(p["frozen"], bool):
@@ -264,8 +257,6 @@ class LocomotionLevel(LevelPlugin):
             self._pending = (inputs.tick, s, u, w, c, r_e, r_s, sense["motion"], bool(sense["belly_contact"]),
                              command != c)
         k = self.p["stall_explore"]
-        if self.faults and self.p["stall_explore_faulty"] is not None:
-            k = self.p["stall_explore_faulty"]
         stalled = bool(k) and self.steps.command == command and self.steps.n >= k
         if self.p["frozen"]:
             u = self.learner.greedy(command, w)

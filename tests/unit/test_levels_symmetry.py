@@ -145,22 +145,6 @@ def test_stall_explore_explores_afresh_after_k_ticks_without_a_step():
     assert flags == [False, False, False, False, True, True, False]
 
 
-def test_stall_explore_faulty_applies_while_an_actuator_has_failed():
-    from dacs_bus.plugin import Judgement, LevelInputs
-
-    def flags(faults):
-        lv = LocomotionLevel({"stall_explore_faulty": 2, "state_features": "posture"}, seed=2)
-        out, real = [], lv.learner.act
-        lv.learner.act = lambda c, s, afresh=False: (out.append(afresh), real(c, s, afresh=afresh))[1]
-        for t in range(5):
-            lv.step(LevelInputs(tick=t, phase=0, sense=dict(_sense([1, 1, 1, -1]), faults=faults), command=0))
-            lv.learn(Judgement(r_g=-1.0, performed=False, verdicts=(False,) * 4))
-        return out
-
-    assert flags([]) == [False] * 5                       # intact: stall_explore (0) applies
-    assert flags([[0, "h"]]) == [False, False, False, True, True]
-
-
 def test_mask_faulty_hides_a_failed_actuators_position():
     lv = LocomotionLevel({"mask_faulty": True, "state_features": "posture"}, seed=0)
     intact = _sense([1, -1, 1, -1])
@@ -191,8 +175,6 @@ def test_frozen_acts_greedily_and_learns_nothing():
     ({"stall_explore": -1}, "stall_explore: expected an int >= 0"),
     ({"stall_explore": 2.5}, "stall_explore: expected an int >= 0"),
     ({"stall_explore": 5, "learner_kind": "td"}, "stall_explore needs"),
-    ({"stall_explore_faulty": -2}, "stall_explore_faulty: expected an int >= 0"),
-    ({"stall_explore_faulty": 5, "learner_kind": "td"}, "stall_explore_faulty needs"),
     ({"readapt_on_fault": True, "learner_kind": "td"}, "readapt_on_fault needs"),
     ({"shaping": 1.0, "learn_all_commands": False}, "shaping needs"),
 ])
