@@ -262,8 +262,7 @@ def period_table(dep: Deployment, per_period: dict) -> list[str]:
     L = ["## Gait periods", "",
          "Per gait and period (in order): the cycle it walked last in the period (a letter per distinct "
          "cycle of (state, action) pairs, and the ticks of its shortest repeat with a step in each; - none "
-         "with steps), then its "
-         "performed steps / their mean cost.", ""]
+         "with steps), then its performed steps / their mean cost.", ""]
     for i, p in enumerate(dep.phases):
         n = max((len(per_period.get((i, m), [])) for m in MODES), default=0)
         if not n:
