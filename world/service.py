@@ -86,6 +86,8 @@ class WorldService(Service):
         if sim is None:
             world_spec = load_world_file(spec.world_file) if spec.world_file else None
             sim = Simulation(world_spec, robots=tuple(spec.robots), seed=spec.seed)
+            log.info("%s: world %s (%s), robots %s", spec.name, sim.spec.name,
+                     spec.world_file or "the default", ", ".join(spec.robots))
         self.sim = sim
         self.alive_controllers: set[str] = set()
         self.alive_keys: set[str] = set()
