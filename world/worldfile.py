@@ -288,16 +288,12 @@ def _bool(ctx: _Ctx, v: Any, where: str) -> bool:
     return v
 
 
-def _foot_contact(ctx: _Ctx, v: Any, where: str) -> str:
-    if v not in ("bullet", "anchor"):
-        ctx.fail(where, '"bullet" or "anchor"', v)
-    return v
-
-
-def _h_fault(ctx: _Ctx, v: Any, where: str) -> str:
-    if v not in ("free", "no_traction"):
-        ctx.fail(where, '"free" or "no_traction"', v)
-    return v
+def _one_of(*options: str):
+    def check(ctx: _Ctx, v: Any, where: str) -> str:
+        if v not in options:
+            ctx.fail(where, " or ".join(f'"{o}"' for o in options), v)
+        return v
+    return check
 
 
 def _text(ctx: _Ctx, v: Any, where: str) -> str:
@@ -383,8 +379,8 @@ def _physics(ctx: _Ctx, d: Any, where: str) -> PhysicsParams:
     t = ctx.table(d, where, {
         "timestep": _number(1e-4, 0.05), "substeps": _integer(1, 1000),
         "solver_iterations": _integer(1, 500), "settle_substeps": _integer(0, 10000),
-        "gravity": _number(0.0, 100.0), "cone_friction": _bool, "foot_contact": _foot_contact,
-        "h_fault": _h_fault,
+        "gravity": _number(0.0, 100.0), "cone_friction": _bool,
+        "foot_contact": _one_of("bullet", "anchor"), "h_fault": _one_of("free", "no_traction"),
     })
     return PhysicsParams(**t)
 
