@@ -144,7 +144,6 @@ class HybridLearner:
         untried_floor: float | None = None,
         goal_gamma: float = 0.0,
         prior_fade: float = 0.0,
-        eta_settle: float = 0.0,
     ):
         if n_actions != N_OPTIONS ** N_LEGS:
             raise ValueError(f"HybridLearner factors {N_LEGS} legs x {N_OPTIONS} options: n_actions must be 625")
@@ -179,9 +178,6 @@ class HybridLearner:
         if prior_fade < 0:
             raise ValueError("need prior_fade >= 0")
         self.prior_fade = float(prior_fade)
-        if eta_settle < 0:
-            raise ValueError("need eta_settle >= 0")
-        self.eta_settle = float(eta_settle)
         self._buf: list[tuple] = []     # replay memory: (s, u, w, r_e, r_s, ((c, achieved, r_g), ...))
         self._buf_next = 0
         self.allowed_fn = allowed_fn
@@ -200,7 +196,7 @@ class HybridLearner:
                 "bonus": self.bonus, "bonus_power": self.bonus_power, "replay": self.replay,
                 "replay_size": self.replay_size, "replay_eta": self.replay_eta,
                 "untried_floor": self.untried_floor, "goal_gamma": self.goal_gamma,
-                "prior_fade": self.prior_fade, "eta_settle": self.eta_settle}
+                "prior_fade": self.prior_fade}
 
     # ---- helpers -------------------------------------------------------
     def _allowed(self, s: Key) -> np.ndarray:
@@ -290,10 +286,7 @@ class HybridLearner:
         if replayed:                       # a replayed transition: fixed step, counts untouched
             t.qj[r, u] = cur + self.replay_eta * e
             return float(e)
-        floor = self.eta_min
-        if self.eta_settle and k > self.eta_settle:    # past K updates the floor decays as K / k
-            floor *= self.eta_settle / k
-        eta = max(floor, self.eta / (1.0 + k) ** self.eta_power) if self.eta_power else self.eta
+        eta = max(self.eta_min, self.eta / (1.0 + k) ** self.eta_power) if self.eta_power else self.eta
         t.qj[r, u] = cur + eta * e                                             # Eqs. 7-8
         t.kj[r, u] = k + 1
         step = self.eta_f * (target - f) / N_LEGS                              # factored LMS
@@ -435,7 +428,7 @@ class HybridLearner:
         if d.get("format") != STATE_FORMAT or d.get("version") != STATE_VERSION:
             raise ValueError(f"not a {STATE_FORMAT} v{STATE_VERSION} state: "
                              f"{d.get('format')!r} v{d.get('version')!r}")
-        saved, mine = {"goal_gamma": 0.0, "prior_fade": 0.0, "eta_settle": 0.0, **d["config"]}, self.config()  # older states
+        saved, mine = {"goal_gamma": 0.0, "prior_fade": 0.0, **d["config"]}, self.config()  # older states
         if strict:
             diff = sorted(k for k in set(saved) | set(mine) if saved.get(k) != mine.get(k))
             if diff:

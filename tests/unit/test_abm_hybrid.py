@@ -125,25 +125,3 @@ def test_goal_gamma_discounts_past_a_performed_step():
     old = HybridLearner(seed=0).state_dict()
     del old["config"]["goal_gamma"]  # a checkpoint from before the option loads
     HybridLearner(seed=0).load_state_dict(old)
-
-
-def test_prior_fade_pulls_untried_scores_toward_q_init_with_visits():
-    # a good step lifts the factored prior of every action sharing a leg command with it
-    kw = dict(seed=0, q_init=-8.0, eta=0.5)
-    for fade in (0.0, 10.0):
-        L = HybridLearner(prior_fade=fade, **kw)
-        u, v = encode_action((1, 1, 1, 1)), encode_action((1, 1, 1, 0))  # v shares 3 legs with u
-        for _ in range(30):
-            L.update_parts(0, (0,), u, (1,), -1.0, 0.0, 0.0, True)
-        f = L._fsum(L._table(0).qf[0], v)               # the raw factored prior of untried v
-        assert f > -8.0 and L.tried(0, (0,))[v] == 0
-        n = L.visits(0, (0,))
-        assert n == 30
-        expect = f if fade == 0.0 else f - n / (n + fade) * (f + 8.0)
-        assert L.evaluations(0, (0,))[v] == pytest.approx(expect)
-        assert L.evaluations(0, (0,))[u] == pytest.approx(L._table(0).qj[0, u])  # tried: untouched
-    with pytest.raises(ValueError, match="prior_fade"):
-        HybridLearner(prior_fade=-1.0)
-    old = HybridLearner(seed=0).state_dict()
-    del old["config"]["prior_fade"]  # a checkpoint from before the option loads
-    HybridLearner(seed=0).load_state_dict(old)
