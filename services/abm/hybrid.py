@@ -143,7 +143,6 @@ class HybridLearner:
         replay_eta: float = 0.1,
         untried_floor: float | None = None,
         goal_gamma: float = 0.0,
-        prior_fade: float = 0.0,
     ):
         if n_actions != N_OPTIONS ** N_LEGS:
             raise ValueError(f"HybridLearner factors {N_LEGS} legs x {N_OPTIONS} options: n_actions must be 625")
@@ -175,9 +174,6 @@ class HybridLearner:
         if not 0.0 <= goal_gamma <= 1.0:
             raise ValueError("need 0 <= goal_gamma <= 1")
         self.goal_gamma = float(goal_gamma)
-        if prior_fade < 0:
-            raise ValueError("need prior_fade >= 0")
-        self.prior_fade = float(prior_fade)
         self._buf: list[tuple] = []     # replay memory: (s, u, w, r_e, r_s, ((c, achieved, r_g), ...))
         self._buf_next = 0
         self.allowed_fn = allowed_fn
@@ -195,8 +191,7 @@ class HybridLearner:
                 "stick": self.stick, "weights": self.weights.to_dict(), "R_g": self.R_g, "seed": self.seed,
                 "bonus": self.bonus, "bonus_power": self.bonus_power, "replay": self.replay,
                 "replay_size": self.replay_size, "replay_eta": self.replay_eta,
-                "untried_floor": self.untried_floor, "goal_gamma": self.goal_gamma,
-                "prior_fade": self.prior_fade}
+                "untried_floor": self.untried_floor, "goal_gamma": self.goal_gamma}
 
     # ---- helpers -------------------------------------------------------
     def _allowed(self, s: Key) -> np.ndarray:
@@ -227,9 +222,6 @@ class HybridLearner:
         f = self._fsum(t.qf[r], u)
         if self.untried_floor is not None:
             f = np.maximum(f, self.untried_floor)
-        if self.prior_fade > 0.0:        # trust in the prior fades with the state's visits
-            n = float(t.visits[r])
-            f = f - (n / (n + self.prior_fade)) * np.maximum(f - self.q_init, 0.0)
         return np.where(np.isnan(j), f, j)
 
     def _vmax(self, c: Key, w: Key) -> float:
@@ -428,7 +420,7 @@ class HybridLearner:
         if d.get("format") != STATE_FORMAT or d.get("version") != STATE_VERSION:
             raise ValueError(f"not a {STATE_FORMAT} v{STATE_VERSION} state: "
                              f"{d.get('format')!r} v{d.get('version')!r}")
-        saved, mine = {"goal_gamma": 0.0, "prior_fade": 0.0, **d["config"]}, self.config()  # older states
+        saved, mine = {"goal_gamma": 0.0, **d["config"]}, self.config()  # states saved before goal_gamma
         if strict:
             diff = sorted(k for k in set(saved) | set(mine) if saved.get(k) != mine.get(k))
             if diff:
