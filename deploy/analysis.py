@@ -203,16 +203,21 @@ def summarize(dep: Deployment, steps: list[dict], wall_s: float | None,
 
 
 def analyse(dep: Deployment, out: Path, wall_s: float | None = None, robot: str | None = None,
-            level: str = "locomotion", rows: list[dict] | None = None) -> dict:
-    """``rows``: the level's trace, if the caller has read it already."""
+            level: str = "locomotion", rows: list[dict] | None = None, dest: Path | None = None) -> dict:
+    """steps.csv, transitions.csv and summary.json of one robot (default the first)
+    from the run in ``out``, written into ``dest`` (default ``out``). ``rows``: the
+    level's trace, if the caller has read it already."""
     robot = robot or dep.robots[0].name
     if rows is None:
         rows = read_trace(out / "trace" / f"{robot}.{level}.csv")
+    dest = Path(dest or out)
     steps = steps_from_trace(rows)
-    write_steps(out, steps)
+    write_steps(dest, steps)
     r = next(x for x in dep.robots if x.name == robot)
     drive = next((lv.name for lv in r.levels if lv.plugin == "gait"), None)
     path = out / "trace" / f"{robot}.{drive}.csv"
     summary = summarize(dep, steps, wall_s, read_trace(path) if drive and path.exists() else None, rows)
-    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    if len(dep.robots) > 1:
+        summary["robot"] = robot
+    (dest / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     return summary

@@ -6,6 +6,8 @@ format; ``deploy/paper.toml`` is the full example.
 """
 from __future__ import annotations
 
+import copy
+import dataclasses
 import tomllib
 import zlib
 from dataclasses import dataclass, field
@@ -99,8 +101,6 @@ class Deployment:
         ``--set LEVEL.KEY=VALUE`` overrides a level parameter (:func:`apply_set`);
         ``--init DIR`` [``--init-phase N``] starts every level from the checkpoints of
         the earlier run in DIR (:meth:`init_checkpoint`)."""
-        import copy
-
         d = copy.deepcopy(self)
         for text in sets:
             apply_set(d, text)
@@ -339,6 +339,15 @@ def load_deployment(path: str | Path) -> Deployment:
     for rr in top.tables("robots", required=True):
         rname = _name(rr, "name", "robot")
         levels = []
+        source = rr.get("levels_from", str, None)
+        if source is not None:  # a copy of an earlier robot's levels (a collective of alike robots)
+            if "levels" in rr.t or "external_controller" in rr.t:
+                rr.fail("levels_from", "no levels or external_controller beside levels_from", source)
+            src = next((r for r in robots if r.name == source and r.levels), None)
+            if src is None:
+                rr.fail("levels_from", f"the name of an earlier robot with levels "
+                                       f"({', '.join(r.name for r in robots if r.levels) or 'none yet'})", source)
+            levels = [dataclasses.replace(lv, params=copy.deepcopy(lv.params)) for lv in src.levels]
         for lr in rr.tables("levels"):
             lname = _name(lr, "name", "level")
             if lname == keys.WORLD_LEVEL:

@@ -13,6 +13,9 @@
   level was killed) or the phase never commanded the gait: the greedy policy
   of the phase's checkpoint, replayed;
 * report.md with the figures, the tables and the summary figures.
+
+With several robots (each with its own levels) every robot gets all of that in
+``out/<robot>/``, and ``out`` a report.md and a summary.json over them all.
 """
 from __future__ import annotations
 
@@ -48,7 +51,9 @@ def _binned(costs: list[float], size: int = 20) -> tuple[np.ndarray, np.ndarray]
     return np.arange(1, n + 1), a
 
 
-def plot_learning(steps: list[dict], dep: Deployment, summary: dict, out: Path) -> list[str]:
+def plot_learning(steps: list[dict], dep: Deployment, summary: dict, out: Path, robot: str | None = None) -> list[str]:
+    """The learning curves into ``out``; ``robot`` named in the titles (several robots)."""
+    who = f"{robot}: " if robot else ""
     files = []
     for i, p in enumerate(dep.phases):
         fig, ax = plt.subplots(figsize=(7, 4))
@@ -58,8 +63,9 @@ def plot_learning(steps: list[dict], dep: Deployment, summary: dict, out: Path) 
                 ax.plot(x, y, label=m, color=COLOURS[m])
         ax.set_xlabel("steps / 20")
         ax.set_ylabel("cost per step (sum of -r_t)")
-        faults = ", ".join(f"leg{f['leg']} {f['direction']} off" for f in p.faults) or "intact"
-        ax.set_title(f"phase '{p.name}' ({faults}), seed {dep.seed}")
+        faults = ", ".join(f"leg{f['leg']} {f['direction']} off" for f in p.faults
+                           if robot is None or f["robot"] == robot) or "intact"
+        ax.set_title(f"{who}phase '{p.name}' ({faults}), seed {dep.seed}")
         if ax.lines:
             ax.legend()
         ax.grid(alpha=0.3)
@@ -82,7 +88,7 @@ def plot_learning(steps: list[dict], dep: Deployment, summary: dict, out: Path) 
         ax.text(start, ax.get_ylim()[1] * 0.95, f" {nxt.name}", va="top")
     ax.set_xlabel("tick")
     ax.set_ylabel("cost per step (mean of 20)")
-    ax.set_title("whole run")
+    ax.set_title(f"{who}whole run")
     if ax.get_legend_handles_labels()[0]:  # the phase lines carry no label
         ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0))  # outside: the curves fill the axes
     ax.grid(alpha=0.3)
@@ -93,69 +99,86 @@ def plot_learning(steps: list[dict], dep: Deployment, summary: dict, out: Path) 
     return files
 
 
-def trace_cycles(dep: Deployment, rows: list[dict], wanted: list[tuple[int, int]], show: int = 6,
-                 render: bool = True) -> dict[tuple[int, int], tuple[int | None, list[dict]]]:
-    """For each (phase, command): the cycle the robot ended that phase's last period
-    of the command in, as frames {tick, action, r_e, r_g, r_s, dx, dyaw, image},
-    rendered by one replay of the run's actions (``rows``: the locomotion trace,
-    one row per tick from 0) in a fresh world."""
+def trace_cycles(dep: Deployment, traces: dict[str, list[dict]], wanted: dict[str, list[tuple[int, int]]],
+                 show: int = 6, render: bool = True) -> dict[str, dict[tuple[int, int], tuple[int | None, list[dict]]]]:
+    """Per robot and (phase, command) of ``wanted``: the cycle the robot ended that
+    phase's last period of the command in, as frames {tick, action, r_e, r_g, r_s,
+    dx, dyaw, image}, rendered by one replay of the run in a fresh world: every robot
+    of the deployment stepped with the actions of its bottom level's trace
+    (``traces``: robot -> rows, one per tick from 0), so robots that met in the run
+    meet again."""
     from world import Simulation, load_world_file
 
-    robot = dep.robots[0]
-    lv = robot.levels[0]
-    level = load_plugin_class(lv.plugin)(lv.params, dep.level_seed(robot.name, lv))  # its classify()
-    spans = {}
-    for phase, command in wanted:
-        period = last_period(rows, phase, command)
-        found = find_cycle(period)
-        p, first = found if found else (None, len(period) - min(show, len(period)))
-        n = p if p else len(period) - first
-        if n:
-            spans[(phase, command)] = (p, int(period[first]["tick"]), n)
-    frames_at = {t0 + k: key for key, (_, t0, n) in spans.items() for k in range(n)}
-    out: dict = {key: (p, []) for key, (p, _, _) in spans.items()}
+    robots = {r.name: r for r in dep.robots}
+    missing = [name for name in robots if name not in traces]
+    if missing:
+        raise RuntimeError(f"no bottom-level trace of {', '.join(missing)}")
+    levels = {name: load_plugin_class(r.levels[0].plugin)(r.levels[0].params, dep.level_seed(name, r.levels[0]))
+              for name, r in robots.items()}  # their classify()
+    spans, frames_at = {}, {}
+    for name, keys in wanted.items():
+        for phase, command in keys:
+            period = last_period(traces[name], phase, command)
+            found = find_cycle(period)
+            p, first = found if found else (None, len(period) - min(show, len(period)))
+            n = p if p else len(period) - first
+            if n:
+                t0 = int(period[first]["tick"])
+                spans[(name, phase, command)] = p
+                for k in range(n):
+                    frames_at.setdefault(t0 + k, []).append((name, phase, command))
+    out: dict = {name: {} for name in wanted}
+    for (name, phase, command), p in spans.items():
+        out[name][(phase, command)] = (p, [])
     if not frames_at:
         return out
-    by_tick = {int(r["tick"]): r for r in rows}
-    sim = Simulation(load_world_file(dep.world_file) if dep.world_file else None, robots=(robot.name,),
+    by_tick = {name: {int(r["tick"]): r for r in rows} for name, rows in traces.items()}
+    sim = Simulation(load_world_file(dep.world_file) if dep.world_file else None, robots=tuple(robots),
                      seed=dep.seed)
     phase_ticks = [ph.ticks for ph in dep.phases]
     try:
-        sense, last_phase = sim.readings(robot.name), -1
+        sense, last_phase = {name: sim.readings(name) for name in robots}, -1
         for t in range(max(frames_at) + 1):
             ph = phase_at(phase_ticks, t)
             if ph != last_phase:
                 for f in dep.phases[ph].faults:
                     sim.set_fault(f["robot"], f["leg"], f["direction"], f["disabled"])
                 last_phase = ph
-            row = by_tick.get(t)
-            if row is None:
-                raise RuntimeError(f"the trace has no row for tick {t}")
-            state = " ".join(str(x) for x in level.classify(sense))
-            if state != row["state"]:
-                raise RuntimeError(f"the replay left the trace at tick {t}: state {state} against {row['state']}")
-            action = [int(a) for a in row["action"].split()]
-            image = sim.render(robot.name) if render and t in frames_at else None
-            sense = sim.step({robot.name: action})[robot.name]
-            if t in frames_at:
-                nxt = by_tick.get(t + 1, {})
-                out[frames_at[t]][1].append({
-                    "tick": t, "action": action, "r_e": float(nxt.get("r_e", 0)), "r_g": float(nxt.get("r_g", 0)),
-                    "r_s": float(nxt.get("r_s", 0)), "dx": float(sense["motion"][0]),
-                    "dyaw": float(sense["motion"][2]), "pre_image": image})
+            actions, images = {}, {}
+            for name in robots:
+                row = by_tick[name].get(t)
+                if row is None:
+                    raise RuntimeError(f"the trace of {name} has no row for tick {t}")
+                state = " ".join(str(x) for x in levels[name].classify(sense[name]))
+                if state != row["state"]:
+                    raise RuntimeError(f"the replay left the trace of {name} at tick {t}: state {state} "
+                                       f"against {row['state']}")
+                actions[name] = [int(a) for a in row["action"].split()]
+            for name, _, _ in frames_at.get(t, []):
+                if render and name not in images:
+                    images[name] = sim.render(name)
+            sense = sim.step(actions)
+            for name, phase, command in frames_at.get(t, []):
+                nxt = by_tick[name].get(t + 1, {})
+                out[name][(phase, command)][1].append({
+                    "tick": t, "action": actions[name], "r_e": float(nxt.get("r_e", 0)),
+                    "r_g": float(nxt.get("r_g", 0)), "r_s": float(nxt.get("r_s", 0)),
+                    "dx": float(sense[name]["motion"][0]), "dyaw": float(sense[name]["motion"][2]),
+                    "pre_image": images.get(name)})
     finally:
         sim.close()
     return out
 
 
 def replay_cycle(dep: Deployment, ckpt: Path, command: int, faults: list[dict], settle: int = 40,
-                 max_cycle: int = 12, render: bool = True, lead_in: int = 40):
+                 max_cycle: int = 12, render: bool = True, lead_in: int = 40, robot: str | None = None):
     """Greedy replay of a checkpoint's policy for ``command`` (when the run's trace
-    cannot be replayed, e.g. rows lost when a level was killed): returns the
-    repeating cycle as a list of frames {tick, action, r_e, r_g, r_s, image}."""
+    cannot be replayed, e.g. rows lost when a level was killed), the robot (default
+    the first) alone in a fresh world: returns the repeating cycle as a list of
+    frames {tick, action, r_e, r_g, r_s, image}."""
     from world import Simulation, load_world_file
 
-    robot = dep.robots[0]
+    robot = next(r for r in dep.robots if r.name == robot) if robot else dep.robots[0]
     lv = robot.levels[0]
     level = LocomotionLevel(lv.params, dep.level_seed(robot.name, lv))
     state, _ = load_checkpoint(ckpt)
@@ -220,41 +243,92 @@ def gait_table(frames: list[dict]) -> str:
 
 
 def build_report(dep: Deployment, out: Path, wall_s: float | None = None) -> dict:
+    """The report of a finished run in ``out``. One robot: its files in ``out``. Several
+    robots (each with its own levels): each robot's files in ``out/<robot>/``, and in
+    ``out`` a summary.json with every robot's summary under ``robots`` and a report.md
+    that sets them side by side."""
     out = Path(out)
-    robot = dep.robots[0].name
-    rows = read_trace(out / "trace" / f"{robot}.locomotion.csv")
-    summary = analyse(dep, out, wall_s, robot=robot, rows=rows)
+    robots = [r for r in dep.robots if r.levels]
+    traces = {r.name: read_trace(out / "trace" / f"{r.name}.{r.levels[0].name}.csv") for r in robots}
+    wanted = [(i, MODES.index(m)) for i in range(len(dep.phases)) for m in ("forward", "right")]
+    try:
+        replayed = trace_cycles(dep, traces, {r.name: wanted for r in robots})
+        why = "the phase never commanded it"
+    except RuntimeError as e:  # e.g. rows lost when a level was killed
+        replayed, why = {}, f"the trace cannot be replayed: {e}"
+    if len(dep.robots) == 1:
+        r = robots[0]
+        return _robot_report(dep, out, r, traces[r.name], replayed.get(r.name, {}), why, wall_s, out)
+    summaries = {}
+    for r in robots:
+        (out / r.name).mkdir(exist_ok=True)
+        summaries[r.name] = _robot_report(dep, out, r, traces[r.name], replayed.get(r.name, {}), why, wall_s,
+                                          out / r.name)
+    first = next(iter(summaries.values()), {})
+    summary = {k: first.get(k) for k in ("deployment", "seed", "ticks", "wall_s", "ticks_per_s")}
+    summary["robots"] = summaries
+    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    write_robots_markdown(dep, out, summaries)
+    return summary
+
+
+def _robot_report(dep: Deployment, out: Path, robot, rows: list[dict], replayed: dict, why: str,
+                  wall_s: float | None, dest: Path) -> dict:
+    """One robot's steps, summary, figures and report.md into ``dest``."""
+    name, bottom = robot.name, robot.levels[0]
+    many = len(dep.robots) > 1
+    summary = analyse(dep, out, wall_s, robot=name, level=bottom.name, rows=rows, dest=dest)
     steps = steps_from_trace(rows)
-    figures = plot_learning(steps, dep, summary, out)
+    figures = plot_learning(steps, dep, summary, dest, robot=name if many else None)
     per_period = {(i, m): period_cycles(rows, steps, i, MODES.index(m)) for i in range(len(dep.phases)) for m in MODES}
     sections = []
     wanted = [(i, MODES.index(m)) for i in range(len(dep.phases)) for m in ("forward", "right")]
-    try:
-        cycles = {k: (p, f, "trace") for k, (p, f) in trace_cycles(dep, rows, wanted).items()}
-        why = "the phase never commanded it"
-    except RuntimeError as e:  # e.g. rows lost when a level was killed
-        cycles, why = {}, f"the trace cannot be replayed: {e}"
-    learned = load_plugin_class(dep.robots[0].levels[0].plugin).adaptive  # else a fixed (scripted) level
+    cycles = {k: (p, f, "trace") for k, (p, f) in replayed.items()}
+    learned = load_plugin_class(bottom.plugin).adaptive  # else a fixed (scripted) level
+    mine = [[f for f in ph.faults if f["robot"] == name] for ph in dep.phases]
     for i, command in wanted:  # the rest: greedy replay of the phase's checkpoint
-        path = out / "checkpoints" / f"{robot}.locomotion.phase{i}.ckpt"
+        path = out / "checkpoints" / f"{name}.{bottom.name}.phase{i}.ckpt"
         if not path.exists():
-            path = out / "checkpoints" / f"{robot}.locomotion.ckpt"
+            path = out / "checkpoints" / f"{name}.{bottom.name}.ckpt"
         if (i, command) not in cycles and path.exists() and learned:
-            period, frames = replay_cycle(dep, path, command, [f for ph in dep.phases[: i + 1] for f in ph.faults])
+            period, frames = replay_cycle(dep, path, command, [f for fs in mine[: i + 1] for f in fs], robot=name)
             cycles[(i, command)] = (period, frames, f"greedy replay of the phase's checkpoint ({why})")
     for (i, command), (period, frames, how) in sorted(cycles.items()):
         p, mode = dep.phases[i], MODES[command]
-        name = f"gait_{mode}_{p.name}.png"
-        label = "limping" if any(f for ph in dep.phases[: i + 1] for f in ph.faults) else "intact"
+        fname = f"gait_{mode}_{p.name}.png"
+        label = "limping" if any(mine[: i + 1]) else "intact"
         net = f"net {sum(f['dx'] for f in frames) * 100:+.1f} cm, {math.degrees(sum(f['dyaw'] for f in frames)):+.0f} deg"
         what = f"cycle of {period} frames" if period else f"no repeating cycle, {len(frames)} ticks"
         where = f"ticks {frames[0]['tick']}-{frames[-1]['tick']}" if how == "trace" else "greedy replay"
-        strip(frames, out / name, f"{'learned' if learned else 'scripted'} {mode} gait, {label} (phase '{p.name}', {where}): {what}, {net}")
-        figures.append(name)
-        sections.append((p.name, mode, period, frames, name, how))
-    (out / "figures.json").write_text(json.dumps(figures) + "\n")
-    write_markdown(dep, out, summary, figures, sections, learned, per_period)
+        who = f"{name}: " if many else ""
+        strip(frames, dest / fname, f"{who}{'learned' if learned else 'scripted'} {mode} gait, {label} "
+                                    f"(phase '{p.name}', {where}): {what}, {net}")
+        figures.append(fname)
+        sections.append((p.name, mode, period, frames, fname, how))
+    (dest / "figures.json").write_text(json.dumps(figures) + "\n")
+    write_markdown(dep, dest, summary, figures, sections, learned, per_period, robot=name if many else None)
     return summary
+
+
+def write_robots_markdown(dep: Deployment, out: Path, summaries: dict[str, dict]) -> None:
+    """The top report.md of a run with several robots: their convergence side by side."""
+    first = next(iter(summaries.values()), {})
+    L = [f"# DACS run '{dep.name}', seed {dep.seed}: {len(summaries)} robots", "",
+         f"{first.get('ticks')} ticks, wall {first.get('wall_s')} s ({first.get('ticks_per_s')} ticks/s). "
+         "Each robot has its own levels and learns on its own; they share the world.", "",
+         "| robot | phase | faults | gait | steps | converged at tick (from phase start) | final cost/step "
+         "| late progress per 100 ticks |", "|---|---|---|---|---|---|---|---|"]
+    for name, s in summaries.items():
+        for pname, ph in s["phases"].items():
+            faults = ", ".join(f"leg{f['leg']} {f['direction']} off" for f in ph["faults"] if f["robot"] == name)
+            for g, v in ph["gaits"].items():
+                L.append(f"| {name} | {pname} | {faults or '-'} | {g} | {v['steps']} | {v['converged_at_tick']} | "
+                         f"{v['final_cost_per_step']} | {v.get('late_progress_per_100_ticks')} |")
+    L += ["", "Late progress: cm forward / backward, degrees left / right (README \"Definitions\").", ""]
+    for name in summaries:
+        L += [f"## {name}", "", f"[{name}/report.md]({name}/report.md)", "",
+              f"![{name}/learning_run.png]({name}/learning_run.png)", ""]
+    (out / "report.md").write_text("\n".join(L) + "\n")
 
 
 def period_table(dep: Deployment, per_period: dict) -> list[str]:
@@ -277,8 +351,8 @@ def period_table(dep: Deployment, per_period: dict) -> list[str]:
 
 
 def write_markdown(dep: Deployment, out: Path, summary: dict, figures: list[str], sections: list,
-                   learned: bool = True, per_period: dict | None = None) -> None:
-    L = [f"# DACS run '{dep.name}', seed {dep.seed}", "",
+                   learned: bool = True, per_period: dict | None = None, robot: str | None = None) -> None:
+    L = [f"# DACS run '{dep.name}', seed {dep.seed}" + (f", robot {robot}" if robot else ""), "",
          f"{summary['ticks']} ticks, {summary['steps']} performed steps, wall {summary['wall_s']} s "
          f"({summary['ticks_per_s']} ticks/s).", ""]
     L += ["## Convergence", "", "| phase | gait | steps | converged at tick (from phase start) | final cost/step "

@@ -18,11 +18,16 @@ PAPER = Path(__file__).resolve().parents[2] / "deploy" / "paper.toml"
 TICKS = 800  # seed 3 performs steps in both phases by then (26; at 400 ticks none)
 
 
-def check_outputs(out: Path) -> dict:
-    for f in ["steps.csv", "transitions.csv", "summary.json", "report.md", "learning_run.png",
-              "learning_intact.png", "learning_crippled.png", "gait_forward_intact.png", "gait_right_crippled.png",
-              "checkpoints/r0.locomotion.ckpt", "checkpoints/r0.locomotion.phase0.ckpt", "checkpoints/r0.gait.ckpt"]:
-        assert (out / f).exists() and (out / f).stat().st_size > 0, f
+def check_outputs(out: Path, robot: str = "r0", where: Path | None = None) -> dict:
+    """The run in ``out``: ``robot``'s checkpoints, and its report files (in ``where``,
+    default ``out``) present and consistent; returns its summary."""
+    where = where or out
+    for f in [where / g for g in ("steps.csv", "transitions.csv", "summary.json", "report.md", "learning_run.png",
+                                  "learning_intact.png", "learning_crippled.png", "gait_forward_intact.png",
+                                  "gait_right_crippled.png")] + \
+             [out / "checkpoints" / f"{robot}.{g}.ckpt" for g in ("locomotion", "locomotion.phase0", "gait")]:
+        assert f.exists() and f.stat().st_size > 0, f
+    out = where
     summary = json.loads((out / "summary.json").read_text())
     steps = list(csv.DictReader(open(out / "steps.csv")))
     assert steps, f"{out / 'steps.csv'}: no performed step"

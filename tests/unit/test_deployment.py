@@ -97,3 +97,18 @@ def test_shipped_deployments_load():
     root = Path(__file__).resolve().parents[2]
     for f in list((root / "deploy").glob("*.toml")) + list((root / "tests").rglob("deployments/*.toml")):
         load_deployment(f)
+
+
+def test_levels_from_copies_an_earlier_robots_levels(tmp_path):
+    text = GOOD + '[[robots]]\nname = "r1"\nlevels_from = "r0"\n'
+    d = load_deployment(write(tmp_path, text))
+    r0, r1 = d.robots
+    assert [(lv.name, lv.plugin, lv.params) for lv in r1.levels] == [(lv.name, lv.plugin, lv.params) for lv in r0.levels]
+    assert r1.levels[1].params is not r0.levels[1].params  # a copy: --set on one table leaves the other
+    assert d.level_seed("r0", r0.levels[0]) != d.level_seed("r1", r1.levels[0])  # each robot its own seed
+    for extra, expected in (('levels_from = "r9"', "an earlier robot with levels (r0)"),
+                            ('levels_from = "r0"\nexternal_controller = "ctl"', "no levels or external_controller")):
+        p = write(tmp_path, GOOD + f'[[robots]]\nname = "r1"\n{extra}\n')
+        with pytest.raises(DeploymentError) as e:
+            load_deployment(p)
+        assert str(p) in str(e.value) and "'robots[1].levels_from'" in str(e.value) and expected in str(e.value)
