@@ -27,10 +27,9 @@ def check_outputs(out: Path, robot: str = "r0", where: Path | None = None) -> di
                                   "gait_right_crippled.png")] + \
              [out / "checkpoints" / f"{robot}.{g}.ckpt" for g in ("locomotion", "locomotion.phase0", "gait")]:
         assert f.exists() and f.stat().st_size > 0, f
-    out = where
-    summary = json.loads((out / "summary.json").read_text())
-    steps = list(csv.DictReader(open(out / "steps.csv")))
-    assert steps, f"{out / 'steps.csv'}: no performed step"
+    summary = json.loads((where / "summary.json").read_text())
+    steps = list(csv.DictReader(open(where / "steps.csv")))
+    assert steps, f"{where / 'steps.csv'}: no performed step"
     assert list(steps[0].keys()) == ["tick", "phase", "command", "cost", "ticks"]
     assert summary["steps"] == len(steps)
     names = list(summary["phases"])
@@ -38,7 +37,7 @@ def check_outputs(out: Path, robot: str = "r0", where: Path | None = None) -> di
         for gait, g in ph["gaits"].items():
             assert g["steps"] == sum(1 for s in steps if int(s["phase"]) == i and s["command"] == gait)
         assert ph["transitions"]["count"] == sum(
-            1 for s in csv.DictReader(open(out / "transitions.csv")) if int(s["phase"]) == i)
+            1 for s in csv.DictReader(open(where / "transitions.csv")) if int(s["phase"]) == i)
     assert names == ["intact", "crippled"]
     assert summary["ticks"] == sum(ph["ticks"] for ph in summary["phases"].values())
     assert all(0 <= int(s["tick"]) < summary["ticks"] and float(s["cost"]) > 0 and int(s["ticks"]) >= 1
