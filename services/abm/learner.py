@@ -407,6 +407,14 @@ class TDLearner:
             for _ in range(self.planning_steps):
                 self._backup(*self.model.judged_at(int(self.rng.integers(n))))
 
+    def readapt(self) -> None:
+        """Restart the exploration schedule, keep the evaluations: every state's
+        exploration index ``n`` is back to 0 (Eq. 3's zeta at full scale), so a
+        changed body (a failed actuator) is explored afresh from what was learned.
+        (The paper's eta is fixed: there is no step-size schedule to restart.)"""
+        for t in self._tables.values():
+            t.visits[:] = 0
+
     # ---- introspection -------------------------------------------------
     def commands(self) -> list:
         return list(self._tables)

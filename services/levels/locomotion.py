@@ -39,8 +39,8 @@
   and the ideal classifier.
 * ``readapt_on_fault``: when the world's ``faults`` reading changes, restart
   the learner's step-size and exploration schedules
-  (:meth:`services.abm.hybrid.HybridLearner.readapt`), keeping its
-  evaluations.
+  (:meth:`services.abm.hybrid.HybridLearner.readapt`; the paper's fixed-eta
+  ``TDLearner`` restarts its exploration only), keeping its evaluations.
 * ``shaping`` (weight, default 0: off): potential-based shaping of every
   mode's r_g by its net progress toward the next step
   (:mod:`services.levels.shaping`; ``shaping_judge``: the drive's thresholds,
@@ -185,8 +185,6 @@ class LocomotionLevel(LevelPlugin):
         self.mirrors = parse_mirrors(p["symmetry"])
         if self.mirrors and (p["classifier"] != "ideal" or not p["learn_all_commands"]):
             raise ValueError("symmetry needs classifier = 'ideal' and learn_all_commands = true")
-        if p["readapt_on_fault"] and p["learner_kind"] == "td":
-            raise ValueError("readapt_on_fault needs learner_kind 'hybrid' or 'plan'")
         k = p["stall_explore"]
         if isinstance(k, bool) or not isinstance(k, int) or k < 0:
             raise ValueError(f"stall_explore: expected an int >= 0 (ticks; 0 = off), got {k!r}")

@@ -226,3 +226,14 @@ def test_exploration_decays_with_adaptation_count():
     assert L.visits(0, A) == 5001
     assert early == pytest.approx(0.75 / (1 + 1 / 50), abs=0.04)
     assert late < 0.02
+
+
+def test_readapt_restarts_exploration_keeps_evaluations():
+    L = TDLearner(4, seed=0, exploration="epsilon_greedy")
+    for _ in range(5000):
+        L.update(0, A, 3, -1.0, B, True)
+    before = L.evaluations(0, A)
+    L.readapt()
+    assert L.visits(0, A) == 0 and (L.evaluations(0, A) == before).all()
+    again = sum(L.act(0, A) != 3 for _ in range(2000)) / 2000   # eps back at 1/(1 + 0/50)
+    assert again == pytest.approx(0.75, abs=0.04)

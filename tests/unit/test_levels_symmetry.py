@@ -175,7 +175,6 @@ def test_frozen_acts_greedily_and_learns_nothing():
     ({"stall_explore": -1}, "stall_explore: expected an int >= 0"),
     ({"stall_explore": 2.5}, "stall_explore: expected an int >= 0"),
     ({"stall_explore": 5, "learner_kind": "td"}, "stall_explore needs"),
-    ({"readapt_on_fault": True, "learner_kind": "td"}, "readapt_on_fault needs"),
     ({"shaping": 1.0, "learn_all_commands": False}, "shaping needs"),
 ])
 def test_bad_learning_options_are_named(params, match):
