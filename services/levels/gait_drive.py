@@ -47,12 +47,12 @@ DEFAULTS = {
     "turn_dx_tol_m": 0.03,
     # how far (in step minimums) going the wrong way may put a mode in debt; None: no floor.
     # A floor of 2 let swings wider than 3 minimums earn steps with no net progress (measured,
-    # README "Learning"); with no floor, 5 seeds made more net progress in 5 of 8 gait-phases, and
+    # docs/learning.md); with no floor, 5 seeds made more net progress in 5 of 8 gait-phases, and
     # 2-4x more in the crippled turns
     "debt_steps": None,
     # keep the progress beyond the minimum after a step (up to just under one minimum): a step is
     # then a unit of net progress (see judge_transition). Off: over seeds 1-10 it did not make more
-    # gaits converge, and the crippled right turn was slower (README "Learning")
+    # gaits converge, and the crippled right turn was slower (docs/learning.md)
     "carry": False,
 }
 

@@ -59,7 +59,7 @@
 * ``frozen`` (default false): act on the learned evaluations and learn nothing:
   the greedy action (Eq. 3 with zeta = 0, no stall exploration, no readapting),
   no update. With ``dacs run --init DIR`` it replays a learned policy, e.g. to
-  see how a fixed policy's step costs scatter (README "Learning"). A greedy
+  see how a fixed policy's step costs scatter (docs/learning.md, fifth round). A greedy
   policy may loop where the learning run's stall exploration got out (measured:
   8 of 80 gait-phases over ten seeds).
 * Report up: this tick's cost ``a_e r_e + a_s r_s`` (the level above's r_e).
