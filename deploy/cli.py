@@ -233,6 +233,8 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--frozen", action="store_true",
                    help="learn: also replay each phase's learned policy frozen, judged the same way")
     b.add_argument("--first-seed", type=int, default=1, help="learn: seeds first-seed .. first-seed+seeds-1")
+    b.add_argument("--plot", default=None, metavar="FILE.png",
+                   help="learn: draw the seeds' learning curves (median and quartiles per gait) into FILE.png")
     b.add_argument("--timeline", action="store_true",
                    help="overhead: also time the bus run's lockstep events (median / p90 per event)")
     b.set_defaults(fn=cmd_bench)

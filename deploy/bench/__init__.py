@@ -20,7 +20,7 @@ def run_benchmark(name: str, args) -> dict:
         kw = {"path": Path(args.file)} if args.file else {}
         return bench_learn(seeds=args.seeds, ticks=args.ticks, overrides=args.overrides,
                            all_phases=args.all_phases, first_seed=args.first_seed, world=args.world,
-                           frozen=args.frozen, **kw)
+                           frozen=args.frozen, plot=args.plot, **kw)
     if name == "overhead":
         from .overhead import bench_overhead
 

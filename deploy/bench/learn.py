@@ -14,6 +14,11 @@ later than every other (so it is a tick once more than half the seeds converged,
 else None). ``phases`` has the same per phase, with each gait's counts and
 mean final cost.
 
+``--plot FILE`` draws the seeds' learning curves into FILE (PNG): per phase and
+gait, the median over the seeds of the mean cost per performed step in windows of
+``WINDOW`` ticks, with the band between the seeds' quartiles; every run's windows
+are in the JSON (``runs[].phases.<name>.curve``).
+
 ``--frozen`` then replays, per seed and phase, the policy learned by that
 phase's end, frozen (greedy, no exploration, no learning: ``locomotion.frozen``,
 ``--init``), for as many ticks and in the same conditions (that phase's faults),
@@ -23,9 +28,11 @@ physics, so this is how far the criterion can be met at all.
 """
 from __future__ import annotations
 
+import csv
 import statistics
 import sys
 import tempfile
+import warnings
 from concurrent.futures import ProcessPoolExecutor
 from multiprocessing import get_context
 from pathlib import Path
@@ -43,6 +50,64 @@ def median_ticks(ticks: list) -> float | None:
     inf = float("inf")
     m = statistics.median(inf if t is None else t for t in ticks)
     return None if m == inf else m
+
+
+WINDOW = 400  # ticks per point of the learning curves
+
+
+def cost_curve(steps: list[dict], phase: int, start: int, ticks: int, window: int = WINDOW) -> dict:
+    """Per gait, the mean cost of the steps performed in each window of ``window``
+    ticks of the phase (ticks from ``start``; None for a window without a step)."""
+    n = -(-ticks // window)
+    out = {}
+    for g in ("forward", "backward", "left", "right"):
+        sums, counts = [0.0] * n, [0] * n
+        for st in steps:
+            if int(st["phase"]) == phase and st["command"] == g:
+                k = min((int(st["tick"]) - start) // window, n - 1)
+                sums[k] += float(st["cost"])
+                counts[k] += 1
+        out[g] = [round(x / c, 3) if c else None for x, c in zip(sums, counts)]
+    return out
+
+
+def plot_curves(result: dict, path: Path, window: int = WINDOW) -> None:
+    """The seeds' learning curves of a ``bench_learn`` result: one panel per phase,
+    per gait the median over the seeds (line) and their quartiles (band)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from ..report import COLOURS
+
+    names = list(result["phases"])
+    fig, axes = plt.subplots(1, len(names), figsize=(6 * len(names), 4), squeeze=False, sharey=True)
+    for ax, name in zip(axes[0], names):
+        for g, colour in COLOURS.items():
+            rows = [r["phases"][name]["curve"][g] for r in result["runs"]]
+            a = np.array([[np.nan if v is None else v for v in row] for row in rows], dtype=float)
+            if not np.isfinite(a).any():
+                continue
+            x = (np.arange(a.shape[1]) + 0.5) * window
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", RuntimeWarning)  # a window no seed stepped in
+                q1, med, q3 = np.nanpercentile(a, [25, 50, 75], axis=0)
+            ax.plot(x, med, color=colour, label=g, marker=".", ms=3)
+            ax.fill_between(x, q1, q3, color=colour, alpha=0.15)
+        ax.set_yscale("log")
+        ax.set_xlabel(f"tick of the phase (windows of {window})")
+        ax.set_title(f"phase '{name}'")
+        ax.grid(alpha=0.3, which="both")
+    axes[0][0].set_ylabel("cost per performed step")
+    axes[0][0].legend()
+    seeds = result["seeds"]
+    fig.suptitle(f"{len(seeds)} seeds ({seeds[0]}-{seeds[-1]}): median and quartiles"
+                 + (f", {' '.join(result['overrides'])}" if result["overrides"] else ""), fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
 
 
 def _frozen(dep, learned: Path, tmp: Path) -> dict:
@@ -78,7 +143,10 @@ def _one(args) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         run_inproc(dep, Path(tmp) / "learn")
         s = analyse(dep, Path(tmp) / "learn")
+        with open(Path(tmp) / "learn" / "steps.csv", newline="") as f:
+            steps = list(csv.DictReader(f))
         replay = _frozen(dep, Path(tmp) / "learn", Path(tmp)) if frozen else {}
+    starts = [sum(p.ticks for p in dep.phases[:i]) for i in range(len(dep.phases))]
     return {"seed": seed, "phases": {
         name: {"converged_all_at_tick": ph["converged_all_at_tick"],
                "gaits": {g: v["converged_at_tick"] for g, v in ph["gaits"].items()},
@@ -87,13 +155,14 @@ def _one(args) -> dict:
                "late_progress": {g: v.get("late_progress_per_100_ticks") for g, v in ph["gaits"].items()},
                "cycle_settled": {g: v.get("cycle_settled_at_tick") for g, v in ph["gaits"].items()},
                "transitions": ph["transitions"],
+               "curve": cost_curve(steps, i, starts[i], dep.phases[i].ticks),
                **({"frozen": replay[name]} if frozen else {})}
-        for name, ph in s["phases"].items()}}
+        for i, (name, ph) in enumerate(s["phases"].items())}}
 
 
 def bench_learn(seeds: int = 5, ticks: int | None = None, path: Path = PAPER, workers: int = 2,
                 overrides: list[str] = (), all_phases: bool = False, first_seed: int = 1,
-                world: str | None = None, frozen: bool = False) -> dict:
+                world: str | None = None, frozen: bool = False, plot: Path | None = None) -> dict:
     overrides = list(overrides)
     # a bad --set or --world stops here, before any run
     base = load_deployment(path).with_overrides(sets=overrides, world_file=world)
@@ -143,4 +212,7 @@ def bench_learn(seeds: int = 5, ticks: int | None = None, path: Path = PAPER, wo
                 "gaits": {g: [f["gaits"][g] for f in fr] for g in gaits},
                 "mean_late_progress": {g: round(statistics.mean(f["late_progress"][g] or 0.0 for f in fr), 2)
                                        for g in gaits}}
+    if plot is not None:
+        plot_curves(out, Path(plot))
+        out["plot"] = str(plot)
     return out

@@ -60,3 +60,20 @@ def test_bench_learn_frozen_replays_each_phase():
         fr = out["phases"][name]["frozen"]
         assert set(fr["gaits"]) == {"forward", "backward", "left", "right"} and fr["ticks_to_converge"] == [None]
         assert set(out["runs"][0]["phases"][name]["frozen"]["late_progress"]) == set(fr["gaits"])
+
+
+def test_cost_curve_windows_and_plot(tmp_path):
+    from deploy.bench.learn import cost_curve, plot_curves
+
+    steps = [{"tick": t, "phase": ph, "command": g, "cost": c} for t, ph, g, c in
+             [(105, 0, "forward", 9.0), (390, 0, "forward", 3.0), (420, 0, "forward", 5.0),
+              (150, 0, "left", 4.0), (1050, 1, "forward", 7.0), (999, 0, "right", 2.0)]]
+    c = cost_curve(steps, phase=0, start=100, ticks=900, window=300)     # windows 100-399, 400-699, 700-999
+    assert c["forward"] == [6.0, 5.0, None] and c["left"] == [4.0, None, None]
+    assert c["right"] == [None, None, 2.0] and c["backward"] == [None] * 3   # the last tick in the last window
+    assert cost_curve(steps, phase=1, start=1000, ticks=300, window=300)["forward"] == [7.0]
+    runs = [{"phases": {"intact": {"curve": {"forward": [6.0, 5.0], "backward": [None, None],
+                                             "left": [4.0, 3.5], "right": [None, 2.0]}}}}] * 3
+    plot_curves({"phases": {"intact": {}}, "runs": runs, "seeds": [1, 2, 3], "overrides": []},
+                tmp_path / "c.png", window=300)
+    assert (tmp_path / "c.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
