@@ -15,9 +15,11 @@ else None). ``phases`` has the same per phase, with each gait's counts and
 mean final cost.
 
 ``--plot FILE`` draws the seeds' learning curves into FILE (PNG): per phase and
-gait, the median over the seeds of the mean cost per performed step in windows of
-``WINDOW`` ticks, with the band between the seeds' quartiles; every run's windows
-are in the JSON (``runs[].phases.<name>.curve``).
+gait, the median over the seeds of the mean cost per performed step in each round
+of the drive's schedule (``schedule_window``: paper.toml's 4 gaits x 200 ticks, so
+one period of every gait per point), with the band between the seeds' quartiles;
+every run's windows are in the JSON (``runs[].phases.<name>.curve``, and
+``window``).
 
 ``--frozen`` then replays, per seed and phase, the policy learned by that
 phase's end, frozen (greedy, no exploration, no learning: ``locomotion.frozen``,
@@ -52,10 +54,17 @@ def median_ticks(ticks: list) -> float | None:
     return None if m == inf else m
 
 
-WINDOW = 400  # ticks per point of the learning curves
+def schedule_window(dep) -> int:
+    """Ticks of one round of the first robot's gait drive schedule (every gait once):
+    the window of the learning curves, so that each point holds one period of each gait."""
+    from services.levels.gait_drive import DEFAULTS
+
+    drive = next((lv for lv in dep.robots[0].levels if lv.plugin == "gait"), None)
+    p = {**DEFAULTS, **(drive.params if drive else {})}
+    return int(p["period_ticks"]) * len(p["order"])
 
 
-def cost_curve(steps: list[dict], phase: int, start: int, ticks: int, window: int = WINDOW) -> dict:
+def cost_curve(steps: list[dict], phase: int, start: int, ticks: int, window: int) -> dict:
     """Per gait, the mean cost of the steps performed in each window of ``window``
     ticks of the phase (ticks from ``start``; None for a window without a step)."""
     n = -(-ticks // window)
@@ -71,7 +80,7 @@ def cost_curve(steps: list[dict], phase: int, start: int, ticks: int, window: in
     return out
 
 
-def plot_curves(result: dict, path: Path, window: int = WINDOW) -> None:
+def plot_curves(result: dict, path: Path) -> None:
     """The seeds' learning curves of a ``bench_learn`` result: one panel per phase,
     per gait the median over the seeds (line) and their quartiles (band)."""
     import matplotlib
@@ -90,14 +99,14 @@ def plot_curves(result: dict, path: Path, window: int = WINDOW) -> None:
             a = np.array([[np.nan if v is None else v for v in row] for row in rows], dtype=float)
             if not np.isfinite(a).any():
                 continue
-            x = (np.arange(a.shape[1]) + 0.5) * window
+            x = (np.arange(a.shape[1]) + 0.5) * result["window"]
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", RuntimeWarning)  # a window no seed stepped in
                 q1, med, q3 = np.nanpercentile(a, [25, 50, 75], axis=0)
             ax.plot(x, med, color=colour, label=g, marker=".", ms=3)
             ax.fill_between(x, q1, q3, color=colour, alpha=0.15)
         ax.set_yscale("log")
-        ax.set_xlabel(f"tick of the phase (windows of {window})")
+        ax.set_xlabel(f"tick of the phase (windows of {result['window']})")
         ax.set_title(f"phase '{name}'")
         ax.grid(alpha=0.3, which="both")
     axes[0][0].set_ylabel("cost per performed step")
@@ -155,7 +164,7 @@ def _one(args) -> dict:
                "late_progress": {g: v.get("late_progress_per_100_ticks") for g, v in ph["gaits"].items()},
                "cycle_settled": {g: v.get("cycle_settled_at_tick") for g, v in ph["gaits"].items()},
                "transitions": ph["transitions"],
-               "curve": cost_curve(steps, i, starts[i], dep.phases[i].ticks),
+               "curve": cost_curve(steps, i, starts[i], dep.phases[i].ticks, schedule_window(dep)),
                **({"frozen": replay[name]} if frozen else {})}
         for i, (name, ph) in enumerate(s["phases"].items())}}
 
@@ -186,7 +195,8 @@ def bench_learn(seeds: int = 5, ticks: int | None = None, path: Path = PAPER, wo
            "median": median_ticks(per_seed),
            "converged_all": bool(runs) and len(done) == len(per_seed),
            "file": str(path), "world": base.world_file, "overrides": overrides, "seeds": [r["seed"] for r in runs],
-           "ticks_per_run": ticks or sum(p.ticks for p in phases), "phases": {}, "runs": runs}
+           "ticks_per_run": ticks or sum(p.ticks for p in phases), "window": schedule_window(base),
+           "phases": {}, "runs": runs}
     for p in phases:
         t = [r["phases"][p.name]["converged_all_at_tick"] for r in runs]
         done = [x for x in t if x is not None]

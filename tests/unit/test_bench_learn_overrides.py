@@ -74,6 +74,10 @@ def test_cost_curve_windows_and_plot(tmp_path):
     assert cost_curve(steps, phase=1, start=1000, ticks=300, window=300)["forward"] == [7.0]
     runs = [{"phases": {"intact": {"curve": {"forward": [6.0, 5.0], "backward": [None, None],
                                              "left": [4.0, 3.5], "right": [None, 2.0]}}}}] * 3
-    plot_curves({"phases": {"intact": {}}, "runs": runs, "seeds": [1, 2, 3], "overrides": []},
-                tmp_path / "c.png", window=300)
+    plot_curves({"phases": {"intact": {}}, "runs": runs, "seeds": [1, 2, 3], "overrides": [], "window": 300},
+                tmp_path / "c.png")
+    from deploy.bench.learn import schedule_window
+    dep = load_deployment(PAPER)
+    assert schedule_window(dep) == 800
+    assert schedule_window(dep.with_overrides(sets=["gait.period_ticks=50"])) == 200
     assert (tmp_path / "c.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
