@@ -39,7 +39,7 @@ from concurrent.futures import ProcessPoolExecutor
 from multiprocessing import get_context
 from pathlib import Path
 
-from ..deployment import load_deployment
+from ..deployment import DeploymentError, load_deployment
 
 PAPER = Path(__file__).resolve().parents[1] / "paper.toml"
 
@@ -67,9 +67,11 @@ def schedule_window(dep) -> int:
 def cost_curve(steps: list[dict], phase: int, start: int, ticks: int, window: int) -> dict:
     """Per gait, the mean cost of the steps performed in each window of ``window``
     ticks of the phase (ticks from ``start``; None for a window without a step)."""
+    from services.levels.gait_drive import MODES
+
     n = -(-ticks // window)
     out = {}
-    for g in ("forward", "backward", "left", "right"):
+    for g in MODES:
         sums, counts = [0.0] * n, [0] * n
         for st in steps:
             if int(st["phase"]) == phase and st["command"] == g:
@@ -173,7 +175,9 @@ def bench_learn(seeds: int = 5, ticks: int | None = None, path: Path = PAPER, wo
                 overrides: list[str] = (), all_phases: bool = False, first_seed: int = 1,
                 world: str | None = None, frozen: bool = False, plot: Path | None = None) -> dict:
     overrides = list(overrides)
-    # a bad --set or --world stops here, before any run
+    if plot is not None and not Path(plot).resolve().parent.is_dir():
+        raise DeploymentError(f"--plot {plot}: expected a file in an existing folder")
+    # a bad --set, --world or --plot stops here, before any run
     base = load_deployment(path).with_overrides(sets=overrides, world_file=world)
     phases = base.phases if all_phases else base.phases[:1]
     jobs = [(str(path), s, ticks, overrides, all_phases, world, frozen)

@@ -81,3 +81,6 @@ def test_cost_curve_windows_and_plot(tmp_path):
     assert schedule_window(dep) == 800
     assert schedule_window(dep.with_overrides(sets=["gait.period_ticks=50"])) == 200
     assert (tmp_path / "c.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    from deploy.bench.learn import bench_learn
+    with pytest.raises(DeploymentError, match="--plot .*existing folder"):
+        bench_learn(seeds=1, plot=tmp_path / "no" / "c.png")   # before any run
