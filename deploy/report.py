@@ -249,6 +249,8 @@ def build_report(dep: Deployment, out: Path, wall_s: float | None = None) -> dic
     that sets them side by side."""
     out = Path(out)
     robots = [r for r in dep.robots if r.levels]
+    if not robots:
+        raise ValueError(f"report {dep.report.get('kind')!r}: no robot with levels of its own to report on")
     traces = {r.name: read_trace(out / "trace" / f"{r.name}.{r.levels[0].name}.csv") for r in robots}
     wanted = [(i, MODES.index(m)) for i in range(len(dep.phases)) for m in ("forward", "right")]
     try:
@@ -258,12 +260,12 @@ def build_report(dep: Deployment, out: Path, wall_s: float | None = None) -> dic
         replayed, why = {}, f"the trace cannot be replayed: {e}"
     if len(dep.robots) == 1:
         r = robots[0]
-        return _robot_report(dep, out, r, traces[r.name], replayed.get(r.name, {}), why, wall_s, out)
+        return _robot_report(dep, out, r, traces[r.name], wanted, replayed.get(r.name, {}), why, wall_s, out)
     summaries = {}
     for r in robots:
         (out / r.name).mkdir(exist_ok=True)
-        summaries[r.name] = _robot_report(dep, out, r, traces[r.name], replayed.get(r.name, {}), why, wall_s,
-                                          out / r.name)
+        summaries[r.name] = _robot_report(dep, out, r, traces[r.name], wanted, replayed.get(r.name, {}), why,
+                                          wall_s, out / r.name)
     first = next(iter(summaries.values()), {})
     summary = {k: first.get(k) for k in ("deployment", "seed", "ticks", "wall_s", "ticks_per_s")}
     summary["robots"] = summaries
@@ -272,9 +274,10 @@ def build_report(dep: Deployment, out: Path, wall_s: float | None = None) -> dic
     return summary
 
 
-def _robot_report(dep: Deployment, out: Path, robot, rows: list[dict], replayed: dict, why: str,
-                  wall_s: float | None, dest: Path) -> dict:
-    """One robot's steps, summary, figures and report.md into ``dest``."""
+def _robot_report(dep: Deployment, out: Path, robot, rows: list[dict], wanted: list[tuple[int, int]],
+                  replayed: dict, why: str, wall_s: float | None, dest: Path) -> dict:
+    """One robot's steps, summary, figures and report.md into ``dest``; ``wanted``: the
+    (phase, command) pairs to show as gait strips, ``replayed``: those the trace replay drew."""
     name, bottom = robot.name, robot.levels[0]
     many = len(dep.robots) > 1
     summary = analyse(dep, out, wall_s, robot=name, level=bottom.name, rows=rows, dest=dest)
@@ -282,7 +285,6 @@ def _robot_report(dep: Deployment, out: Path, robot, rows: list[dict], replayed:
     figures = plot_learning(steps, dep, summary, dest, robot=name if many else None)
     per_period = {(i, m): period_cycles(rows, steps, i, MODES.index(m)) for i in range(len(dep.phases)) for m in MODES}
     sections = []
-    wanted = [(i, MODES.index(m)) for i in range(len(dep.phases)) for m in ("forward", "right")]
     cycles = {k: (p, f, "trace") for k, (p, f) in replayed.items()}
     learned = load_plugin_class(bottom.plugin).adaptive  # else a fixed (scripted) level
     mine = [[f for f in ph.faults if f["robot"] == name] for ph in dep.phases]
