@@ -57,10 +57,10 @@ def median_ticks(ticks: list) -> float | None:
 def schedule_window(dep) -> int:
     """Ticks of one round of the first robot's gait drive schedule (every gait once):
     the window of the learning curves, so that each point holds one period of each gait."""
-    from services.levels.gait_drive import DEFAULTS
+    from services.levels.gait_drive import GaitDriveLevel
 
     drive = next((lv for lv in dep.robots[0].levels if lv.plugin == "gait"), None)
-    p = {**DEFAULTS, **(drive.params if drive else {})}
+    p = GaitDriveLevel(drive.params if drive else {}, 0).p   # the drive's own merge of its defaults
     return int(p["period_ticks"]) * len(p["order"])
 
 
