@@ -204,7 +204,7 @@ def replay_cycle(dep: Deployment, ckpt: Path, command: int, faults: list[dict], 
             legs = list(decode_action(u))
             nxt = sim.step({robot.name: legs})[robot.name]
             r_e, r_s = level.reinforcement(nxt)
-            ok = drive.judge_transition(nxt["motion"], bool(nxt["belly_contact"]))[command]
+            ok = drive.judge_transition(nxt["motion"], bool(nxt["belly_contact"]), bool(nxt.get("faults")))[command]
             history.append({"tick": t, "state": s, "action": legs, "r_e": r_e, "dx": nxt["motion"][0], "dyaw": nxt["motion"][2], "r_g": 0.0 if ok else -drive.p["R_g"],
                             "r_s": r_s, "performed": ok, "pre_image": sim.render(robot.name) if render else None})
             sense = nxt

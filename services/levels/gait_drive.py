@@ -54,7 +54,11 @@ DEFAULTS = {
     # then a unit of net progress (see judge_transition). Off: over seeds 1-10 it did not make more
     # gaits converge, and the crippled right turn was slower (docs/learning.md)
     "carry": False,
+    # thresholds that replace the ones above while the world's ``faults`` reading names a failed
+    # actuator (the drive expects less of a lame body), e.g. {yaw_tol_rad = 0.2}; empty: the same
+    "faulty": {},
 }
+THRESHOLDS = ("forward_min_m", "yaw_tol_rad", "yaw_min_rad", "turn_dx_tol_m")
 
 
 class GaitDriveLevel(LevelPlugin):
@@ -75,7 +79,14 @@ class GaitDriveLevel(LevelPlugin):
             raise ValueError(f"order: expected a non-empty list of {MODES}, got {p['order']!r}")
         if not isinstance(p["period_ticks"], int) or p["period_ticks"] < 1:
             raise ValueError(f"period_ticks: expected an int >= 1, got {p['period_ticks']!r}")
+        f = p["faulty"]
+        if not isinstance(f, dict) or set(f) - set(THRESHOLDS):
+            raise ValueError(f"faulty: expected a table of some of {list(THRESHOLDS)}, got {f!r}")
+        for k, v in f.items():
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or v < 0:
+                raise ValueError(f"faulty.{k}: expected a number >= 0, got {v!r}")
         self.p = p
+        self.p_faulty = {**p, **f}
         self.order = [MODES.index(m) for m in p["order"]]
         self.last: tuple[int, int] | None = None  # (tick, command) of the last command given
         self.acc = [[0.0, 0.0] for _ in MODES]  # per mode: (sum dx, sum dyaw) since its last step
@@ -83,11 +94,16 @@ class GaitDriveLevel(LevelPlugin):
     def reset_progress(self) -> None:
         self.acc = [[0.0, 0.0] for _ in MODES]
 
-    def step_minimum(self, mode: int) -> float:
-        """The net progress along that makes a step of ``mode`` (m or rad)."""
-        return self.p["forward_min_m"] if MODES[mode] in ("forward", "backward") else self.p["yaw_min_rad"]
+    def thresholds(self, faulty: bool = False) -> dict:
+        """The step thresholds in force: ``faulty``'s while an actuator has failed."""
+        return self.p_faulty if faulty else self.p
 
-    def judge_transition(self, motion, belly: bool) -> tuple[bool, ...]:
+    def step_minimum(self, mode: int, faulty: bool = False) -> float:
+        """The net progress along that makes a step of ``mode`` (m or rad)."""
+        t = self.thresholds(faulty)
+        return t["forward_min_m"] if MODES[mode] in ("forward", "backward") else t["yaw_min_rad"]
+
+    def judge_transition(self, motion, belly: bool, faulty: bool = False) -> tuple[bool, ...]:
         """Add one transition's motion to every mode's progress; the verdict per mode.
 
         A mode's progress is (along, across): forward/backward count ``dx``
@@ -104,16 +120,17 @@ class GaitDriveLevel(LevelPlugin):
         lost, and steps fall where the sum happens to cross the minimum: a
         6-tick trot netting about 1.0 minimum per half cycle, repeated exactly,
         made steps costing 5 and 11 in an irregular mix (measured, seed 1).
+        ``faulty``: judge with the ``faulty`` thresholds.
         """
         dx, dyaw = float(motion[0]), float(motion[2])
-        p = self.p
+        p, th = self.p, self.thresholds(faulty)
         verdicts = []
         for m, a in enumerate(self.acc):
             sign = -1.0 if MODES[m] in ("backward", "right") else 1.0
             straight = MODES[m] in ("forward", "backward")
             along, across = (dx, dyaw) if straight else (dyaw, dx)
-            minimum = self.step_minimum(m)
-            tol = p["yaw_tol_rad"] if straight else p["turn_dx_tol_m"]
+            minimum = self.step_minimum(m, faulty)
+            tol = th["yaw_tol_rad"] if straight else th["turn_dx_tol_m"]
             a[0] += sign * along
             if p["debt_steps"] is not None:
                 a[0] = max(a[0], -p["debt_steps"] * minimum)
@@ -135,7 +152,7 @@ class GaitDriveLevel(LevelPlugin):
         performed, r_g = False, 0.0
         verdicts: tuple = ()
         if self.last is not None and self.last[0] == inputs.tick - 1 and not inputs.sense.get("reset", False):
-            verdicts = self.judge_transition(motion, belly)
+            verdicts = self.judge_transition(motion, belly, faulty=bool(inputs.sense.get("faults")))
             judged = self.last[1]
             performed = verdicts[judged]
             r_g = 0.0 if performed else -float(self.p["R_g"])  # Eq. 15

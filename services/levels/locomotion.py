@@ -285,7 +285,7 @@ class LocomotionLevel(LevelPlugin):
         elif self.p["learn_all_commands"] and len(verdicts) == len(MODES):
             shaped = None
             if self.shaping is not None:
-                shaped = self.shaping.transition(motion, belly, verdicts, switched=switched)
+                shaped = self.shaping.transition(motion, belly, verdicts, switched=switched, faulty=bool(self.faults))
             self._learn_shared(s, u, w, c, r_e, r_s, verdicts, shaped)
         else:
             self.learner.update_parts(c, s, u, w, r_e, r_s, r_g, performed)

@@ -32,19 +32,21 @@ class ProgressShaping:
         self.weight, self.gamma = float(weight), float(gamma)
         self.judge = GaitDriveLevel(dict(judge or {}), seed=0)
 
-    def potentials(self) -> list[float]:
-        return [min(max(along / self.judge.step_minimum(m), -2.0), 1.0)
+    def potentials(self, faulty: bool = False) -> list[float]:
+        return [min(max(along / self.judge.step_minimum(m, faulty), -2.0), 1.0)
                 for m, (along, _) in enumerate(self.judge.acc)]
 
-    def transition(self, motion, belly: bool, verdicts: tuple, switched: bool) -> tuple[float, ...]:
+    def transition(self, motion, belly: bool, verdicts: tuple, switched: bool,
+                   faulty: bool = False) -> tuple[float, ...]:
         """The shaping term per mode for one transition judged ``verdicts`` by the
-        drive; ``switched``: the drive switched gait after it (progress restarts)."""
-        before = self.potentials()
-        mine = self.judge.judge_transition(motion, belly)
+        drive; ``switched``: the drive switched gait after it (progress restarts);
+        ``faulty``: an actuator has failed (the drive's ``faulty`` thresholds)."""
+        before = self.potentials(faulty)
+        mine = self.judge.judge_transition(motion, belly, faulty)
         for m, v in enumerate(verdicts):
             if v and not mine[m]:  # out of step with the drive (e.g. after a restart): resynchronise
                 self.judge.acc[m] = [0.0, 0.0]
-        after = [0.0 if v else phi for v, phi in zip(verdicts, self.potentials())]
+        after = [0.0 if v else phi for v, phi in zip(verdicts, self.potentials(faulty))]
         if switched:
             self.judge.reset_progress()
         return tuple(self.weight * (self.gamma * a - b) for a, b in zip(after, before))

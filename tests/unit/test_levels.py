@@ -48,6 +48,19 @@ def test_drive_debt_floor_lets_wide_swings_earn_steps():
         GaitDriveLevel({"debt_steps": -1}, 0)
 
 
+def test_drive_faulty_thresholds_apply_while_the_world_reports_a_failed_actuator():
+    # forward 2.5 cm with 0.15 rad of yaw: off course for the intact body, a step for a lame one
+    d = GaitDriveLevel({"period_ticks": 10000, "faulty": {"yaw_tol_rad": 0.2}}, 0)
+    drive_step(d, 0)
+    assert not drive_step(d, 1, dx=0.025, dyaw=0.15).performed_below
+    d.step(LevelInputs(tick=2, phase=1, sense=dict(sense(dx=0.0), faults=[[0, "h"]])))
+    out = d.step(LevelInputs(tick=3, phase=1, sense=dict(sense(dx=0.025, dyaw=0.15), faults=[[0, "h"]])))
+    assert out.performed_below and d.thresholds(True)["yaw_tol_rad"] == 0.2 and d.thresholds()["yaw_tol_rad"] == 0.1
+    for bad, match in (({"speed": 1}, "faulty"), ({"yaw_tol_rad": -1}, "faulty.yaw_tol_rad"), (3, "faulty")):
+        with pytest.raises(ValueError, match=match):
+            GaitDriveLevel({"faulty": bad}, 0)
+
+
 def test_drive_carry_counts_one_step_per_minimum_of_net_progress():
     # a trot's half cycle: one push of 3.5 cm, then two ticks back 0.8 cm each: 1.9 cm net
     half = [0.035, -0.008, -0.008]

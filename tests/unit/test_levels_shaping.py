@@ -4,6 +4,8 @@ import pytest
 from services.levels.gait_drive import GaitDriveLevel
 from services.levels.shaping import ProgressShaping
 
+LEFT = 2
+
 NONE = (False, False, False, False)
 
 
@@ -34,6 +36,15 @@ def test_shaping_follows_the_drive_and_its_switches():
     # the drive performed a mode the replay did not (other thresholds): it restarts here too
     sh.transition((0.0, 0.0, 0.0), False, (False, False, True, False), switched=False)
     assert sh.judge.acc[2] == [0.0, 0.0]
+
+
+def test_shaping_replays_the_drives_faulty_thresholds():
+    th = {"faulty": {"yaw_min_rad": 0.1}}
+    drive, sh = GaitDriveLevel(th, seed=0), ProgressShaping(1.0, 0.9, th)
+    m = (0.0, 0.0, 0.06)  # 0.06 rad left: a step for the intact body, 60% of one for a lame one
+    v = drive.judge_transition(m, False, faulty=True)
+    f = sh.transition(m, False, v, switched=False, faulty=True)
+    assert not v[LEFT] and f[LEFT] == pytest.approx(0.9 * 0.6) and sh.judge.acc == drive.acc
 
 
 def test_shaping_rejects_negative_weight():
