@@ -14,7 +14,9 @@ for debts and drift), and the transition performs a step of
 * left:     when ``sum dyaw >= yaw_min_rad`` (counter-clockwise) and ``|sum dx| <= turn_dx_tol_m``
 * right:    when ``sum dyaw <= -yaw_min_rad`` and ``|sum dx| <= turn_dx_tol_m``
 
-then that mode's sums restart. A transition with the belly on the ground
+then that mode's sums restart. While the world's ``faults`` reading names a
+failed actuator, the ``faulty`` table's thresholds replace these (a lame body
+may veer more: ``deploy/paper.toml``). A transition with the belly on the ground
 never counts. Judging single transitions instead is easy to fool: a
 learner found that pushing all four legs back and then forward again, feet
 on the ground, rocks the body 4 cm forward and back, a "step" every other
