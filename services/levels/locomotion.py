@@ -1,150 +1,95 @@
-"""The locomotion ABM of the quadruped (paper Sec. III, Eqs. 10-18).
+"""The locomotion ABM of the quadruped (paper Sec. III, Eqs. 10-18), on :class:`AdaptiveLevel`.
 
-* Commands (Eq. 10): the modes of body motion the gait drive can sense:
+* Commands (Eq. 10): the modes of body motion its judge can sense:
   0 forward, 1 backward, 2 left turn, 3 right turn.
 * Actions (Eqs. 11-12): one of hold, v_ex, v_rt, h_ex, h_rt per leg;
   ``u = sum_i a_i * 5**i`` (leg0 least significant), 625 in all.
-* State (Eq. 18): per leg and direction the quantized foot force (Eq. 13)
-  and position (Eq. 14): the 16-vector is the class (idealized
-  classification), or an ART2-A category of the raw readings.
-  ``state_features = "contact"`` drops the horizontal foot force (12-vector).
+* State (Eq. 18): per leg the quantized foot force (Eq. 13) and actuator
+  position (Eq. 14), ``state_features``: ``"paper"`` (force_v, force_h,
+  pos_v, pos_h), ``"contact"`` (without force_h, whose sign flickers with the
+  dynamics and multiplies the states visited ~8x), ``"posture"`` (pos_v,
+  pos_h: at most 256 states); or an ART2-A category of the raw readings.
+* Reinforcement (Eq. 1): r_g from the judge above (Eq. 15); r_e = -R_low for
+  easy operation and -R_high for difficult (Eq. 16: difficult when the tick's
+  actuator work exceeds ``difficult_work_j``); r_s = -R_s when the belly
+  touches (Eq. 17). Paper values R_g = 1, R_low = 1, R_high = 2, R_s = 4.
+* Its own transitions last one tick (``max_ticks = 1``): the paper's rule.
 * ``prune_equivalent``: evaluate only actions with no redundant leg command
-  (81 of 625; see :func:`effective_actions`). With ``prune_faulty`` too, a
-  command to an actuator that the world's ``faults`` reading names as failed
-  is redundant as well (it does what ``hold`` does): 54 actions with one
-  failed actuator.
-* Reinforcement (Eq. 1): ``r_t = a_e r_e + a_g r_g + a_s r_s`` with
-  r_g from the gait drive (Eq. 15: 0 performed, -R_g not), r_e = -R_low
-  for easy operation and -R_high for difficult (Eq. 16: difficult when the
-  tick's actuator work exceeds ``difficult_work_j``), r_s = -R_s when the
-  belly touches (Eq. 17). Paper values R_g = 1, R_low = 1, R_high = 2, R_s = 4.
-* Learning: TD (Eqs. 3-8) on the transition into this tick. With
-  ``learn_all_commands`` (default) the drive's verdicts for every mode
-  update every command's evaluations from each transition (off-policy, the
-  same Eq. 4-8 rule; each command still has its own Q^c); off, only the
-  commanded one learns, the paper's plain scheme.
-* ``learner_kind``: ``"td"`` the paper's tabular TD (:class:`TDLearner`,
-  Eqs. 3-8), ``"hybrid"`` (default) the joint table of Eqs. 3-8 with a
-  learned per-leg factored prior for untried actions and a per-pair decaying
-  step size (:class:`services.abm.hybrid.HybridLearner`); ``learner`` params
-  go to the chosen class.
-* ``state_features = "posture"``: only (pos_v, pos_h) per leg (<= 256 states;
-  what ``deploy/paper.toml`` uses: with symmetry it learned best, README
-  "Learning"); needed by ``learner_kind = "plan"`` (:class:`services.abm.planner.PlanningLearner`,
-  a per-leg posture model + planning sweeps).
-* ``symmetry`` (``"none"`` default, ``"all"``, or some of ``"lr"``, ``"fb"``,
-  ``"rot"``): also learn from the mirror images of each transition
-  (:mod:`services.levels.symmetry`) while the world reports no failed
-  actuator (a crippled body is not symmetric); needs ``learn_all_commands``
-  and the ideal classifier.
-* ``readapt_on_fault``: when the world's ``faults`` reading changes, restart
-  the learner's step-size and exploration schedules
-  (:meth:`services.abm.hybrid.HybridLearner.readapt`; the paper's fixed-eta
-  ``TDLearner`` restarts its exploration only), keeping its evaluations.
-* ``shaping`` (weight, default 0: off): potential-based shaping of every
-  mode's r_g by its net progress toward the next step
-  (:mod:`services.levels.shaping`; ``shaping_judge``: the drive's thresholds,
-  default the drive's defaults). Only the learner sees it: the trace's r_t and
-  the step costs stay the paper's.
-* ``stall_explore`` (ticks, default 0: off): once the commanded mode has gone
-  that many ticks without a performed step (a stall, typically a loop that
-  aliased posture states hide), choose the action exploring as in an unvisited
-  state (Eq. 3's zeta at n = 0) until the next step. (The judgement of the
-  transition into tick t comes after the action of t is out, so the count is
-  the one up to t-1.)
-* ``mask_faulty`` (default false; posture state only): the position of an actuator
-  the world reports failed reads +1 in the state, whatever it is. A free actuator's
-  carriage ends each cycle wherever the ground left it (measured, leg0 h free: -3.2
-  to +2.1 cm in a scripted trot), so its sign only splits states at random.
-* ``frozen`` (default false): act on the learned evaluations and learn nothing:
-  the greedy action (Eq. 3 with zeta = 0, no stall exploration, no readapting),
-  no update. With ``dacs run --init DIR`` it replays a learned policy, e.g. to
-  see how a fixed policy's step costs scatter (docs/learning.md, fifth round). A greedy
-  policy may loop where the learning run's stall exploration got out (measured:
-  8 of 80 gait-phases over ten seeds).
-* Report up: this tick's cost ``a_e r_e + a_s r_s`` (the level above's r_e).
+  (81 of 625, :func:`effective_actions`); with ``prune_faulty`` a command to an
+  actuator the ``faults`` reading names as failed is redundant too (54 with one).
+* ``mask_faulty`` (posture state): a failed actuator's position reads +1
+  whatever it is: a free carriage ends each cycle wherever the ground left it
+  (measured, leg0 h free: -3.2 to +2.1 cm in a scripted trot), so its sign only
+  splits states at random.
+* ``symmetry`` (``"none"``, ``"all"``, or some of ``"lr"``, ``"fb"``, ``"rot"``):
+  also learn from the mirror images of each transition
+  (:mod:`services.levels.symmetry`) while the body is intact.
+* Report up: this tick's ``a_e r_e + a_s r_s`` (the level above's r_e).
 """
 from __future__ import annotations
 
 import itertools
+from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 
-from dacs_bus.plugin import Judgement, LevelInputs, LevelOutputs, LevelPlugin
+from dacs_bus.params import param
 
+from ..abm.abm import ABMParams
 from ..abm.actions import decode_action, encode_action
-from ..abm.classifier import make_classifier
-from ..abm.hybrid import HybridLearner
-from ..abm.learner import TDLearner
-from ..abm.planner import PlanningLearner
-from ..abm.reinforcement import goal_reinforcement
-from .costs import RecentCosts, StepCounter
-from .gait_drive import MODES
-from .params import merged_params
-from .shaping import ProgressShaping
-from .symmetry import mirror_action, mirror_mode, mirror_state, mirror_values, mirror_verdicts, parse_mirrors
+from ..abm.level import AdaptiveLevel
+from ..abm.protocol import Outcome
+from .progress import MODES
+from .symmetry import mirror_action, mirror_mode, mirror_state, mirror_values, parse_mirrors
 
-DEFAULTS = {
-    "R_low": 1.0,
-    "R_high": 2.0,
-    "R_s": 4.0,
-    "difficult_work_j": 0.5,
-    "learn_all_commands": True,
-    "classifier": "ideal",
-    "state_features": "paper",
-    "prune_equivalent": False,
-    "prune_faulty": False,
-    "classifier_params": {},
-    "learner": {},
-    "learner_kind": "hybrid",
-    "symmetry": "none",
-    "readapt_on_fault": False,
-    "shaping": 0.0,
-    "shaping_judge": {},
-    "stall_explore": 0,
-    "frozen": False,
-    "mask_faulty": False,
-}
-LEARNERS = {"td": TDLearner, "hybrid": HybridLearner, "plan": PlanningLearner}
-SHORT = ("fwd", "back", "left", "right")  # MODES on the progress line
+
+@dataclass(frozen=True)
+class LocomotionParams(ABMParams):
+    learner_kind: Literal["hybrid", "td"] = param("hybrid", "'hybrid': the joint table with a learned per-leg "
+                                                            "prior for untried actions; 'td': the paper's rule")
+    R_low: float = param(1.0, "Eq. 16: -r_e of an easy tick", ge=0)
+    R_high: float = param(2.0, "Eq. 16: -r_e of a difficult tick", ge=0)
+    R_s: float = param(4.0, "Eq. 17: -r_s while the belly touches", ge=0)
+    difficult_work_j: float = param(0.5, "Eq. 16: a tick is difficult above this actuator work, J", ge=0)
+    state_features: Literal["paper", "contact", "posture"] = param("paper", "the per-leg readings in the state")
+    prune_equivalent: bool = param(False, "evaluate only actions without redundant leg commands")
+    prune_faulty: bool = param(False, "a command to a failed actuator counts as redundant")
+    mask_faulty: bool = param(False, "a failed actuator's position is not part of the state")
+    symmetry: str | tuple[str, ...] = param("none", "learn from mirror images while intact: none, all, "
+                                                    "or a list of lr, fb, rot")
+
+    def __post_init__(self) -> None:
+        parse_mirrors(self.symmetry)  # raises on a bad name
+        ideal = self.classifier == "ideal"
+        if self.prune_equivalent and not ideal:
+            raise ValueError("prune_equivalent: needs classifier = 'ideal' (it reads positions from the state)")
+        if self.prune_faulty and not self.prune_equivalent:
+            raise ValueError("prune_faulty: needs prune_equivalent = true")
+        if parse_mirrors(self.symmetry) and (not ideal or not self.learn_all_commands):
+            raise ValueError("symmetry: needs classifier = 'ideal' and learn_all_commands = true")
+        if self.mask_faulty and self.state_features != "posture":
+            raise ValueError("mask_faulty: needs state_features = 'posture'")
 
 
 STATE_FEATURES = {
-    # Eq. 18: per leg (force_v, force_h, pos_v, pos_h)
     "paper": lambda fq, pq, leg: (int(fq[leg][0]), int(fq[leg][1]), int(pq[leg][0]), int(pq[leg][1])),
-    # the same without the horizontal foot force, whose sign flickers with the
-    # dynamics and multiplies the states visited ~8x (measured: ~2,800 vs ~370)
     "contact": lambda fq, pq, leg: (int(fq[leg][0]), int(pq[leg][0]), int(pq[leg][1])),
-    # posture only (pos_v, pos_h per leg): at most 2^8 = 256 states
     "posture": lambda fq, pq, leg: (int(pq[leg][0]), int(pq[leg][1])),
 }
 
 
-def sensor_reinforcement(sense: dict, p: dict) -> tuple[float, float]:
-    """(r_e, r_s) of the transition into this tick from its readings (Eqs. 16, 17):
-    r_e = -R_high when the actuators' work exceeded ``difficult_work_j``, else -R_low;
-    r_s = -R_s when the belly touches."""
-    r_e = -p["R_high"] if float(sense["work"]) > p["difficult_work_j"] else -p["R_low"]
-    r_s = -p["R_s"] if sense["belly_contact"] else 0.0
-    return r_e, r_s
-
-
-def quantized_state(sense: dict, features: str = "paper") -> tuple[int, ...]:
-    """The quantized sensor vector (Eqs. 13-14, 18); each leg's block ends with
-    (pos_v, pos_h)."""
-    fq, pq = sense["force_q"], sense["pos_q"]
-    if len(fq) != 4 or len(pq) != 4:
-        raise ValueError("force_q / pos_q: expected 4 legs")
+def quantized_state(sense, features: str = "paper") -> tuple[int, ...]:
+    """The quantized sensor vector (Eqs. 13-14, 18); each leg's block ends with (pos_v, pos_h)."""
     f = STATE_FEATURES[features]
-    return tuple(x for leg in range(4) for x in f(fq, pq, leg))
+    return tuple(x for leg in range(4) for x in f(sense.force_q, sense.pos_q, leg))
 
 
 def effective_actions(state: tuple[int, ...], failed: frozenset = frozenset()) -> np.ndarray:
     """Actions with no redundant leg command: a command that drives an actuator
-    to the end it already sits at does what ``hold`` does (an actuator driven
-    to an end stays there), so per leg only hold, the vertical move away from
-    its end and the horizontal move away from its end remain: 3^4 = 81 of 625.
-    ``failed``: (leg, "v" | "h") actuators that do nothing, whose moves go too."""
+    to the end it already sits at does what ``hold`` does, so per leg only hold,
+    the vertical move away from its end and the horizontal move away from its end
+    remain: 3^4 = 81 of 625. ``failed``: (leg, "v" | "h") actuators that do nothing."""
     block = len(state) // 4
     per_leg = []
     for leg in range(4):
@@ -158,201 +103,64 @@ def effective_actions(state: tuple[int, ...], failed: frozenset = frozenset()) -
     return np.array(sorted(encode_action(c) for c in itertools.product(*per_leg)))
 
 
-def raw_features(sense: dict) -> list[float]:
-    """Raw sensor vector for ART2-A: forces (N) and positions (scaled to cm)."""
+def raw_features(sense) -> list[float]:
+    """Raw sensor vector for ART2-A: forces (N) and positions (cm)."""
     v = []
     for leg in range(4):
-        v += [float(sense["force"][leg][0]), float(sense["force"][leg][1]),
-              100.0 * float(sense["pos"][leg][0]), 100.0 * float(sense["pos"][leg][1])]
+        v += [float(sense.force[leg][0]), float(sense.force[leg][1]),
+              100.0 * float(sense.pos[leg][0]), 100.0 * float(sense.pos[leg][1])]
     return v
 
 
-class LocomotionLevel(LevelPlugin):
+class LocomotionLevel(AdaptiveLevel):
     commands = MODES
-    adaptive = True
     bottom = True
-    trace_fields = ("command", "state", "action", "judged", "r_e", "r_g", "r_s", "r_t", "performed", "work")
+    Params = LocomotionParams
+    extra_fields = ("work",)
 
     def __init__(self, params: dict, seed: int) -> None:
         super().__init__(params, seed)
-        p = merged_params("locomotion", params, DEFAULTS, ("R_low", "R_high", "R_s", "difficult_work_j"))
-        if p["state_features"] not in STATE_FEATURES:
-            raise ValueError(f"state_features: expected one of {sorted(STATE_FEATURES)}, got {p['state_features']!r}")
-        if p["prune_equivalent"] and p["classifier"] != "ideal":
-            raise ValueError("prune_equivalent needs classifier = 'ideal' (it reads positions from the state)")
-        if p["prune_faulty"] and not p["prune_equivalent"]:
-            raise ValueError("prune_faulty needs prune_equivalent = true")
-        self.mirrors = parse_mirrors(p["symmetry"])
-        if self.mirrors and (p["classifier"] != "ideal" or not p["learn_all_commands"]):
-            raise ValueError("symmetry needs classifier = 'ideal' and learn_all_commands = true")
-        k = p["stall_explore"]
-        if isinstance(k, bool) or not isinstance(k, int) or k < 0:
-            raise ValueError(f"stall_explore: expected an int >= 0 (ticks; 0 = off), got {k!r}")
-        if k and p["learner_kind"] == "td":
-            raise ValueError("stall_explore needs learner_kind 'hybrid' or 'plan'")
-        if p["mask_faulty"] and p["state_features"] != "posture":
-            raise ValueError("mask_faulty needs state_features = 'posture'")
-        if not isinstance(p["frozen"], bool):
-            raise ValueError(f"frozen: expected true or false, got {p['frozen']!r}")
-        self.p = p
-        self.faults: list = []  # the last faults reading (readapt_on_fault)
-        lp = dict(p["learner"])
-        lp.setdefault("seed", seed)
-        allowed = self._allowed_actions if p["prune_equivalent"] else None
-        if p["learner_kind"] not in LEARNERS:
-            raise ValueError(f"learner_kind: expected one of {sorted(LEARNERS)}, got {p['learner_kind']!r}")
-        self.learner = LEARNERS[p["learner_kind"]](n_actions=5 ** 4, allowed_fn=allowed, **lp)
-        self.shaping = None
-        if p["shaping"]:
-            if not p["learn_all_commands"]:
-                raise ValueError("shaping needs learn_all_commands = true")
-            self.shaping = ProgressShaping(p["shaping"], self.learner.gamma, p["shaping_judge"])
-        self.classifier = make_classifier(p["classifier"], **p["classifier_params"])
-        self.prev: tuple | None = None  # (tick, state, action, command)
-        self._pending: tuple | None = None  # the transition learn() will learn from
-        self.steps = StepCounter()
-        self.recent = RecentCosts(SHORT)
+        self.mirror_names = parse_mirrors(self.cfg.symmetry)
 
-    def _allowed_actions(self, state: tuple[int, ...]) -> np.ndarray:
-        failed = frozenset((int(leg), str(d)) for leg, d in self.faults) if self.p["prune_faulty"] else frozenset()
+    def n_actions(self) -> int:
+        return 5 ** 4
+
+    def observe(self, sense) -> tuple:
+        if self.cfg.classifier != "ideal":
+            return tuple(raw_features(sense))
+        q = quantized_state(sense, self.cfg.state_features)
+        if self.cfg.mask_faulty and sense.faults:
+            q = list(q)
+            for leg, d in sense.faults:
+                q[2 * int(leg) + (0 if d == "v" else 1)] = 1
+            q = tuple(q)
+        return q
+
+    def effort(self, sense) -> float:
+        return -self.cfg.R_high if float(sense.work) > self.cfg.difficult_work_j else -self.cfg.R_low
+
+    def pain(self, sense) -> float:
+        return -self.cfg.R_s if sense.belly_contact else 0.0
+
+    def allowed(self, state):
+        if not self.cfg.prune_equivalent:
+            return None
+        failed = frozenset((int(leg), str(d)) for leg, d in self.abm.faults) if self.cfg.prune_faulty else frozenset()
         return effective_actions(state, failed)
 
-    def classify(self, sense: dict):
-        if self.p["classifier"] == "ideal":
-            q = quantized_state(sense, self.p["state_features"])
-            if self.p["mask_faulty"] and sense.get("faults"):
-                # a free actuator's position is wherever the ground left it: not a state
-                q = list(q)
-                for leg, d in sense["faults"]:
-                    q[2 * int(leg) + (0 if d == "v" else 1)] = 1
-                q = tuple(q)
-            return self.classifier(q)
-        return self.classifier(raw_features(sense))
+    def mirrors(self, s, u, w, outcomes, commanded):
+        if self.abm.faults:  # a crippled body is not symmetric
+            return
+        f = self.cfg.state_features
+        r_t = tuple(o.r_t for o in outcomes)
+        done = tuple(o.performed for o in outcomes)
+        for m in self.mirror_names:
+            rm, dm = mirror_values(r_t, m), mirror_values(done, m)
+            yield (mirror_state(s, m, f), mirror_action(u, m), mirror_state(w, m, f),
+                   tuple(Outcome(c, rm[c], bool(dm[c])) for c in range(len(MODES))), mirror_mode(commanded, m))
 
-    def reinforcement(self, sense: dict) -> tuple[float, float]:
-        """(r_e, r_s) of the transition into this tick (Eqs. 16, 17)."""
-        return sensor_reinforcement(sense, self.p)
+    def output(self, u: int) -> list[int]:
+        return list(decode_action(u))
 
-    def step(self, inputs: LevelInputs) -> LevelOutputs:
-        """Classify tick t's readings and choose its action (Eq. 3); the transition
-        into t waits for the drive's judgement in :meth:`learn`."""
-        sense = inputs.sense
-        faults = [list(f) for f in sense.get("faults", [])]
-        if faults != self.faults:
-            if self.p["readapt_on_fault"] and not self.p["frozen"]:
-                self.learner.readapt()
-            self.faults = faults
-            if self.p["prune_faulty"]:
-                self.learner.clear_allowed_cache()
-        w = self.classify(sense)
-        r_e, r_s = self.reinforcement(sense)
-        command = 0 if inputs.command is None else int(inputs.command)
-        if not 0 <= command < len(MODES):
-            raise ValueError(f"command {command} not in 0..{len(MODES) - 1}")
-        self._pending = None
-        if self.prev is not None and self.prev[0] == inputs.tick - 1 and not sense.get("reset", False):
-            _, s, u, c = self.prev
-            self._pending = (inputs.tick, s, u, w, c, r_e, r_s, sense["motion"], bool(sense["belly_contact"]),
-                             command != c)
-        k = self.p["stall_explore"]
-        stalled = bool(k) and self.steps.command == command and self.steps.n >= k
-        if self.p["frozen"]:
-            u = self.learner.greedy(command, w)
-        else:
-            u = self.learner.act(command, w, afresh=True) if stalled else self.learner.act(command, w)
-        self.prev = (inputs.tick, w, u, command)
-        wts = self.learner.weights
-        row = {"command": command, "state": list(w) if isinstance(w, tuple) else [w],
-               "action": list(decode_action(u)), "judged": -1, "r_e": r_e, "r_g": 0.0, "r_s": r_s,
-               "r_t": 0.0, "performed": False, "work": float(sense["work"])}
-        return LevelOutputs(action=list(decode_action(u)), report=wts.a_e * r_e + wts.a_s * r_s, telemetry=row)
-
-    def learn(self, judgement: Judgement | None) -> dict:
-        """Eqs. 1, 4-8 for the transition into this tick, once its action is out and
-        the drive's judgement is in: the update overlaps the world's physics step.
-        (So the action of tick t is chosen on the evaluations before the update from
-        t-1 -> t: a one-tick delay, the same in one process or many.)"""
-        pending, self._pending = self._pending, None
-        if pending is None or judgement is None:
-            return {"progress": self.progress()}
-        tick, s, u, w, c, r_e, r_s, motion, belly, switched = pending
-        r_g, performed = float(judgement.r_g), bool(judgement.performed)
-        r_t = self.learner.weights.total(r_e, r_g, r_s)  # Eq. 1
-        self.recent.add(self.steps.feed(tick, c, r_t, performed))
-        verdicts = tuple(bool(v) for v in judgement.verdicts)
-        if self.p["frozen"]:  # a replayed policy: costs counted, nothing learned
-            pass
-        elif self.p["learn_all_commands"] and len(verdicts) == len(MODES):
-            shaped = None
-            if self.shaping is not None:
-                shaped = self.shaping.transition(motion, belly, verdicts, switched=switched, faulty=bool(self.faults))
-            self._learn_shared(s, u, w, c, r_e, r_s, verdicts, shaped)
-        else:
-            self.learner.update_parts(c, s, u, w, r_e, r_s, r_g, performed)
-        return {"judged": c, "r_g": r_g, "r_t": r_t, "performed": performed, "progress": self.progress()}
-
-    def _learn_shared(self, s, u, w, c: int, r_e: float, r_s: float, verdicts: tuple, shaped) -> None:
-        """Every command's evaluations from one transition (learn_all_commands), and
-        from its mirror images while the body is intact (symmetry)."""
-        hybrid = isinstance(self.learner, HybridLearner)
-        r_gs = None if shaped is None else tuple(goal_reinforcement(v, self.learner.R_g) + x
-                                                 for v, x in zip(verdicts, shaped))
-        self.learner.update_shared(s, u, w, r_e, r_s, achieved_by=dict(enumerate(verdicts)),
-                                   r_g_by=None if r_gs is None else dict(enumerate(r_gs)),
-                                   **({"commanded": c} if hybrid else {}))
-        for m in () if self.faults else self.mirrors:  # this tick's faults reading (set in step)
-            f = self.p["state_features"]
-            self.learner.update_shared(
-                mirror_state(s, m, f), mirror_action(u, m), mirror_state(w, m, f), r_e, r_s,
-                achieved_by=dict(enumerate(mirror_verdicts(verdicts, m))),
-                r_g_by=None if r_gs is None else dict(enumerate(mirror_values(r_gs, m))),
-                **({"commanded": mirror_mode(c, m)} if hybrid else {}))
-
-    def progress(self) -> str:
-        return self.recent.line()
-
-    def state_dict(self) -> dict:
-        prev = None
-        if self.prev is not None:
-            t, s, u, c = self.prev
-            prev = [t, list(s) if isinstance(s, tuple) else s, u, c]
-        return {"learner": self.learner.state_dict(), "classifier": self.classifier.state_dict(),
-                "prev": prev, "steps": self.steps.state_dict(), "recent": self.recent.state_dict(),
-                "faults": self.faults, "shaping": None if self.shaping is None else self.shaping.state_dict()}
-
-    def load_state_dict(self, state: dict) -> None:
-        self.learner.load_state_dict(state["learner"])
-        self.classifier.load_state_dict(state["classifier"])
-        prev = state["prev"]
-        if prev is not None:
-            t, s, u, c = prev
-            prev = (t, tuple(s) if isinstance(s, list) else s, u, c)
-        self.prev = prev
-        self.steps.load_state_dict(state["steps"])
-        self.recent.load_state_dict(state["recent"])
-        self.faults = [list(f) for f in state.get("faults", [])]
-        self.learner.clear_allowed_cache()  # prune_faulty reads the restored faults
-        if self.shaping is not None and state.get("shaping") is not None:
-            self.shaping.load_state_dict(state["shaping"])
-
-    def policy(self, query: dict) -> dict:
-        """Evaluations and greedy actions: one state (``state=i,j,...``) or all visited."""
-        commands = [int(query["command"])] if "command" in query else list(range(len(MODES)))
-        out = {"adaptive": True, "commands": list(MODES), "policy": {}}
-        for c in commands:
-            if "state" in query:
-                s = tuple(int(x) for x in str(query["state"]).split(","))
-                states = [s]
-            else:
-                states = self.learner.visited_states(c)
-            rows = []
-            for s in states:
-                q = self.learner.evaluations(c, s)
-                g = self.learner.greedy(c, s)
-                rows.append({"state": list(s) if isinstance(s, tuple) else s, "greedy": list(decode_action(g)),
-                             "value": float(q[g]), "visits": self.learner.visits(c, s),
-                             **({"q": [float(x) for x in q]} if "state" in query else {})})
-            out["policy"][MODES[c]] = rows
-        return out
-
-
+    def telemetry(self, sense) -> dict:
+        return {"work": float(sense.work)}

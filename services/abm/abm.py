@@ -1,0 +1,236 @@
+"""The Adaptive Behaviour Module (paper Fig. 3): one class that every adaptive level uses.
+
+An ABM holds what the paper's Fig. 3 shows:
+
+* the classification of the level's own sensor vector into a state (Eq. 2;
+  ideal or ART2-A, :mod:`services.abm.classifier`);
+* one evaluation function per command, in its learner (:class:`~services.abm.protocol.Learner`;
+  Eq. 9);
+* Eq. 1, ``r_t = a_e r_e + a_g r_g + a_s r_s``: r_g from the judgement of the
+  level above, r_e from the level below's reports (or, at the bottom, from the
+  level's own actuator effort), r_s from the level's own pain sensors;
+* the action choice (Eq. 3) and the TD update (Eqs. 4-8), its checkpoint
+  (:meth:`state_dict`) and the policy query (:meth:`policy`).
+
+**Own transitions (semi-Markov).** The lockstep shows an ABM every tick, but
+it decides and learns only at its own transitions. A transition that started
+in state s with action u lasts until the classified state changes, the level
+below has performed the command u (the level's own judge of the level below
+says so), the level above judged the command performed, or ``max_ticks``
+pass; meanwhile the ABM repeats u. Its reinforcement is the sum of r_t over
+its ticks, and the TD update (Eq. 4) discounts once per own transition:
+``e = r_t(s -> w) + gamma * Q_virtual(w) - Q(s, u)``. Per transition rather
+than per tick, because an evaluation then counts the level's own decisions,
+and the cost the level minimises is already the sum over the ticks (a longer
+transition costs more), so per-tick discounting would only make the
+evaluation depend on the level below's speed; and with one-tick transitions
+(the locomotion ABM, ``max_ticks = 1``) it is exactly the paper's rule.
+
+**Timing.** :meth:`sense` runs in a level's ``step`` at tick t (the action
+must go out at once); :meth:`judged` in its ``learn``, once the above's
+judgement of the transition into t is in. A transition that ended at t is
+learned there, so the action of t is chosen on the evaluations before that
+update: a one-tick delay, the same in one process or many.
+
+**Learning from every command.** With ``learn_all_commands`` and a judgement
+that carries a verdict and an r_g for every command (``verdicts``,
+``goals``), one transition updates every command's evaluation function (the
+same Eqs. 4-8 off-policy; each command keeps its own Q^c). **Shaping:** a
+judge may also send its potential per command (``potentials``: Phi before
+and after the tick); with ``shaping = w`` the learner (not the trace) sees
+``r_g + w * (gamma * after - before)`` (potential-based, so the best policy
+is unchanged).
+"""
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+
+from dacs_bus.params import param
+
+from .classifier import make_classifier
+from .protocol import Outcome, make_learner
+from .reinforcement import ReinforcementWeights
+from .statekeys import key_from_wire, key_to_wire
+
+Mirror = Callable[[Any, int, Any, tuple, int], Iterable[tuple]]
+
+
+@dataclass(frozen=True)
+class ABMParams:
+    """The knobs of an ABM that every adaptive level shares."""
+    weights: ReinforcementWeights = param(ReinforcementWeights(), "Eq. 1's relative importances a_e, a_g, a_s")
+    learner_kind: Literal["hybrid", "td"] = param(
+        "td", "'td': the paper's rule (Eqs. 3-8); 'hybrid': the joint table with a learned per-leg prior "
+        "for untried actions (625 leg actions only)")
+    learner: dict = param({}, "the learner's parameters (`dacs params PLUGIN` lists them)")
+    classifier: Literal["ideal", "art2a"] = param("ideal", "state classification (Eq. 2)")
+    classifier_params: dict = param({}, "ART2-A's parameters (rho, beta, ...)")
+    learn_all_commands: bool = param(True, "learn every command's evaluations from each transition, where "
+                                           "the judge gives a verdict for each")
+    max_ticks: int = param(1, "the longest own transition, in ticks", ge=1)
+    shaping: float = param(0.0, "weight of the judge's shaping potentials (0: off)", ge=0)
+    readapt_on_fault: bool = param(False, "when the faults reading changes, restart the learner's "
+                                          "step-size and exploration schedules, keeping its evaluations")
+    frozen: bool = param(False, "act greedily on the learned evaluations and learn nothing")
+
+
+@dataclass
+class _Open:
+    """The transition in progress: from state s by action u under command c."""
+    tick: int
+    s: Any
+    u: int
+    command: int
+    ticks: int = 0
+    r_e: float = 0.0
+    r_s: float = 0.0
+    r_g: list = field(default_factory=list)       # per command: sum of (shaped) r_g; [commanded] without verdicts
+    performed: list = field(default_factory=list)  # per command: judged performed in this transition
+
+
+class ABM:
+    """Classifier, evaluation functions, Eq. 1 and the semi-Markov TD rule."""
+
+    def __init__(self, params: ABMParams, *, n_commands: int, n_actions: int, seed: int,
+                 allowed_fn: Callable[[Any], Any] | None = None, mirror_fn: Mirror | None = None):
+        self.p = params
+        self.n_commands, self.n_actions = int(n_commands), int(n_actions)
+        self.weights = params.weights
+        self.learner = make_learner(params.learner_kind, params.learner, n_actions=n_actions, seed=seed,
+                                    allowed_fn=allowed_fn)
+        self.classifier = make_classifier(params.classifier, **params.classifier_params)
+        self.mirror_fn = mirror_fn
+        self.open: _Open | None = None     # the transition in progress
+        self.ended: _Open | None = None    # the one that ended at this tick, awaiting the judgement
+        self.w: Any = None                 # the state sensed at this tick
+        self.faults: list = []
+
+    # ---- per tick --------------------------------------------------------
+    def classify(self, x: Sequence) -> Any:
+        return self.classifier(x)
+
+    def faults_changed(self, faults: list) -> bool:
+        """The body's faults reading; on a change, readapt (``readapt_on_fault``) and
+        forget the allowed actions (they may depend on it). Returns whether it changed."""
+        faults = [list(f) for f in faults]
+        if faults == self.faults:
+            return False
+        if self.p.readapt_on_fault and not self.p.frozen:
+            self.learner.readapt()
+        self.faults = faults
+        self.learner.forget_allowed()
+        return True
+
+    def sense(self, tick: int, command: int, w: Any, r_e: float, r_s: float, *,
+              continuous: bool = True, below_done: bool = False) -> int:
+        """Tick t: the move into t cost (r_e, r_s) and led to state ``w``; the
+        action for t (the same as before unless the own transition ended).
+        ``continuous``: the move into t follows the last tick (no restart, no
+        reset of the body); ``below_done``: the level below performed its command."""
+        if not 0 <= command < self.n_commands:
+            raise ValueError(f"command {command} not in 0..{self.n_commands - 1}")
+        self.w, self.ended = w, None
+        o = self.open
+        if o is not None and (not continuous or o.tick + o.ticks != tick - 1):
+            o = self.open = None  # a gap: nothing to learn from
+        if o is not None:
+            o.ticks += 1
+            o.r_e += r_e
+            o.r_s += r_s
+            if o.ticks >= self.p.max_ticks or w != o.s or below_done or command != o.command:
+                self.ended, o = o, None
+        if o is None:
+            u = self.learner.greedy(command, w) if self.p.frozen else self.learner.act(command, w)
+            self.open = _Open(tick, w, int(u), command)
+        return self.open.u
+
+    def judged(self, r_g: float, performed: bool, verdicts: Sequence[bool] = (), goals: Sequence[float] = (),
+               potentials: Sequence[Sequence[float]] = ()) -> None:
+        """The above's judgement of the move into this tick (Eq. 15): learn from the
+        transition that ended here (or from the one in progress, if the command was
+        performed)."""
+        o = self.ended or self.open
+        if o is None or (self.ended is None and o.ticks == 0):
+            return  # the move into this tick belongs to no transition (a restart)
+        every = self.p.learn_all_commands and len(verdicts) == self.n_commands and len(goals) == self.n_commands
+        if every:
+            shaped = list(goals)
+            if self.p.shaping and len(potentials) == self.n_commands:
+                g, k = self.learner.gamma, self.p.shaping
+                shaped = [x + k * (g * a - b) for x, (b, a) in zip(goals, potentials)]
+            if not o.r_g:
+                o.r_g, o.performed = [0.0] * self.n_commands, [False] * self.n_commands
+            for c in range(self.n_commands):
+                o.r_g[c] += shaped[c]
+                o.performed[c] = o.performed[c] or bool(verdicts[c])
+        else:
+            if not o.r_g:
+                o.r_g, o.performed = [0.0], [False]
+            o.r_g[0] += float(r_g)
+            o.performed[0] = o.performed[0] or bool(performed)
+        if self.ended is None and (performed or (every and any(verdicts))):
+            self.ended = o  # the command (or another) was performed: the transition ends here
+            self.open = _Open(o.tick + o.ticks, self.w, o.u, o.command)
+        if self.ended is not None:
+            self._learn(self.ended, every)
+            self.ended = None
+
+    def _learn(self, o: _Open, every: bool) -> None:
+        if self.p.frozen:
+            return
+        wt = self.weights
+        if every:
+            outcomes = tuple(Outcome(c, wt.total(o.r_e, o.r_g[c], o.r_s), o.performed[c])
+                             for c in range(self.n_commands))
+        else:
+            outcomes = (Outcome(o.command, wt.total(o.r_e, o.r_g[0], o.r_s), o.performed[0]),)
+        self.learner.update(o.s, o.u, self.w, outcomes, commanded=o.command)
+        if self.mirror_fn is not None and every:
+            for s, u, w, outs, cm in self.mirror_fn(o.s, o.u, self.w, outcomes, o.command):
+                self.learner.update(s, u, w, outs, commanded=cm)
+
+    def readapt(self) -> None:
+        self.learner.readapt()
+
+    # ---- introspection and persistence -----------------------------------
+    def policy(self, commands: Sequence[str], state: Any = None,
+               label: Callable[[int], Any] = int) -> dict:
+        """Greedy actions, their values and visits: one state, or every visited one."""
+        out = {}
+        for c, name in enumerate(commands):
+            states = [state] if state is not None else self.learner.visited_states(c)
+            rows = []
+            for s in states:
+                q = self.learner.evaluations(c, s)
+                g = self.learner.greedy(c, s)
+                rows.append({"state": list(s) if isinstance(s, tuple) else s, "greedy": label(g),
+                             "value": float(q[g]), "visits": self.learner.visits(c, s),
+                             **({"q": [float(x) for x in q]} if state is not None else {})})
+            out[name] = rows
+        return out
+
+    def state_dict(self) -> dict:
+        def tr(o: _Open | None):
+            return None if o is None else [o.tick, key_to_wire(o.s), o.u, o.command, o.ticks, o.r_e, o.r_s,
+                                           list(o.r_g), list(o.performed)]
+        return {"learner": self.learner.state_dict(), "classifier": self.classifier.state_dict(),
+                "open": tr(self.open), "faults": self.faults}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.learner.load_state_dict(state["learner"])
+        self.classifier.load_state_dict(state["classifier"])
+        o = state.get("open")
+        self.open = None if o is None else _Open(int(o[0]), key_from_wire(o[1]), int(o[2]), int(o[3]), int(o[4]),
+                                                 float(o[5]), float(o[6]), [float(x) for x in o[7]],
+                                                 [bool(x) for x in o[8]])
+        self.ended = None
+        self.faults = [list(f) for f in state.get("faults", [])]
+        self.learner.forget_allowed()
+
+
+def allowed_array(actions: Iterable[int]) -> np.ndarray:
+    return np.array(sorted(int(a) for a in actions))

@@ -1,0 +1,92 @@
+"""Fixed navigators to measure the navigation ABM against (same commands, same judge).
+
+* ``navigation_steer``: the hand-written one: turn toward the smell until
+  the food lies within ``ahead_deg`` of straight ahead, then walk forward;
+  back off a wall; with no food in the world, turn left.
+* ``navigation_random``: a uniformly random locomotion command per decision.
+
+Like the navigation ABM they decide when locomotion has performed a step of
+the mode in force or after ``max_ticks``, and judge locomotion with the same
+net-progress judge, so the three differ only in what they choose.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from dacs_bus.params import param, parse
+from dacs_bus.plugin import LevelInputs, LevelOutputs, LevelPlugin
+
+from .progress import MODES, FaultyThresholds, LocomotionJudge, NetProgressJudge, Thresholds
+
+
+@dataclass(frozen=True)
+class NavigatorParams:
+    max_ticks: int = param(20, "the longest a decision is kept, ticks", ge=1)
+    ahead_deg: float = param(25.0, "steer: food within this of straight ahead means forward", gt=0)
+    R_g: float = param(1.0, "Eq. 15 for locomotion", ge=0)
+    step: Thresholds = param(Thresholds(), "what makes a locomotion step")
+    faulty: FaultyThresholds = param(FaultyThresholds(), "the step thresholds while an actuator has failed")
+
+
+class _Navigator(LevelPlugin):
+    commands = ("seek_food",)
+    actions = MODES
+    trace_fields = ("action", "performed_below", "food_distance", "eaten")
+
+    def __init__(self, params: dict, seed: int) -> None:
+        super().__init__(params, seed)
+        self.cfg = parse(NavigatorParams, params)
+        self.judge = LocomotionJudge(self.cfg.R_g, NetProgressJudge(self.cfg.step, self.cfg.faulty))
+        self.rng = np.random.Generator(np.random.PCG64(seed))
+        self.down: list = []  # [(tick, action)] of the last two ticks
+        self.since = 0
+
+    def choose(self, sense) -> int:
+        raise NotImplementedError
+
+    def step(self, inputs: LevelInputs) -> LevelOutputs:
+        sense, t = inputs.sense, inputs.tick
+        prev = next((a for k, a in self.down if k == t - 2), None) if not sense.reset else None
+        now = next((a for k, a in self.down if k == t - 1), None)
+        j = self.judge(sense, prev, now)
+        self.since += 1
+        action = now
+        if now is None or j.performed or self.since >= self.cfg.max_ticks or sense.reset:
+            action, self.since = self.choose(sense), 0
+        self.down = [x for x in self.down if x[0] == t - 1] + [(t, action)]
+        row = {"action": action, "performed_below": j.performed, "food_distance": float(sense.food_distance),
+               "eaten": int(sense.food_eaten)}
+        return LevelOutputs(action=action, r_g_below=j.r_g, performed_below=j.performed, verdicts_below=j.verdicts,
+                            goals_below=j.goals, potentials_below=j.potentials,
+                            report=float(inputs.report_below or 0.0), telemetry=row)
+
+    def state_dict(self) -> dict:
+        from services.abm.learner import _rng_state_to_wire
+        return {"judge": self.judge.state_dict(), "down": [list(x) for x in self.down], "since": self.since,
+                "rng": _rng_state_to_wire(self.rng.bit_generator.state)}
+
+    def load_state_dict(self, state: dict) -> None:
+        from services.abm.learner import _rng_state_from_wire
+        self.judge.load_state_dict(state["judge"])
+        self.down, self.since = [tuple(x) for x in state["down"]], int(state["since"])
+        self.rng.bit_generator.state = _rng_state_from_wire(state["rng"])
+
+
+class SteerNavigator(_Navigator):
+    def choose(self, sense) -> int:
+        if sense.wall_contact:
+            return MODES.index("backward")
+        if sense.food_distance < 0:
+            return MODES.index("left")
+        b = math.degrees(sense.food_bearing)
+        if abs(b) <= self.cfg.ahead_deg:
+            return MODES.index("forward")
+        return MODES.index("left") if b > 0 else MODES.index("right")
+
+
+class RandomNavigator(_Navigator):
+    def choose(self, sense) -> int:
+        return int(self.rng.integers(len(MODES)))
