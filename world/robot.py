@@ -28,13 +28,13 @@ delayed retraction let a landing pair take the load before the other pair lets g
 Friction: feet 0.5 along the body's forward axis and a tenth of that across it
 (Bullet's ``anisotropicFriction``), like skids; Bullet multiplies it by the surface's
 friction (1.0 for the default ground); the belly 0.3. The world's default friction
-model is Bullet's pyramid (``cone_friction = false``, README "The robot and the
-world"). A tank turn with fore-aft legs needs the feet to slide sideways; with
+model is Bullet's pyramid (``cone_friction = false``, docs/world.md). A tank turn
+with fore-aft legs needs the feet to slide sideways; with
 isotropic friction (``foot_lateral`` = 1) the scripted turns gave only 0-12 deg per
 cycle, depending on the heading (Bullet's friction directions are world-aligned),
 while with the skids they give 39-44 deg per cycle at every heading, and forward /
 backward 8.1-8.4 cm per cycle (measured at headings 0-75 deg; with the cone and
-friction 1.0, before session 5: 19-55 deg and 7.7-9.6 cm). The price: on a side slope
+friction 1.0, world/flat_cone.toml: 19-55 deg and 7.7-9.6 cm). The price: on a side slope
 steeper than about 3 deg (tan = 0.05) the robot slides sideways (on a 10 deg ramp,
 24 cm per tick); facing up a 20 deg slope it holds (0.14 mm per tick).
 
