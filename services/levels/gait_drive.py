@@ -65,6 +65,7 @@ THRESHOLDS = ("forward_min_m", "yaw_tol_rad", "yaw_min_rad", "turn_dx_tol_m")
 
 class GaitDriveLevel(LevelPlugin):
     commands = ()
+    actions = MODES
     adaptive = False
     trace_fields = ("command", "judged", "performed", "r_g", "dx", "dyaw", "report_below")
 
