@@ -2,35 +2,36 @@
 (checkpoint files are ``dacs_bus.checkpoint``). Equation numbers refer to Digney & Gupta 1993
 (see PAPER.md).
 
+- :mod:`.protocol` — :class:`Learner`, what an ABM calls on its learner (``act``,
+  ``greedy``, ``update`` with :class:`Outcome` s, ``readapt``, ...); the registry
+  :data:`LEARNERS` and :func:`make_learner`.
 - :mod:`.reinforcement` — Eq. 1 total reinforcement ``r_t = a_e r_e + a_g r_g + a_s r_s``
   (:class:`ReinforcementWeights`, :func:`total_reinforcement`), Eq. 15 ``r_g``.
 - :mod:`.exploration` — the exploration term zeta of Eq. 3: random bonus
   (default), epsilon-greedy, Boltzmann, greedy; decay in the adaptation count.
-- :mod:`.learner` — :class:`TDLearner`: per-command ``Q^c[s,u]`` (Eq. 9), action
-  choice (Eq. 3), TD error and LMS update (Eqs. 4-8); methods ``"td"`` and
-  ``"dyna"`` (model + prioritized sweeping); :meth:`TDLearner.update_shared`
-  learns all commands from one judged transition; exact ``state_dict`` round trip.
-- :mod:`.model` — :class:`SharedModel`: transitions and ``r_e, r_s`` shared
-  across commands, goal judgements per command.
+- :mod:`.learner` — :class:`TDLearner` (options :class:`TDParams`): per-command
+  ``Q^c[s,u]`` (Eq. 9), action choice (Eq. 3), TD error and LMS update
+  (Eqs. 4-8), the paper's rule; exact ``state_dict`` round trip.
 - :mod:`.classifier` — state classification (Eq. 2): :class:`IdealClassifier`,
   :class:`ART2A`; :func:`make_classifier`.
 - :mod:`.actions` — joint leg actions (Eqs. 11-12): :func:`encode_action`,
   :func:`decode_action` (leg0 = least significant base-5 digit).
-- :mod:`.hybrid` — :class:`HybridLearner`: the joint table of Eqs. 3-8 for tried
-  pairs, a learned per-leg factored estimate for untried ones, decaying step size.
+- :mod:`.hybrid` — :class:`HybridLearner` (options :class:`HybridParams`): the
+  joint table of Eqs. 3-8 for tried pairs, a learned per-leg factored estimate
+  for untried ones, decaying step size.
 - :mod:`.toy` — :class:`RingTask`, a cyclic-goal toy for tests and comparisons.
 - :mod:`.statekeys` — state/command keys and their msgpack form.
 """
 from .actions import N_ACTIONS, decode_action, encode_action
 from .classifier import ART2A, IdealClassifier, make_classifier
 from .exploration import make_exploration
-from .hybrid import HybridLearner
-from .learner import TDLearner
-from .model import SharedModel
+from .hybrid import HybridLearner, HybridParams
+from .learner import TDLearner, TDParams
+from .protocol import LEARNERS, Learner, Outcome, make_learner
 from .reinforcement import ReinforcementWeights, goal_reinforcement, total_reinforcement
 
 __all__ = [
-    "N_ACTIONS", "decode_action", "encode_action", "HybridLearner", "ART2A", "IdealClassifier", "make_classifier", "make_exploration",
-    "TDLearner", "SharedModel", "ReinforcementWeights", "goal_reinforcement",
-    "total_reinforcement",
+    "N_ACTIONS", "decode_action", "encode_action", "HybridLearner", "HybridParams", "ART2A", "IdealClassifier",
+    "make_classifier", "make_exploration", "TDLearner", "TDParams", "LEARNERS", "Learner", "Outcome",
+    "make_learner", "ReinforcementWeights", "goal_reinforcement", "total_reinforcement",
 ]

@@ -42,8 +42,8 @@ Choosing (measured):
   second tick). Escaping needs untried actions tried however bad they look.
   With several near-equal tried actions the largest of their bonuses nearly
   always beats a far-behind untried one: the default stayed in such loops on
-  16-20 of 20 seeds (8 actions; td or dyna; 1 or 2 commands), larger z0 (8,
-  12) with n0 50-200 on 9-10 of 10, while
+  16-20 of 20 seeds (8 actions; td or its since removed dyna option; 1 or 2
+  commands), larger z0 (8, 12) with n0 50-200 on 9-10 of 10, while
   ``epsilon_greedy(1, n0=50)`` learned both cycles on 5/5 seeds with 8, 16 and
   32 actions, td and dyna (20/20 with 8). Use it where such traps matter and
   states are few.

@@ -1,9 +1,7 @@
 """A hybrid joint / factored TD learner for the locomotion ABM.
 
-Same interface as :class:`services.abm.learner.TDLearner` as used by the
-locomotion level (``act``, ``update_shared``, ``update_parts``, ``greedy``,
-``evaluations``, ``visits``, ``visited_states``, ``weights``,
-``state_dict`` / ``load_state_dict``), for joint actions
+Implements :class:`services.abm.protocol.Learner`, like
+:class:`services.abm.learner.TDLearner`, for joint actions
 ``u = sum_i a_i 5**i`` (leg0 least significant, :mod:`services.abm.actions`).
 
 Two evaluation functions per command ``c`` and state ``s``:
@@ -25,7 +23,8 @@ Equations (paper Eqs. 3-8, with S in place of Q where a value is read):
   :mod:`services.abm.exploration` (default ``random_bonus``), over the
   allowed actions; the exploration index ``n`` is :meth:`visits`.
 * Eq. 5/6 ``Q_virtual = max_u S^c(w, u)`` (allowed u), or 0 if u* achieved c.
-* Eq. 4  ``e = r_t + gamma Q_virtual - S^c(s, u*)``, r_t from Eq. 1.
+* Eq. 4  ``e = r_t + gamma Q_virtual - S^c(s, u*)``, r_t from Eq. 1 (summed by
+  the caller).
 * Eqs. 7-8 joint: ``Q^c[s, u*] = S^c(s, u*) + eta_su e`` with
   ``eta_su = max(eta_min, eta / (1 + k_su) ** eta_power)``, ``k_su`` the
   number of earlier updates of ``Q^c[s, u*]``. With ``eta_power = 0`` (and
@@ -38,50 +37,52 @@ Equations (paper Eqs. 3-8, with S in place of Q where a value is read):
   the additive model).
 
 What differs from the paper: the factored prior for untried pairs, the
-per-pair decaying step size, and the exploration index ``n`` (``count``):
-``"updates"`` counts every update of (c, s) as TDLearner does (with
-``update_shared`` 4 per transition), ``"transitions"`` counts real transitions
-out of s (the same for all commands), ``"commanded"`` only those made while c
-was commanded (the action was chosen for c), so exploration of c in s decays
-with c's own use of s.
-
-Optional, all off by default (measured on the locomotion intact phase, seed
-1, 8000 ticks, honest net-progress judge; none made real gaits):
-
-* ``bonus`` / ``bonus_power``: directed exploration, ``act`` adds
-  ``bonus / (1 + k_su) ** bonus_power`` (k_su = tries of the pair) to the
-  score; bonus 5 (contact state): steps per gait 14/17/27/35 vs 35/26/38/30.
-* ``replay`` (per real transition), ``replay_size``, ``replay_eta``:
-  experience replay (Dyna with the sample model) of remembered transitions by
-  Eqs. 4-8 on the joint table; replay 20: 36/19/31/39, costs 41-77 per step.
-* ``goal_gamma``: the discount past a performed step, ``Q_virtual =
-  goal_gamma max_u S^c(w, u)`` where Eq. 6 has 0 (1 = ``gamma``: the
-  continuing task). With Eq. 6 the value of a step ignores the pose it leaves
-  the robot in, so a policy can settle into a cycle that makes each next step
-  dearly.
-* ``untried_floor``: an untried pair scores ``max(F, untried_floor)`` (the
-  paper's optimistic constant as a floor under the factored prior); -8:
-  28/12/30/26, costs 70-141.
+per-pair decaying step size, the hysteresis ``stick``, and the exploration
+index ``n`` (``count``): ``"updates"`` counts every update of (c, s) as
+TDLearner does (with several judged commands, one per command and
+transition), ``"commanded"`` only those made while c was commanded (the
+action was chosen for c), so exploration of c in s decays with c's own use
+of s. (Options measured and removed: docs/learning.md, "Options removed from
+the code".)
 
 All randomness comes from one seeded PCG64 generator kept in
 :meth:`state_dict`; restoring continues identically.
 """
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable, Mapping, Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .exploration import Exploration, make_exploration
-from .learner import _rng_state_from_wire, _rng_state_to_wire
-from .reinforcement import ReinforcementWeights, goal_reinforcement
+from dacs_bus.params import param, to_plain
+
+from .exploration import make_exploration
+from .learner import TDParams, _rng_state_from_wire, _rng_state_to_wire, check_saved
 from .statekeys import Key, find_row, key_from_wire, key_to_wire, norm_key
 
+if TYPE_CHECKING:
+    from .protocol import Outcome
+
 STATE_FORMAT = "dacs.abm.HybridLearner"
-STATE_VERSION = 1
-COUNTS = ("updates", "transitions", "commanded")
+STATE_VERSION = 2
+COUNTS = ("updates", "commanded")
 N_LEGS, N_OPTIONS = 4, 5
+
+
+@dataclasses.dataclass(frozen=True)
+class HybridParams(TDParams):
+    """The options of :class:`HybridLearner`: those of :class:`TDParams` and its own."""
+
+    eta_min: float = param(0.0, "floor under a pair's decaying step size", ge=0.0, le=1.0)
+    eta_power: float = param(0.0, "a pair's step size is eta / (1 + k) ** eta_power after k updates (0: fixed eta)",
+                             ge=0.0)
+    eta_f: float | None = param(None, "step size of the factored prior's LMS update (default: eta)", ge=0.0, le=1.0)
+    count: str = param("updates", "what the exploration index n counts: every update of (c, s), or only "
+                       "those of transitions made while c was commanded", choices=COUNTS)
+    stick: float = param(0.0, "hysteresis: the greedy action changes only for one better by more than this",
+                         ge=0.0)
 
 
 class _Rows:
@@ -116,66 +117,27 @@ class _Rows:
 
 
 class HybridLearner:
-    """Joint tabular TD with a learned per-leg factored prior for untried actions."""
+    """Joint tabular TD with a learned per-leg factored prior for untried actions.
 
-    def __init__(
-        self,
-        n_actions: int = 625,
-        *,
-        gamma: float = 0.9,
-        eta: float = 0.5,
-        eta_min: float = 0.0,
-        eta_power: float = 0.0,
-        eta_f: float | None = None,
-        q_init: float = -8.0,
-        exploration: str | Mapping | Exploration | None = "random_bonus",
-        exploration_params: Mapping | None = None,
-        count: str = "updates",
-        stick: float = 0.0,
-        weights: ReinforcementWeights | Sequence[float] | Mapping | None = None,
-        R_g: float = 1.0,
-        seed: int = 0,
-        allowed_fn: Callable[[Key], Any] | None = None,
-        bonus: float = 0.0,
-        bonus_power: float = 0.5,
-        replay: int = 0,
-        replay_size: int = 4000,
-        replay_eta: float = 0.1,
-        untried_floor: float | None = None,
-        goal_gamma: float = 0.0,
-    ):
+    ``params``: :class:`HybridParams`; ``n_actions`` must be 625 (4 legs x 5
+    options); ``seed`` of the learner's RNG; ``allowed_fn``: an optional pure
+    function ``state -> allowed actions`` (bool mask or index list), for Eq. 3
+    and every ``max_u`` of Eq. 5."""
+
+    def __init__(self, params: HybridParams, *, n_actions: int, seed: int,
+                 allowed_fn: Callable[[Key], Any] | None = None):
+        if not isinstance(params, HybridParams):
+            raise TypeError(f"params: expected HybridParams, got {type(params).__name__}")
         if n_actions != N_OPTIONS ** N_LEGS:
             raise ValueError(f"HybridLearner factors {N_LEGS} legs x {N_OPTIONS} options: n_actions must be 625")
-        if not 0.0 <= gamma <= 1.0 or not 0.0 < eta <= 1.0:
-            raise ValueError("need 0 <= gamma <= 1 and 0 < eta <= 1")
-        if not 0.0 <= eta_min <= 1.0 or eta_power < 0:
-            raise ValueError("need 0 <= eta_min <= 1 and eta_power >= 0")
-        if count not in COUNTS:
-            raise ValueError(f"count: expected one of {COUNTS}, got {count!r}")
+        self.params = params
         self.n_actions = n_actions
-        self.gamma, self.eta, self.q_init = float(gamma), float(eta), float(q_init)
-        self.eta_min, self.eta_power = float(eta_min), float(eta_power)
-        self.eta_f = float(eta if eta_f is None else eta_f)
-        if not 0.0 <= self.eta_f <= 1.0:
-            raise ValueError("need 0 <= eta_f <= 1")
-        self.exploration = make_exploration(exploration, **dict(exploration_params or {}))
-        self.weights = ReinforcementWeights.coerce(weights)
-        self.R_g = float(R_g)
-        self.count = count
-        if stick < 0:
-            raise ValueError("stick must be >= 0")
-        self.stick = float(stick)
+        self.gamma, self.eta, self.q_init = params.gamma, params.eta, params.q_init
+        self.eta_min, self.eta_power = params.eta_min, params.eta_power
+        self.eta_f = params.eta if params.eta_f is None else params.eta_f
+        self.exploration = make_exploration(params.exploration, **params.exploration_params)
+        self.count, self.stick = params.count, params.stick
         self.seed = int(seed)
-        if bonus < 0 or bonus_power < 0 or replay < 0 or replay_size < 1 or not 0 < replay_eta <= 1:
-            raise ValueError("need bonus, bonus_power, replay >= 0, replay_size >= 1, 0 < replay_eta <= 1")
-        self.bonus, self.bonus_power = float(bonus), float(bonus_power)
-        self.replay, self.replay_size, self.replay_eta = int(replay), int(replay_size), float(replay_eta)
-        self.untried_floor = None if untried_floor is None else float(untried_floor)
-        if not 0.0 <= goal_gamma <= 1.0:
-            raise ValueError("need 0 <= goal_gamma <= 1")
-        self.goal_gamma = float(goal_gamma)
-        self._buf: list[tuple] = []     # replay memory: (s, u, w, r_e, r_s, ((c, achieved, r_g), ...))
-        self._buf_next = 0
         self.allowed_fn = allowed_fn
         self._allowed_cache: dict[Key, np.ndarray] = {}
         u = np.arange(n_actions)
@@ -185,13 +147,7 @@ class HybridLearner:
         self.real_updates = 0
 
     def config(self) -> dict:
-        return {"n_actions": self.n_actions, "gamma": self.gamma, "eta": self.eta,
-                "eta_min": self.eta_min, "eta_power": self.eta_power, "eta_f": self.eta_f,
-                "q_init": self.q_init, "exploration": self.exploration.config(), "count": self.count,
-                "stick": self.stick, "weights": self.weights.to_dict(), "R_g": self.R_g, "seed": self.seed,
-                "bonus": self.bonus, "bonus_power": self.bonus_power, "replay": self.replay,
-                "replay_size": self.replay_size, "replay_eta": self.replay_eta,
-                "untried_floor": self.untried_floor, "goal_gamma": self.goal_gamma}
+        return to_plain(self.params)
 
     # ---- helpers -------------------------------------------------------
     def _allowed(self, s: Key) -> np.ndarray:
@@ -219,10 +175,7 @@ class HybridLearner:
         """S^c(s, u) over ``idx`` (default all actions)."""
         u = np.arange(self.n_actions) if idx is None else idx
         j = t.qj[r, u]
-        f = self._fsum(t.qf[r], u)
-        if self.untried_floor is not None:
-            f = np.maximum(f, self.untried_floor)
-        return np.where(np.isnan(j), f, j)
+        return np.where(np.isnan(j), self._fsum(t.qf[r], u), j)
 
     def _vmax(self, c: Key, w: Key) -> float:
         """Eq. 5: ``max_u S^c(w, u)`` over allowed u (q_init if w unvisited)."""
@@ -233,15 +186,13 @@ class HybridLearner:
         return float(self._scores(t, r, self._allowed(w)).max())
 
     # ---- Eq. 3 ---------------------------------------------------------
-    def act(self, command: Key, state: Key, afresh: bool = False) -> int:
+    def act(self, command: Key, state: Key, *, afresh: bool = False) -> int:
         """Eq. 3; ``afresh``: explore as in an unvisited state (index n = 0)."""
         c, s = norm_key(command), norm_key(state)
         t = self._table(c)
         r = t.row(s)
         idx = self._allowed(s)
         sc = self._sticky(t, r, idx)
-        if self.bonus > 0.0:                 # directed (count-based) exploration bonus
-            sc = sc + self.bonus / (1.0 + t.kj[r, idx]) ** self.bonus_power
         u = self.exploration.select(sc, 0 if afresh else int(t.visits[r]), self.rng, None)
         return int(idx[u])
 
@@ -261,13 +212,12 @@ class HybridLearner:
         return sc
 
     # ---- Eqs. 4-8 ------------------------------------------------------
-    def _td(self, c: Key, s: Key, u: int, r_t: float, w: Key, achieved: bool, count: bool,
-            replayed: bool = False) -> float:
+    def _td(self, c: Key, s: Key, u: int, r_t: float, w: Key, achieved: bool, count: bool) -> None:
         if not 0 <= u < self.n_actions:
             raise ValueError(f"action {u} not in 0..{self.n_actions - 1}")
         t = self._table(c)
         r = t.row(s)
-        g = self.goal_gamma if achieved else self.gamma    # Eq. 6: 0 once c was achieved
+        g = 0.0 if achieved else self.gamma                                    # Eq. 6: 0 once c was achieved
         target = r_t + (g * self._vmax(c, w) if g else 0.0)                    # Eqs. 4-6
         f = float(self._fsum(t.qf[r], u))
         cur = t.qj[r, u]
@@ -275,9 +225,6 @@ class HybridLearner:
             cur = f
         e = target - cur                                                       # Eq. 4
         k = int(t.kj[r, u])
-        if replayed:                       # a replayed transition: fixed step, counts untouched
-            t.qj[r, u] = cur + self.replay_eta * e
-            return float(e)
         eta = max(self.eta_min, self.eta / (1.0 + k) ** self.eta_power) if self.eta_power else self.eta
         t.qj[r, u] = cur + eta * e                                             # Eqs. 7-8
         t.kj[r, u] = k + 1
@@ -287,67 +234,19 @@ class HybridLearner:
         if count:
             t.visits[r] += 1
         self.real_updates += 1
-        return float(e)
 
-    def _remember(self, item: tuple) -> None:
-        if len(self._buf) < self.replay_size:
-            self._buf.append(item)
-        else:
-            self._buf[self._buf_next] = item
-        self._buf_next = (self._buf_next + 1) % self.replay_size
-
-    def _replay(self) -> None:
-        """Experience replay (Dyna with the sample model of past transitions):
-        ``replay`` remembered transitions, drawn uniformly, backed up again by
-        the same Eqs. 4-8 (joint table only, step ``replay_eta``)."""
-        n = len(self._buf)
-        if not n:
-            return
-        for i in self.rng.integers(n, size=self.replay):
-            s, u, w, r_e, r_s, judged = self._buf[int(i)]
-            for c, ach, r_g in judged:
-                self._td(c, s, u, self.weights.total(r_e, r_g, r_s), w, ach, False, replayed=True)
-
-    def _counts(self, c: Key, commanded: Key | None, first: bool) -> bool:
-        if self.count == "updates":
-            return True
-        if self.count == "transitions":
-            return first
-        return commanded is None or c == commanded
-
-    def update(self, command: Key, s: Key, u: int, r_t: float, w: Key, goal_achieved: bool) -> float:
-        c, s, w = norm_key(command), norm_key(s), norm_key(w)
-        return self._td(c, s, int(u), float(r_t), w, bool(goal_achieved), True)
-
-    def update_parts(self, command: Key, s: Key, u: int, w: Key, r_e: float, r_s: float,
-                     r_g: float, goal_achieved: bool) -> float:
-        c, s, w = norm_key(command), norm_key(s), norm_key(w)
-        e = self._td(c, s, int(u), self.weights.total(r_e, r_g, r_s), w, bool(goal_achieved), True)
-        if self.replay:
-            self._remember((s, int(u), w, float(r_e), float(r_s), ((c, bool(goal_achieved), float(r_g)),)))
-            self._replay()
-        return e
-
-    def update_shared(self, s: Key, u: int, w: Key, r_e: float, r_s: float,
-                      achieved_by: Mapping[Key, bool],
-                      r_g_by: Mapping[Key, float] | None = None,
-                      commanded: Key | None = None) -> dict[Key, float]:
-        """One transition judged for every command in ``achieved_by``; ``commanded``
-        (the command the action was chosen for) matters with ``count="commanded"``
-        (None: counts for all)."""
+    def update(self, s: Key, u: int, w: Key, outcomes: Sequence[Outcome], commanded: Key | None = None) -> None:
+        """One real transition ``s --u--> w`` judged for each command of ``outcomes``
+        (``(command, r_t, performed)``, in order): Eqs. 4-8 with ``r_t`` (Eq. 1) and
+        ``Q_virtual = 0`` if performed (Eq. 6). ``commanded`` (the command the action
+        was chosen for) matters with ``count="commanded"``: only its update counts in
+        the exploration index (None: every update counts)."""
         s, w, u = norm_key(s), norm_key(w), int(u)
         cm = None if commanded is None else norm_key(commanded)
-        errors, judged = {}, []
-        for i, (command, ach) in enumerate(achieved_by.items()):
-            c, ach = norm_key(command), bool(ach)
-            r_g = float(r_g_by[command]) if r_g_by is not None else goal_reinforcement(ach, self.R_g)
-            errors[c] = self._td(c, s, u, self.weights.total(r_e, r_g, r_s), w, ach,
-                                 self._counts(c, cm, i == 0))
-            judged.append((c, ach, r_g))
-        if self.replay:
-            self._remember((s, u, w, float(r_e), float(r_s), tuple(judged)))
-            self._replay()
-        return errors
+        for command, r_t, performed in outcomes:
+            c = norm_key(command)
+            self._td(c, s, u, float(r_t), w, bool(performed),
+                     self.count == "updates" or cm is None or c == cm)
 
     def readapt(self) -> None:
         """Restart the schedules, keep the evaluations: every pair's step size is
@@ -357,6 +256,10 @@ class HybridLearner:
         for t in self._tables.values():
             t.kj[:] = 0
             t.visits[:] = 0
+
+    def forget_allowed(self) -> None:
+        """Forget cached ``allowed_fn`` results (call when the function changed)."""
+        self._allowed_cache.clear()
 
     # ---- introspection -------------------------------------------------
     def commands(self) -> list:
@@ -410,22 +313,14 @@ class HybridLearner:
                            "visits": t.visits[:n].astype("<i8").tobytes(),
                            "inc": t.inc[:n].astype("<i8").tobytes()})
         return {"format": STATE_FORMAT, "version": STATE_VERSION, "config": self.config(),
+                "n_actions": self.n_actions, "seed": self.seed,
                 "rng": _rng_state_to_wire(self.rng.bit_generator.state), "tables": tables,
-                "stats": {"real_updates": self.real_updates},
-                "replay": {"next": self._buf_next, "items": [
-                    [key_to_wire(s), u, key_to_wire(w), re, rs, [[key_to_wire(c), a, g] for c, a, g in j]]
-                    for s, u, w, re, rs, j in self._buf]}}
+                "stats": {"real_updates": self.real_updates}}
 
     def load_state_dict(self, d: Mapping[str, Any], strict: bool = True) -> None:
-        if d.get("format") != STATE_FORMAT or d.get("version") != STATE_VERSION:
-            raise ValueError(f"not a {STATE_FORMAT} v{STATE_VERSION} state: "
-                             f"{d.get('format')!r} v{d.get('version')!r}")
-        saved, mine = {"goal_gamma": 0.0, **d["config"]}, self.config()  # states saved before goal_gamma
-        if strict:
-            diff = sorted(k for k in set(saved) | set(mine) if saved.get(k) != mine.get(k))
-            if diff:
-                raise ValueError("config differs from the saved one in: " + ", ".join(
-                    f"{k} (saved {saved.get(k)!r}, here {mine.get(k)!r})" for k in diff))
+        """Restore :meth:`state_dict` output. With ``strict`` the saved config and seed
+        must equal this learner's; otherwise this learner's parameters are kept."""
+        check_saved(d, STATE_FORMAT, STATE_VERSION, self.config(), self.n_actions, self.seed, strict)
         tables = {}
         for td in d["tables"]:
             states = [key_from_wire(s) for s in td["states"]]
@@ -455,16 +350,7 @@ class HybridLearner:
         rng.bit_generator.state = _rng_state_from_wire(d["rng"])
         self._tables, self.rng = tables, rng
         self.real_updates = int(d["stats"]["real_updates"])
-        rp = d.get("replay") or {"next": 0, "items": []}
-        self._buf = [(key_from_wire(s), int(u), key_from_wire(w), float(re), float(rs),
-                      tuple((key_from_wire(c), bool(a), float(g)) for c, a, g in j))
-                     for s, u, w, re, rs, j in rp["items"]]
-        self._buf_next = int(rp["next"])
-        self._allowed_cache.clear()
-
-    def clear_allowed_cache(self) -> None:
-        """Forget cached ``allowed_fn`` results (call when the function changed)."""
         self._allowed_cache.clear()
 
 
-__all__ = ["HybridLearner"]
+__all__ = ["HybridLearner", "HybridParams"]

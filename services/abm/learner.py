@@ -15,27 +15,14 @@ state, see PAPER.md), plus the count ``n`` of real adaptations of that row
 - Eq. 6  ``Q_virtual = 0`` if it did (cyclic goals: the transition is the goal),
 - Eqs. 7-8 LMS update ``Q^c[s,u*] += eta*e``.  Defaults ``gamma=0.9, eta=0.5``.
 
-Sample-efficiency options (``method``):
-
-- ``"td"``: the paper's rule, one backup per real transition and command.
-- ``"dyna"``: additionally learns a :class:`~services.abm.model.SharedModel`
-  and after each real transition performs ``planning_steps`` backups of the
-  same Eq. 4-8 rule on remembered transitions (expected over the model's
-  outcomes), chosen by prioritized sweeping (``planning="prioritized"``: the
-  largest expected change first, predecessors queued when a state's value
-  moves; asynchronous DP in the spirit of Barto, Bradtke & Singh) or uniformly
-  at random (``planning="random"``, classic Dyna-Q).
-
-Independently of the method, :meth:`TDLearner.update_shared` takes one real
-transition with a judgement for *every* command (``achieved_by``; e.g. the
-gait drive's judgement is a pure function of the body motion) and updates all
-commands' ``Q^c`` from it; with ``"dyna"`` the transition and ``r_e, r_s``
-are stored once and shared, ``r_g`` / goal achieved per command.
-
-The exploration index ``n`` of (c, s) counts real updates of ``Q^c[s, .]``, so
-with :meth:`TDLearner.update_shared` it grows for every judged command.
-Restrictions on actions that should also bound the ``max_u`` of Eq. 5 must be
-given as ``allowed_fn`` (a pure function of the state), not only per call.
+The learner implements :class:`services.abm.protocol.Learner`: :meth:`TDLearner.update`
+takes one real transition judged for one or several commands, each with its
+total reinforcement ``r_t`` (Eq. 1, summed by the caller, the ABM) and whether
+the transition performed it, and updates every judged command's ``Q^c`` in
+turn. The exploration index ``n`` of (c, s) counts real updates of
+``Q^c[s, .]``, so it grows for every judged command. Restrictions on actions
+that should also bound the ``max_u`` of Eq. 5 must be given as ``allowed_fn``
+(a pure function of the state), not only per call.
 
 All randomness comes from one seeded PCG64 generator whose state is part of
 :meth:`TDLearner.state_dict`; restoring it continues exactly as if the run had
@@ -43,23 +30,55 @@ never stopped.
 """
 from __future__ import annotations
 
-import heapq
+import dataclasses
+import typing
 from collections.abc import Callable, Mapping, Sequence
-from typing import Any, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
-from .exploration import Exploration, make_exploration
-from .model import SharedModel
-from .reinforcement import ReinforcementWeights, goal_reinforcement
+from dacs_bus.params import _check, param, to_plain
+
+from .exploration import STRATEGIES, make_exploration
 from .statekeys import Key, find_row, key_from_wire, key_to_wire, norm_key
 
+if TYPE_CHECKING:
+    from .protocol import Outcome
+
 STATE_FORMAT = "dacs.abm.TDLearner"
-STATE_VERSION = 1
-METHODS = ("td", "dyna")
-PLANNERS = ("prioritized", "random")
+STATE_VERSION = 2
 
 Allowed = np.ndarray | Sequence[int] | None
+
+
+def check_params(obj) -> None:
+    """Check every field of a parameter dataclass against its declared type,
+    range and choices (:func:`dacs_bus.params.param`), ints declared float
+    becoming floats; ValueError naming the field. For ``__post_init__``, so that
+    a dataclass built directly is checked as :func:`dacs_bus.params.parse` checks."""
+    hints = typing.get_type_hints(type(obj))
+    for f in dataclasses.fields(obj):
+        object.__setattr__(obj, f.name, _check(f.name, hints[f.name], getattr(obj, f.name), f.metadata))
+
+
+@dataclasses.dataclass(frozen=True)
+class TDParams:
+    """The options of :class:`TDLearner` (the paper's rule, Eqs. 3-8)."""
+
+    gamma: float = param(0.9, "discount gamma of Eq. 4", ge=0.0, le=1.0)
+    eta: float = param(0.5, "LMS step size eta of Eqs. 7-8 (HybridLearner: a pair's first step, see eta_power)",
+                       gt=0.0, le=1.0)
+    q_init: float = param(-8.0, "initial evaluation of every (state, action) pair")
+    exploration: str = param("random_bonus", "the exploration term zeta of Eq. 3 (services.abm.exploration)",
+                             choices=tuple(STRATEGIES))
+    exploration_params: dict = param({}, "the exploration's parameters, e.g. {z0 = 1.0, n0 = 10.0}")
+
+    def __post_init__(self) -> None:
+        check_params(self)
+        try:
+            make_exploration(self.exploration, **self.exploration_params)
+        except (TypeError, ValueError) as e:
+            raise ValueError(f"exploration_params: {e} (exploration {self.exploration!r})") from None
 
 
 class PolicyEntry(NamedTuple):
@@ -117,87 +136,55 @@ def _rng_state_from_wire(state: dict) -> dict:
     return conv(state)
 
 
+def check_saved(d: Mapping[str, Any], fmt: str, version: int, config: dict, n_actions: int, seed: int,
+                strict: bool) -> None:
+    """Refuse a saved learner state of another format or version, of another
+    ``n_actions``, or (``strict``) of another config or seed."""
+    if d.get("format") != fmt or d.get("version") != version:
+        raise ValueError(f"not a {fmt} v{version} state: {d.get('format')!r} v{d.get('version')!r}")
+    if d["n_actions"] != n_actions:
+        raise ValueError(f"n_actions differs from the saved state (saved {d['n_actions']}, here {n_actions})")
+    if strict:
+        saved, mine = {**d["config"], "seed": d["seed"]}, {**config, "seed": seed}
+        diff = sorted(k for k in set(saved) | set(mine) if saved.get(k) != mine.get(k))
+        if diff:
+            raise ValueError("config differs from the saved one in: " + ", ".join(
+                f"{k} (saved {saved.get(k)!r}, here {mine.get(k)!r})" for k in diff))
+
+
 class TDLearner:
     """Per-command action-dependent evaluations ``Q^c[s,u]`` learned by TD (Eqs. 3-9).
 
-    Parameters: ``n_actions``; ``gamma``, ``eta`` (Eqs. 4, 7-8); ``q_init``;
-    ``exploration`` (name, config dict or instance; ``exploration_params`` for a
-    name); ``weights`` ``(a_e, a_g, a_s)`` of Eq. 1 for :meth:`update_parts` /
-    :meth:`update_shared`; ``R_g`` for ``r_g`` derived from ``achieved_by``
-    (Eq. 15); ``method`` in ``("td", "dyna")``; dyna's ``planning_steps``,
-    ``planning``, ``planning_eta`` (default ``eta``), ``priority_threshold``,
-    ``model_forget`` (see :class:`SharedModel`); ``seed``; ``allowed_fn``: an
-    optional pure function ``state -> allowed actions`` (bool mask or index
-    list) used by :meth:`act` when no ``allowed`` is given and for every
-    ``max_u`` of Eq. 5 (so never-allowed actions cannot inflate values).
+    ``params``: :class:`TDParams`; ``n_actions``; ``seed`` of the learner's RNG;
+    ``allowed_fn``: an optional pure function ``state -> allowed actions`` (bool
+    mask or index list) used by :meth:`act` when no ``allowed`` is given and for
+    every ``max_u`` of Eq. 5 (so never-allowed actions cannot inflate values).
     """
 
-    def __init__(
-        self,
-        n_actions: int = 625,
-        *,
-        gamma: float = 0.9,
-        eta: float = 0.5,
-        q_init: float = -8.0,
-        exploration: str | Mapping | Exploration | None = None,
-        exploration_params: Mapping | None = None,
-        weights: ReinforcementWeights | Sequence[float] | Mapping | None = None,
-        R_g: float = 1.0,
-        method: str = "td",
-        planning_steps: int = 10,
-        planning: str = "prioritized",
-        planning_eta: float | None = None,
-        priority_threshold: float = 1e-3,
-        model_forget: float = 0.05,
-        seed: int = 0,
-        allowed_fn: Callable[[Key], Allowed] | None = None,
-    ):
+    def __init__(self, params: TDParams, *, n_actions: int, seed: int,
+                 allowed_fn: Callable[[Key], Allowed] | None = None):
+        if not isinstance(params, TDParams):
+            raise TypeError(f"params: expected TDParams, got {type(params).__name__}")
         if n_actions < 1:
             raise ValueError("n_actions must be >= 1")
-        if method not in METHODS:
-            raise ValueError(f"unknown method {method!r}; choose one of {METHODS}")
-        if planning not in PLANNERS:
-            raise ValueError(f"unknown planning {planning!r}; choose one of {PLANNERS}")
-        if not 0.0 <= gamma <= 1.0 or not 0.0 < eta <= 1.0:
-            raise ValueError("need 0 <= gamma <= 1 and 0 < eta <= 1")
+        self.params = params
         self.n_actions = int(n_actions)
-        self.gamma, self.eta, self.q_init = float(gamma), float(eta), float(q_init)
-        self.exploration = make_exploration(exploration, **dict(exploration_params or {}))
-        self.weights = ReinforcementWeights.coerce(weights)
-        self.R_g = float(R_g)
-        self.method = method
-        self.planning_steps = int(planning_steps)
-        self.planning = planning
-        self.planning_eta = float(eta if planning_eta is None else planning_eta)
-        self.priority_threshold = float(priority_threshold)
-        self.model_forget = float(model_forget)
+        self.gamma, self.eta, self.q_init = params.gamma, params.eta, params.q_init
+        self.exploration = make_exploration(params.exploration, **params.exploration_params)
         self.seed = int(seed)
         self.allowed_fn = allowed_fn
         self._allowed_cache: dict[Key, np.ndarray | None] = {}
 
         self.rng = np.random.Generator(np.random.PCG64(self.seed))
         self._tables: dict[Key, _Table] = {}
-        self.model: SharedModel | None = (
-            SharedModel(forget=self.model_forget) if method == "dyna" else None)
-        self._prio: dict[tuple, tuple[float, int]] = {}
-        self._heap: list[tuple[float, int, tuple]] = []
-        self._counter = 0
         self.real_updates = 0
-        self.planning_backups = 0
 
     # ---- configuration -------------------------------------------------
     def config(self) -> dict:
-        return {
-            "n_actions": self.n_actions, "gamma": self.gamma, "eta": self.eta,
-            "q_init": self.q_init, "exploration": self.exploration.config(),
-            "weights": self.weights.to_dict(), "R_g": self.R_g, "method": self.method,
-            "planning_steps": self.planning_steps, "planning": self.planning,
-            "planning_eta": self.planning_eta, "priority_threshold": self.priority_threshold,
-            "model_forget": self.model_forget, "seed": self.seed,
-        }
+        return to_plain(self.params)
 
-    def clear_allowed_cache(self) -> None:
-        """Forget cached ``allowed_fn`` results (call if the function changed)."""
+    def forget_allowed(self) -> None:
+        """Forget cached ``allowed_fn`` results (call when the function changed)."""
         self._allowed_cache.clear()
 
     def _norm_allowed(self, allowed: Allowed) -> np.ndarray | None:
@@ -240,172 +227,37 @@ class TDLearner:
         return self._row_max(t.q[r], self._allowed(w))
 
     # ---- Eq. 3 ---------------------------------------------------------
-    def act(self, command: Key, state: Key, allowed: Allowed = None) -> int:
+    def act(self, command: Key, state: Key, *, afresh: bool = False, allowed: Allowed = None) -> int:
         """Eq. 3: ``u* = argmax_u (Q^c[s,u] + zeta)`` over ``allowed`` (mask or index
-        list; default ``allowed_fn(state)`` or all actions)."""
+        list; default ``allowed_fn(state)`` or all actions); ``afresh``: explore as in
+        an unvisited state (exploration index n = 0)."""
         c, s = norm_key(command), norm_key(state)
         t = self._table(c)
         r = t.row(s)
         idx = self._norm_allowed(allowed) if allowed is not None else self._allowed(s)
-        return self.exploration.select(t.q[r], int(t.visits[r]), self.rng, idx)
+        return self.exploration.select(t.q[r], 0 if afresh else int(t.visits[r]), self.rng, idx)
 
     # ---- Eqs. 4-8 ------------------------------------------------------
-    def _td(self, c: Key, s: Key, u: int, r_t: float, w: Key, achieved: bool) -> float:
+    def _td(self, c: Key, s: Key, u: int, r_t: float, w: Key, achieved: bool) -> None:
         if not 0 <= u < self.n_actions:
             raise ValueError(f"action {u} not in 0..{self.n_actions - 1}")
         t = self._table(c)
         r = t.row(s)
         q_virtual = 0.0 if achieved else self._vmax(c, w)          # Eq. 6 / Eq. 5
         q = t.q[r]
-        old_v = self._row_max(q, self._allowed(s)) if self.model is not None else 0.0
         e = self.gamma * q_virtual - q[u] + r_t                       # Eq. 4
         q[u] += self.eta * e                                          # Eqs. 7-8
         t.visits[r] += 1
         self.real_updates += 1
-        if self.model is not None:
-            self._value_moved(c, s, old_v)
-        return float(e)
 
-    def update(self, command: Key, s: Key, u: int, r_t: float, w: Key,
-               goal_achieved: bool) -> float:
-        """One real transition ``s --u--> w`` under ``command`` with total
-        reinforcement ``r_t`` (Eq. 1): Eqs. 4-8; returns the TD error ``e``."""
-        c, s, w, u = norm_key(command), norm_key(s), norm_key(w), int(u)
-        e = self._td(c, s, u, float(r_t), w, bool(goal_achieved))
-        if self.model is not None:
-            self.model.observe(s, u, w)
-            self.model.judge(c, s, u, w, float(r_t), bool(goal_achieved), full=True)
-            self._queue_self(c, s, u)
-            self._plan()
-        return e
-
-    def update_parts(self, command: Key, s: Key, u: int, w: Key, r_e: float, r_s: float,
-                     r_g: float, goal_achieved: bool) -> float:
-        """Like :meth:`update` with ``r_t`` from its parts (Eq. 1), so that with
-        ``"dyna"`` the command-independent ``r_e, r_s`` can be shared."""
-        c, s, w, u = norm_key(command), norm_key(s), norm_key(w), int(u)
-        r_t = self.weights.total(r_e, r_g, r_s)
-        e = self._td(c, s, u, r_t, w, bool(goal_achieved))
-        if self.model is not None:
-            self.model.observe(s, u, w, r_e, r_s)
-            self.model.judge(c, s, u, w, float(r_g), bool(goal_achieved))
-            self._queue_self(c, s, u)
-            self._plan()
-        return e
-
-    def update_shared(self, s: Key, u: int, w: Key, r_e: float, r_s: float,
-                      achieved_by: Mapping[Key, bool],
-                      r_g_by: Mapping[Key, float] | None = None) -> dict[Key, float]:
-        """One real transition judged for several commands at once: updates
-        ``Q^c`` (Eqs. 1, 4-8) for every ``c`` in ``achieved_by`` (in its order).
-        ``r_g`` per command from ``r_g_by``, else Eq. 15 (``0`` / ``-R_g``).
-        Returns the TD error per command."""
+    def update(self, s: Key, u: int, w: Key, outcomes: Sequence[Outcome], commanded: Key | None = None) -> None:
+        """One real transition ``s --u--> w`` judged for each command of ``outcomes``
+        (``(command, r_t, performed)``, in order): Eqs. 4-8 on ``Q^c`` with ``r_t``
+        (Eq. 1) and ``Q_virtual = 0`` if performed (Eq. 6). ``commanded`` is not used
+        here (every update counts in the exploration index)."""
         s, w, u = norm_key(s), norm_key(w), int(u)
-        judged = []
-        errors: dict[Key, float] = {}
-        for command, ach in achieved_by.items():
-            c, ach = norm_key(command), bool(ach)
-            r_g = float(r_g_by[command]) if r_g_by is not None else goal_reinforcement(ach, self.R_g)
-            errors[c] = self._td(c, s, u, self.weights.total(r_e, r_g, r_s), w, ach)
-            judged.append((c, r_g, ach))
-        if self.model is not None:
-            self.model.observe(s, u, w, r_e, r_s)
-            for c, r_g, ach in judged:
-                self.model.judge(c, s, u, w, r_g, ach)
-            for c, _, _ in judged:
-                self._queue_self(c, s, u)
-            self._plan()
-        return errors
-
-    # ---- dyna: model backups and prioritized sweeping --------------------
-    def _target(self, c: Key, s: Key, u: int) -> float | None:
-        """Model expectation of ``r_t + gamma*Q_virtual`` (Eqs. 1, 4-6) for (c, s, u)."""
-        a = self.weights
-        num = tot = 0.0
-        for p, w, known, r_e, r_s, r_c, p_ach, full in self.model.outcomes(c, s, u):
-            r_t = r_c if full else a.a_g * r_c + (a.a_e * r_e + a.a_s * r_s if known else 0.0)
-            v = r_t
-            if p_ach < 1.0:
-                v += self.gamma * (1.0 - p_ach) * self._vmax(c, w)
-            num += p * v
-            tot += p
-        return num / tot if tot > 0.0 else None
-
-    def _push(self, key: tuple, p: float) -> None:
-        if p <= self.priority_threshold:
-            return
-        cur = self._prio.get(key)
-        if cur is not None and cur[0] >= p:
-            return
-        n = self._counter
-        self._counter += 1
-        self._prio[key] = (p, n)
-        heapq.heappush(self._heap, (-p, n, key))
-        if len(self._heap) > 4 * len(self._prio) + 1024:   # drop stale entries
-            self._heap = [(-q, m, k) for k, (q, m) in self._prio.items()]
-            heapq.heapify(self._heap)
-
-    def _pop(self) -> tuple | None:
-        while self._heap:
-            _, n, key = heapq.heappop(self._heap)
-            cur = self._prio.get(key)
-            if cur is not None and cur[1] == n:
-                del self._prio[key]
-                return key
-        return None
-
-    def _queue_self(self, c: Key, s: Key, u: int) -> None:
-        if self.planning != "prioritized":
-            return
-        t = self._tables[c]
-        target = self._target(c, s, u)
-        if target is not None:
-            self._push((c, s, u), abs(target - t.q[t.index[s], u]))
-
-    def _value_moved(self, c: Key, s: Key, old_v: float) -> None:
-        """Queue the predecessors of ``s`` after ``max_u Q^c[s,u]`` changed."""
-        if self.planning != "prioritized":
-            return
-        t = self._tables[c]
-        dv = abs(self._row_max(t.q[t.index[s]], self._allowed(s)) - old_v)
-        if dv <= 0.0:
-            return
-        scale = self.gamma * dv
-        if scale <= self.priority_threshold:
-            return
-        model = self.model
-        for ps, pu, prob in model.predecessors(s):
-            p_ach = model.p_achieved(c, ps, pu, s)
-            if p_ach is not None and p_ach < 1.0:
-                self._push((c, ps, pu), scale * prob * (1.0 - p_ach))
-
-    def _backup(self, c: Key, s: Key, u: int) -> None:
-        target = self._target(c, s, u)
-        if target is None:
-            return
-        t = self._table(c)
-        r = t.row(s)
-        q = t.q[r]
-        old_v = self._row_max(q, self._allowed(s))
-        q[u] += self.planning_eta * (target - q[u])                  # Eqs. 4, 7-8 on the model
-        self.planning_backups += 1
-        if self.planning == "prioritized":
-            self._push((c, s, u), abs(target - q[u]))               # residual of a partial backup
-        self._value_moved(c, s, old_v)
-
-    def _plan(self) -> None:
-        if self.planning == "prioritized":
-            for _ in range(self.planning_steps):
-                key = self._pop()
-                if key is None:
-                    break
-                self._backup(*key)
-        else:
-            n = self.model.n_judged()
-            if n == 0:
-                return
-            for _ in range(self.planning_steps):
-                self._backup(*self.model.judged_at(int(self.rng.integers(n))))
+        for command, r_t, performed in outcomes:
+            self._td(norm_key(command), s, u, float(r_t), w, bool(performed))
 
     def readapt(self) -> None:
         """Restart the exploration schedule, keep the evaluations: every state's
@@ -431,7 +283,7 @@ class TDLearner:
         t, r = find_row(self._tables, command, state)
         return 0 if r is None else int(t.visits[r])
 
-    def greedy(self, command: Key, state: Key, allowed: Allowed = None) -> int:
+    def greedy(self, command: Key, state: Key, *, allowed: Allowed = None) -> int:
         """``argmax_u Q^c[s,u]`` without exploration; lowest index among ties; no RNG use."""
         s = norm_key(state)
         q = self.evaluations(command, s)
@@ -473,34 +325,19 @@ class TDLearner:
                 "q": t.q[:n].astype("<f8").tobytes(),
                 "visits": t.visits[:n].astype("<i8").tobytes(),
             })
-        queue = [[key_to_wire(c), key_to_wire(s), u, p, n]
-                 for (c, s, u), (p, n) in self._prio.items()]
         return {
             "format": STATE_FORMAT, "version": STATE_VERSION,
-            "config": self.config(),
+            "config": self.config(), "n_actions": self.n_actions, "seed": self.seed,
             "rng": _rng_state_to_wire(self.rng.bit_generator.state),
             "tables": tables,
-            "model": None if self.model is None else self.model.state_dict(),
-            "queue": {"counter": self._counter, "entries": queue},
-            "stats": {"real_updates": self.real_updates,
-                      "planning_backups": self.planning_backups},
+            "stats": {"real_updates": self.real_updates},
         }
 
     def load_state_dict(self, d: Mapping[str, Any], strict: bool = True) -> None:
-        """Restore :meth:`state_dict` output. With ``strict`` the saved config must
-        equal this learner's; otherwise only ``n_actions`` and ``method`` must match
-        and this learner's hyperparameters are kept."""
-        if d.get("format") != STATE_FORMAT or d.get("version") != STATE_VERSION:
-            raise ValueError(f"not a {STATE_FORMAT} v{STATE_VERSION} state: "
-                             f"{d.get('format')!r} v{d.get('version')!r}")
-        saved, mine = d["config"], self.config()
-        if strict:
-            diff = sorted(k for k in set(saved) | set(mine) if saved.get(k) != mine.get(k))
-            if diff:
-                raise ValueError("config differs from the saved one in: " + ", ".join(
-                    f"{k} (saved {saved.get(k)!r}, here {mine.get(k)!r})" for k in diff))
-        elif saved["n_actions"] != self.n_actions or saved["method"] != self.method:
-            raise ValueError("n_actions / method differ from the saved state")
+        """Restore :meth:`state_dict` output. With ``strict`` the saved config and seed
+        must equal this learner's; otherwise only ``n_actions`` must match and this
+        learner's parameters are kept."""
+        check_saved(d, STATE_FORMAT, STATE_VERSION, self.config(), self.n_actions, self.seed, strict)
         tables: dict[Key, _Table] = {}
         for td in d["tables"]:
             t = _Table(self.n_actions, self.q_init)
@@ -520,27 +357,14 @@ class TDLearner:
             tables[key_from_wire(td["command"])] = t
         rng = np.random.Generator(np.random.PCG64())
         rng.bit_generator.state = _rng_state_from_wire(d["rng"])
-        model = None
-        if self.method == "dyna":
-            model = SharedModel(forget=self.model_forget)
-            model.load_state_dict(d["model"])
-            model.forget = self.model_forget       # (differs only with strict=False)
-        prio = {(key_from_wire(c), key_from_wire(s), int(u)): (float(p), int(n))
-                for c, s, u, p, n in d["queue"]["entries"]}
-        self._tables, self.rng, self.model, self._prio = tables, rng, model, prio
-        self._heap = [(-p, n, k) for k, (p, n) in prio.items()]
-        heapq.heapify(self._heap)
-        self._counter = int(d["queue"]["counter"])
+        self._tables, self.rng = tables, rng
         self.real_updates = int(d["stats"]["real_updates"])
-        self.planning_backups = int(d["stats"]["planning_backups"])
         self._allowed_cache.clear()
 
     @classmethod
     def from_state_dict(cls, d: Mapping[str, Any],
                         allowed_fn: Callable[[Key], Allowed] | None = None) -> "TDLearner":
         """A new learner with the saved config and state."""
-        cfg = dict(d["config"])
-        learner = cls(cfg.pop("n_actions"), allowed_fn=allowed_fn, **cfg)
+        learner = cls(TDParams(**d["config"]), n_actions=d["n_actions"], seed=d["seed"], allowed_fn=allowed_fn)
         learner.load_state_dict(d)
         return learner
-

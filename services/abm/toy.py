@@ -24,6 +24,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .protocol import Outcome
+from .reinforcement import ReinforcementWeights, goal_reinforcement
+
+UNIT = ReinforcementWeights()  # Eq. 1 with a_e = a_g = a_s = 1
+
 FORWARD, BACKWARD = 0, 1
 
 
@@ -82,8 +87,9 @@ def run_ring(task: RingTask, learner, ticks: int, commands=(FORWARD,), switch_ev
 
     The command cycles through ``commands``, switching every ``switch_every`` laps
     (0: never). ``shared``: judge every transition for all ``commands`` at once
-    (:meth:`TDLearner.update_shared`), else only for the current one
-    (:meth:`TDLearner.update_parts`). Records per-command lap costs (sum of -r_t
+    (one :class:`~services.abm.protocol.Outcome` each in the learner's ``update``),
+    else only for the current one. ``r_t = r_e + r_g + r_s`` (Eq. 1, unit weights).
+    Records per-command lap costs (sum of -r_t
     from one completed lap to the next), the first tick from which the greedy
     policy formed the command's cycle without breaking again, and the number of
     ticks at which it formed the cycle."""
@@ -96,10 +102,9 @@ def run_ring(task: RingTask, learner, ticks: int, commands=(FORWARD,), switch_ev
         w = task.step(s, u)
         ach = task.achieved(s, w)
         r_e, r_s = -1.0, 0.0
-        if shared:
-            learner.update_shared((s,), u, (w,), r_e, r_s, {cc: ach[cc] for cc in commands})
-        else:
-            learner.update_parts(c, (s,), u, (w,), r_e, r_s, 0.0 if ach[c] else -1.0, ach[c])
+        judged = commands if shared else (c,)
+        learner.update((s,), u, (w,), [Outcome(cc, UNIT.total(r_e, goal_reinforcement(ach[cc]), r_s), ach[cc])
+                                       for cc in judged], commanded=c)
         cost += -(r_e + r_s + (0.0 if ach[c] else -1.0))
         sign = -1 if (c == BACKWARD and task.goal == "step") else 1
         progress += sign * (((w - s + 1) % task.n_states) - 1)

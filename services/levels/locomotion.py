@@ -27,11 +27,14 @@
   Eqs. 3-8), ``"hybrid"`` (default) the joint table of Eqs. 3-8 with a
   learned per-leg factored prior for untried actions and a per-pair decaying
   step size (:class:`services.abm.hybrid.HybridLearner`); ``learner`` params
-  go to the chosen class.
+  are the chosen class's parameter dataclass (``TDParams``, ``HybridParams``;
+  :func:`services.abm.protocol.make_learner`).
+* ``weights`` ``{a_e, a_g, a_s}`` (default 1, 1, 1): Eq. 1's relative importances;
+  ``R_g`` (default 1): Eq. 15's r_g of an unperformed mode, for the modes the drive
+  judges besides the commanded one.
 * ``state_features = "posture"``: only (pos_v, pos_h) per leg (<= 256 states;
   what ``deploy/paper.toml`` uses: with symmetry it learned best, README
-  "Learning"); needed by ``learner_kind = "plan"`` (:class:`services.abm.planner.PlanningLearner`,
-  a per-leg posture model + planning sweeps).
+  "Learning").
 * ``symmetry`` (``"none"`` default, ``"all"``, or some of ``"lr"``, ``"fb"``,
   ``"rot"``): also learn from the mirror images of each transition
   (:mod:`services.levels.symmetry`) while the world reports no failed
@@ -74,10 +77,8 @@ from dacs_bus.plugin import Judgement, LevelInputs, LevelOutputs, LevelPlugin
 
 from ..abm.actions import decode_action, encode_action
 from ..abm.classifier import make_classifier
-from ..abm.hybrid import HybridLearner
-from ..abm.learner import TDLearner
-from ..abm.planner import PlanningLearner
-from ..abm.reinforcement import goal_reinforcement
+from ..abm.protocol import Outcome, make_learner
+from ..abm.reinforcement import ReinforcementWeights, goal_reinforcement
 from .costs import RecentCosts, StepCounter
 from .gait_drive import MODES
 from .params import merged_params
@@ -97,6 +98,8 @@ DEFAULTS = {
     "classifier_params": {},
     "learner": {},
     "learner_kind": "hybrid",
+    "weights": {},
+    "R_g": 1.0,
     "symmetry": "none",
     "readapt_on_fault": False,
     "shaping": 0.0,
@@ -105,7 +108,6 @@ DEFAULTS = {
     "frozen": False,
     "mask_faulty": False,
 }
-LEARNERS = {"td": TDLearner, "hybrid": HybridLearner, "plan": PlanningLearner}
 SHORT = ("fwd", "back", "left", "right")  # MODES on the progress line
 
 
@@ -175,7 +177,7 @@ class LocomotionLevel(LevelPlugin):
 
     def __init__(self, params: dict, seed: int) -> None:
         super().__init__(params, seed)
-        p = merged_params("locomotion", params, DEFAULTS, ("R_low", "R_high", "R_s", "difficult_work_j"))
+        p = merged_params("locomotion", params, DEFAULTS, ("R_low", "R_high", "R_s", "R_g", "difficult_work_j"))
         if p["state_features"] not in STATE_FEATURES:
             raise ValueError(f"state_features: expected one of {sorted(STATE_FEATURES)}, got {p['state_features']!r}")
         if p["prune_equivalent"] and p["classifier"] != "ideal":
@@ -189,19 +191,21 @@ class LocomotionLevel(LevelPlugin):
         if isinstance(k, bool) or not isinstance(k, int) or k < 0:
             raise ValueError(f"stall_explore: expected an int >= 0 (ticks; 0 = off), got {k!r}")
         if k and p["learner_kind"] == "td":
-            raise ValueError("stall_explore needs learner_kind 'hybrid' or 'plan'")
+            raise ValueError("stall_explore needs learner_kind 'hybrid'")
         if p["mask_faulty"] and p["state_features"] != "posture":
             raise ValueError("mask_faulty needs state_features = 'posture'")
         if not isinstance(p["frozen"], bool):
             raise ValueError(f"frozen: expected true or false, got {p['frozen']!r}")
         self.p = p
         self.faults: list = []  # the last faults reading (readapt_on_fault)
-        lp = dict(p["learner"])
-        lp.setdefault("seed", seed)
+        w8 = p["weights"]
+        if not isinstance(w8, dict) or set(w8) - {"a_e", "a_g", "a_s"} or not all(
+                isinstance(v, (int, float)) and not isinstance(v, bool) for v in w8.values()):
+            raise ValueError(f"weights: expected a table of numbers a_e, a_g, a_s, got {w8!r}")
+        self.weights = ReinforcementWeights(**{k: float(v) for k, v in w8.items()})  # Eq. 1
         allowed = self._allowed_actions if p["prune_equivalent"] else None
-        if p["learner_kind"] not in LEARNERS:
-            raise ValueError(f"learner_kind: expected one of {sorted(LEARNERS)}, got {p['learner_kind']!r}")
-        self.learner = LEARNERS[p["learner_kind"]](n_actions=5 ** 4, allowed_fn=allowed, **lp)
+        self.learner = make_learner(p["learner_kind"], p["learner"], n_actions=5 ** 4, seed=seed,
+                                    allowed_fn=allowed)
         self.shaping = None
         if p["shaping"]:
             if not p["learn_all_commands"]:
@@ -243,7 +247,7 @@ class LocomotionLevel(LevelPlugin):
                 self.learner.readapt()
             self.faults = faults
             if self.p["prune_faulty"]:
-                self.learner.clear_allowed_cache()
+                self.learner.forget_allowed()
         w = self.classify(sense)
         r_e, r_s = self.reinforcement(sense)
         command = 0 if inputs.command is None else int(inputs.command)
@@ -261,7 +265,7 @@ class LocomotionLevel(LevelPlugin):
         else:
             u = self.learner.act(command, w, afresh=True) if stalled else self.learner.act(command, w)
         self.prev = (inputs.tick, w, u, command)
-        wts = self.learner.weights
+        wts = self.weights
         row = {"command": command, "state": list(w) if isinstance(w, tuple) else [w],
                "action": list(decode_action(u)), "judged": -1, "r_e": r_e, "r_g": 0.0, "r_s": r_s,
                "r_t": 0.0, "performed": False, "work": float(sense["work"])}
@@ -277,7 +281,7 @@ class LocomotionLevel(LevelPlugin):
             return {"progress": self.progress()}
         tick, s, u, w, c, r_e, r_s, motion, belly, switched = pending
         r_g, performed = float(judgement.r_g), bool(judgement.performed)
-        r_t = self.learner.weights.total(r_e, r_g, r_s)  # Eq. 1
+        r_t = self.weights.total(r_e, r_g, r_s)  # Eq. 1
         self.recent.add(self.steps.feed(tick, c, r_t, performed))
         verdicts = tuple(bool(v) for v in judgement.verdicts)
         if self.p["frozen"]:  # a replayed policy: costs counted, nothing learned
@@ -288,25 +292,25 @@ class LocomotionLevel(LevelPlugin):
                 shaped = self.shaping.transition(motion, belly, verdicts, switched=switched, faulty=bool(self.faults))
             self._learn_shared(s, u, w, c, r_e, r_s, verdicts, shaped)
         else:
-            self.learner.update_parts(c, s, u, w, r_e, r_s, r_g, performed)
+            self.learner.update(s, u, w, [Outcome(c, r_t, performed)], commanded=c)
         return {"judged": c, "r_g": r_g, "r_t": r_t, "performed": performed, "progress": self.progress()}
 
     def _learn_shared(self, s, u, w, c: int, r_e: float, r_s: float, verdicts: tuple, shaped) -> None:
         """Every command's evaluations from one transition (learn_all_commands), and
         from its mirror images while the body is intact (symmetry)."""
-        hybrid = isinstance(self.learner, HybridLearner)
-        r_gs = None if shaped is None else tuple(goal_reinforcement(v, self.learner.R_g) + x
-                                                 for v, x in zip(verdicts, shaped))
-        self.learner.update_shared(s, u, w, r_e, r_s, achieved_by=dict(enumerate(verdicts)),
-                                   r_g_by=None if r_gs is None else dict(enumerate(r_gs)),
-                                   **({"commanded": c} if hybrid else {}))
+        R_g = self.p["R_g"]
+        r_gs = tuple(goal_reinforcement(v, R_g) for v in verdicts) if shaped is None else \
+            tuple(goal_reinforcement(v, R_g) + x for v, x in zip(verdicts, shaped))
+
+        def outcomes(verdicts, r_gs):  # Eq. 1 per mode
+            return [Outcome(i, self.weights.total(r_e, r_g, r_s), v) for i, (v, r_g) in enumerate(zip(verdicts, r_gs))]
+
+        self.learner.update(s, u, w, outcomes(verdicts, r_gs), commanded=c)
         for m in () if self.faults else self.mirrors:  # this tick's faults reading (set in step)
             f = self.p["state_features"]
-            self.learner.update_shared(
-                mirror_state(s, m, f), mirror_action(u, m), mirror_state(w, m, f), r_e, r_s,
-                achieved_by=dict(enumerate(mirror_verdicts(verdicts, m))),
-                r_g_by=None if r_gs is None else dict(enumerate(mirror_values(r_gs, m))),
-                **({"commanded": mirror_mode(c, m)} if hybrid else {}))
+            self.learner.update(mirror_state(s, m, f), mirror_action(u, m), mirror_state(w, m, f),
+                                outcomes(mirror_verdicts(verdicts, m), mirror_values(r_gs, m)),
+                                commanded=mirror_mode(c, m))
 
     def progress(self) -> str:
         return self.recent.line()
@@ -331,7 +335,7 @@ class LocomotionLevel(LevelPlugin):
         self.steps.load_state_dict(state["steps"])
         self.recent.load_state_dict(state["recent"])
         self.faults = [list(f) for f in state.get("faults", [])]
-        self.learner.clear_allowed_cache()  # prune_faulty reads the restored faults
+        self.learner.forget_allowed()  # prune_faulty reads the restored faults
         if self.shaping is not None and state.get("shaping") is not None:
             self.shaping.load_state_dict(state["shaping"])
 

@@ -4,52 +4,59 @@ import msgpack
 import numpy as np
 import pytest
 
-from services.abm.learner import TDLearner
+from services.abm.learner import TDLearner, TDParams
+from services.abm.protocol import Outcome
 from services.abm.toy import RingTask
 
 A, B, C = (0, 1), (1, 1), (1, 0)
 
 
+def td(n_actions=4, seed=0, allowed_fn=None, **kw):
+    return TDLearner(TDParams(**kw), n_actions=n_actions, seed=seed, allowed_fn=allowed_fn)
+
+
 def greedy_learner(**kw):
-    return TDLearner(4, exploration="greedy", **kw)
+    return td(exploration="greedy", **kw)
+
+
+def upd(L, c, s, u, r_t, w, performed):
+    """One transition judged for one command."""
+    L.update(s, u, w, [Outcome(c, r_t, performed)])
 
 
 def test_eq4_eq5_eq7_8_not_achieved_unvisited_next_state():
     L = greedy_learner()
     # Q_virtual = max_u Q[B,u] = q_init = -8 (Eq. 5); e = 0.9*-8 - (-8) + (-2) = -1.2
-    e = L.update(0, A, 2, -2.0, B, False)
-    assert e == pytest.approx(-1.2)
+    upd(L, 0, A, 2, -2.0, B, False)
     assert L.evaluations(0, A) == pytest.approx([-8, -8, -8 + 0.5 * -1.2, -8])   # Eqs. 7-8
 
 
 def test_eq6_goal_achieved_virtual_value_zero():
     L = greedy_learner()
-    e = L.update(0, B, 1, -1.0, C, True)      # e = 0.9*0 - (-8) + (-1) = 7
-    assert e == pytest.approx(7.0)
-    assert L.evaluations(0, B)[1] == pytest.approx(-4.5)
+    upd(L, 0, B, 1, -1.0, C, True)            # e = 0.9*0 - (-8) + (-1) = 7
+    assert L.evaluations(0, B)[1] == pytest.approx(-8 + 0.5 * 7.0)
 
 
 def test_eq4_eq5_uses_best_evaluation_of_next_state():
     L = greedy_learner()
-    L.update(0, A, 2, -2.0, B, False)         # Q[A,2] = -8.6
-    L.update(0, B, 1, -1.0, C, True)          # Q[B,1] = -4.5, max_u Q[B,u] = -4.5
-    e = L.update(0, A, 2, -2.0, B, False)     # e = 0.9*-4.5 + 8.6 - 2 = 2.55
-    assert e == pytest.approx(2.55)
+    upd(L, 0, A, 2, -2.0, B, False)           # Q[A,2] = -8.6
+    upd(L, 0, B, 1, -1.0, C, True)            # Q[B,1] = -4.5, max_u Q[B,u] = -4.5
+    upd(L, 0, A, 2, -2.0, B, False)           # e = 0.9*-4.5 + 8.6 - 2 = 2.55
     assert L.evaluations(0, A)[2] == pytest.approx(-8.6 + 0.5 * 2.55)
     assert L.value(0, B) == pytest.approx(-4.5)
 
 
 def test_eq4_self_loop_and_custom_gamma_eta_qinit():
-    L = TDLearner(3, gamma=0.5, eta=0.25, q_init=-2.0, exploration="greedy")
-    e = L.update("c", A, 0, -1.0, A, False)   # 0.5*-2 - (-2) - 1 = 0
-    assert e == pytest.approx(0.0)
-    e = L.update("c", A, 1, -3.0, A, False)   # 0.5*-2 + 2 - 3 = -2 -> Q = -2.5
-    assert e == pytest.approx(-2.0) and L.evaluations("c", A)[1] == pytest.approx(-2.5)
+    L = td(3, gamma=0.5, eta=0.25, q_init=-2.0, exploration="greedy")
+    upd(L, "c", A, 0, -1.0, A, False)         # e = 0.5*-2 - (-2) - 1 = 0
+    assert L.evaluations("c", A)[0] == pytest.approx(-2.0)
+    upd(L, "c", A, 1, -3.0, A, False)         # e = 0.5*-2 + 2 - 3 = -2 -> Q = -2.5
+    assert L.evaluations("c", A)[1] == pytest.approx(-2.5)
 
 
 def test_eq9_one_evaluation_function_per_command():
     L = greedy_learner()
-    L.update(0, A, 2, -2.0, B, False)
+    upd(L, 0, A, 2, -2.0, B, False)
     assert np.all(L.evaluations(1, A) == -8.0)
     assert L.visits(0, A) == 1 and L.visits(1, A) == 0
     assert L.visited_states(0) == [A] and L.visited_states(1) == []
@@ -57,7 +64,7 @@ def test_eq9_one_evaluation_function_per_command():
 
 def test_eq3_zeta_zero_argmax_and_seeded_tie_break():
     L = greedy_learner()
-    L.update(0, A, 3, -1.0, B, True)          # Q[A,3] = -4.5: the unique best
+    upd(L, 0, A, 3, -1.0, B, True)            # Q[A,3] = -4.5: the unique best
     assert all(L.act(0, A) == 3 for _ in range(20))
     # unvisited state: all tied at q_init, ties broken by the seeded RNG
     L1, L2 = greedy_learner(seed=5), greedy_learner(seed=5)
@@ -68,9 +75,18 @@ def test_eq3_zeta_zero_argmax_and_seeded_tie_break():
     assert seq3 != seq1
 
 
+def test_act_afresh_explores_as_in_an_unvisited_state():
+    L = td(seed=0, exploration="epsilon_greedy")               # eps = 1/(1 + n/50)
+    for _ in range(5000):
+        upd(L, 0, A, 3, -1.0, B, True)
+    assert sum(L.act(0, A) != 3 for _ in range(2000)) / 2000 < 0.02
+    afresh = sum(L.act(0, A, afresh=True) != 3 for _ in range(2000)) / 2000
+    assert afresh == pytest.approx(0.75, abs=0.04) and L.visits(0, A) == 5000
+
+
 def test_act_allowed_mask_and_list():
     L = greedy_learner()
-    L.update(0, A, 3, -1.0, B, True)          # action 3 best, but not allowed
+    upd(L, 0, A, 3, -1.0, B, True)            # action 3 best, but not allowed
     assert L.act(0, A, allowed=[0, 2]) in (0, 2)
     assert L.act(0, A, allowed=np.array([False, True, False, False])) == 1
     assert L.greedy(0, A) == 3 and L.greedy(0, A, allowed=[1]) == 1
@@ -80,34 +96,43 @@ def test_act_allowed_mask_and_list():
 
 def test_allowed_fn_restricts_act_and_max_of_eq5():
     # only action 0 is allowed in B; Q[B,0] = -10 while the (never allowed) others stay -8
-    L = TDLearner(3, exploration="greedy", allowed_fn=lambda s: [0] if s == B else [0, 1, 2])
-    L.update(0, B, 0, -10.0, C, True)          # Q[B,0] = -8 + 0.5*(-10+8) = -9
+    L = td(3, exploration="greedy", allowed_fn=lambda s: [0] if s == B else [0, 1, 2])
+    upd(L, 0, B, 0, -10.0, C, True)            # Q[B,0] = -8 + 0.5*(-10+8) = -9
     assert L.act(0, B) == 0
-    e = L.update(0, A, 1, -1.0, B, False)      # Q_virtual = -9, not -8
-    assert e == pytest.approx(0.9 * -9 + 8 - 1)
+    upd(L, 0, A, 1, -1.0, B, False)            # Q_virtual = -9, not -8
+    assert L.evaluations(0, A)[1] == pytest.approx(-8 + 0.5 * (0.9 * -9 + 8 - 1))
 
 
-def test_update_parts_uses_eq1_weights():
-    L = TDLearner(4, exploration="greedy", weights=(1.0, 2.0, 0.5))
-    e = L.update_parts(0, A, 1, B, r_e=-1.0, r_s=-4.0, r_g=-1.0, goal_achieved=False)
-    r_t = -1.0 + 2.0 * -1.0 + 0.5 * -4.0
-    assert e == pytest.approx(0.9 * -8 + 8 + r_t)
+def test_forget_allowed_rereads_allowed_fn():
+    only = [[0]]
+    L = td(3, exploration="greedy", allowed_fn=lambda s: only[0])
+    assert L.act(0, A) == 0
+    only[0] = [2]
+    assert L.act(0, A) == 0                    # cached
+    L.forget_allowed()
+    assert L.act(0, A) == 2
 
 
-def test_update_shared_updates_every_command():
+def test_update_takes_r_t_as_summed_by_the_caller():
     L = greedy_learner()
-    errs = L.update_shared(A, 2, B, r_e=-1.0, r_s=0.0, achieved_by={0: True, 1: False, 2: False})
-    assert errs[0] == pytest.approx(0 + 8 - 1)               # Eq. 6, r_g = 0
-    assert errs[1] == pytest.approx(0.9 * -8 + 8 - 2)        # Eq. 5, r_g = -R_g = -1
-    assert L.evaluations(0, A)[2] == pytest.approx(-4.5)
-    assert L.evaluations(1, A)[2] == pytest.approx(-8.6)
+    r_t = -1.0 + 2.0 * -1.0 + 0.5 * -4.0       # Eq. 1 with weights (1, 2, 0.5), the ABM's sum
+    upd(L, 0, A, 1, r_t, B, False)
+    assert L.evaluations(0, A)[1] == pytest.approx(-8 + 0.5 * (0.9 * -8 + 8 + r_t))
+
+
+def test_update_judges_every_command_of_the_outcomes():
+    L = greedy_learner()
+    L.update(A, 2, B, [Outcome(0, -1.0, True), Outcome(1, -2.0, False), Outcome(2, -2.0, False)])
+    assert L.evaluations(0, A)[2] == pytest.approx(-8 + 0.5 * (0 + 8 - 1))          # Eq. 6
+    assert L.evaluations(1, A)[2] == pytest.approx(-8 + 0.5 * (0.9 * -8 + 8 - 2))   # Eq. 5
     assert {0, 1, 2} == set(L.commands())
-    errs = L.update_shared(A, 2, B, -1.0, 0.0, {3: False}, r_g_by={3: -5.0})
-    assert errs[3] == pytest.approx(0.9 * -8 + 8 - 6)
+    assert L.visits(0, A) == L.visits(1, A) == L.visits(2, A) == 1
+    L.update(A, 2, B, [(3, -6.0, False)])     # plain tuples do too
+    assert L.evaluations(3, A)[2] == pytest.approx(-8 + 0.5 * (0.9 * -8 + 8 - 6))
 
 
 def test_sparse_rows_created_on_first_visit_and_grow():
-    L = TDLearner(625)
+    L = td(625)
     for i in range(40):
         L.act(0, (i, i))
     assert len(L.visited_states(0)) == 40
@@ -118,15 +143,15 @@ def test_sparse_rows_created_on_first_visit_and_grow():
 
 def test_numpy_keys_are_normalised():
     L = greedy_learner()
-    L.update(np.int64(0), tuple(np.array([0, 1])), np.int64(2), -2.0, np.array([1, 1]), False)
+    L.update(tuple(np.array([0, 1])), np.int64(2), np.array([1, 1]), [Outcome(np.int64(0), -2.0, False)])
     assert L.evaluations(0, (0, 1))[2] == pytest.approx(-8.6)
     msgpack.packb(L.state_dict(), use_bin_type=True)
 
 
 def test_policy_table():
     L = greedy_learner()
-    L.update(0, A, 3, -1.0, B, True)
-    L.update(0, B, 1, -2.0, A, False)         # e = 0.9*-4.5 + 8 - 2 = 1.95
+    upd(L, 0, A, 3, -1.0, B, True)
+    upd(L, 0, B, 1, -2.0, A, False)           # e = 0.9*-4.5 + 8 - 2 = 1.95
     L.act(0, C)                               # visited, never adapted
     t = L.policy_table(0)
     assert set(t) == {A, B, C}
@@ -137,20 +162,18 @@ def test_policy_table():
 
 
 def test_introspection_does_not_touch_rng():
-    L = TDLearner(4)
-    L.update(0, A, 1, -1.0, B, True)
+    L = td()
+    upd(L, 0, A, 1, -1.0, B, True)
     before = L.rng.bit_generator.state
     L.greedy(0, A), L.policy_table(0), L.evaluations(0, A), L.value(0, B)
     assert L.rng.bit_generator.state == before
 
 
-def test_invalid_config():
+def test_invalid_action_and_n_actions():
     with pytest.raises(ValueError):
-        TDLearner(4, method="sarsa")
+        upd(greedy_learner(), 0, A, 4, -1.0, B, False)
     with pytest.raises(ValueError):
-        TDLearner(4, planning="sideways")
-    with pytest.raises(ValueError):
-        greedy_learner().update(0, A, 4, -1.0, B, False)
+        td(0)
 
 
 # ---- state_dict round trip --------------------------------------------------
@@ -161,10 +184,9 @@ def drive(task, L, s, ticks, shared):
         u = L.act(c, (s,))
         w = task.step(s, u)
         ach = task.achieved(s, w)
-        if shared:
-            L.update_shared((s,), u, (w,), -1.0, 0.0, ach)
-        else:
-            L.update_parts(c, (s,), u, (w,), -1.0, 0.0, 0.0 if ach[c] else -1.0, ach[c])
+        judged = (0, 1) if shared else (c,)
+        L.update((s,), u, (w,), [Outcome(cc, -1.0 + (0.0 if ach[cc] else -1.0), ach[cc]) for cc in judged],
+                 commanded=c)
         trace.append(u)
         s = w
     return trace, s
@@ -179,15 +201,13 @@ def same_learned_state(L1, L2):
 
 
 @pytest.mark.parametrize("kw,shared", [
-    ({"method": "td"}, False),
-    ({"method": "td", "exploration": "epsilon_greedy"}, True),
-    ({"method": "dyna"}, True),
-    ({"method": "dyna", "planning": "random", "model_forget": 0.3}, False),
-    ({"method": "dyna", "exploration": "boltzmann"}, True),
+    ({}, False),
+    ({"exploration": "epsilon_greedy"}, True),
+    ({"exploration": "boltzmann"}, True),
 ])
 def test_state_dict_round_trip_continues_identically(kw, shared):
     task = RingTask(6, 8, goal="step", slip=0.1, seed=3)
-    L = TDLearner(8, seed=11, **kw)
+    L = td(8, seed=11, **kw)
     _, s = drive(task, L, 0, 300, shared)
     blob = msgpack.packb(L.state_dict(), use_bin_type=True)
     task_rng_state = task.rng.bit_generator.state
@@ -200,8 +220,8 @@ def test_state_dict_round_trip_continues_identically(kw, shared):
     same_learned_state(L, L2)
     assert L.state_dict() == L2.state_dict()
 
-    L3 = TDLearner(8, seed=999, **kw)                           # load into an existing learner
-    with pytest.raises(ValueError):
+    L3 = td(8, seed=999, **kw)                                  # load into an existing learner
+    with pytest.raises(ValueError, match="seed"):
         L3.load_state_dict(msgpack.unpackb(blob, raw=False, strict_map_key=False))
     L3.load_state_dict(msgpack.unpackb(blob, raw=False, strict_map_key=False), strict=False)
     task.rng.bit_generator.state = task_rng_state
@@ -211,17 +231,19 @@ def test_state_dict_round_trip_continues_identically(kw, shared):
 def test_load_rejects_foreign_state():
     with pytest.raises(ValueError):
         greedy_learner().load_state_dict({"format": "something else", "version": 1})
-    d = TDLearner(4).state_dict()
-    with pytest.raises(ValueError):
-        TDLearner(5).load_state_dict(d, strict=False)
+    d = td().state_dict()
+    with pytest.raises(ValueError, match="n_actions"):
+        td(5).load_state_dict(d, strict=False)
+    with pytest.raises(ValueError, match="gamma"):
+        td(gamma=0.5).load_state_dict(d)
 
 
 def test_exploration_decays_with_adaptation_count():
-    L = TDLearner(4, seed=0, exploration="epsilon_greedy")   # eps = 1/(1 + n/50)
-    L.update(0, A, 3, -1.0, B, True)
+    L = td(seed=0, exploration="epsilon_greedy")   # eps = 1/(1 + n/50)
+    upd(L, 0, A, 3, -1.0, B, True)
     early = sum(L.act(0, A) != 3 for _ in range(2000)) / 2000
     for _ in range(5000):
-        L.update(0, A, 3, -1.0, B, True)
+        upd(L, 0, A, 3, -1.0, B, True)
     late = sum(L.act(0, A) != 3 for _ in range(2000)) / 2000
     assert L.visits(0, A) == 5001
     assert early == pytest.approx(0.75 / (1 + 1 / 50), abs=0.04)
@@ -229,9 +251,9 @@ def test_exploration_decays_with_adaptation_count():
 
 
 def test_readapt_restarts_exploration_keeps_evaluations():
-    L = TDLearner(4, seed=0, exploration="epsilon_greedy")
+    L = td(seed=0, exploration="epsilon_greedy")
     for _ in range(5000):
-        L.update(0, A, 3, -1.0, B, True)
+        upd(L, 0, A, 3, -1.0, B, True)
     before = L.evaluations(0, A)
     L.readapt()
     assert L.visits(0, A) == 0 and (L.evaluations(0, A) == before).all()

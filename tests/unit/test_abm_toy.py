@@ -1,29 +1,28 @@
 """A cyclic goal the learner must solve: a ring where the goal is a transition
-(Eq. 6). Both "td" and "dyna" must make the greedy policy form the cycle and
+(Eq. 6). The paper's rule must make the greedy policy form the cycle and
 bring the cost per lap down to the optimum."""
 import numpy as np
 import pytest
 
-from services.abm.learner import TDLearner
+from services.abm.learner import TDLearner, TDParams
 from services.abm.toy import BACKWARD, FORWARD, RingTask, run_ring
 
 
-def learn(goal, method, commands, shared, seed, ticks=6000, exploration="epsilon_greedy"):
+def learn(goal, commands, shared, seed, ticks=6000, exploration="epsilon_greedy"):
     # epsilon-greedy: the 'step' ring has forward/back loops that the default
     # random bonus does not escape (see services.abm.exploration)
     task = RingTask(6, 8, goal=goal, seed=seed)
-    L = TDLearner(8, method=method, seed=seed, exploration=exploration)
+    L = TDLearner(TDParams(exploration=exploration), n_actions=8, seed=seed)
     run = run_ring(task, L, ticks, commands=commands, switch_every=2 if len(commands) > 1 else 0,
                    shared=shared)
     return task, L, run
 
 
-@pytest.mark.parametrize("method", ["td", "dyna"])
 @pytest.mark.parametrize("goal", ["step", "lap"])
 @pytest.mark.parametrize("commands,shared", [((FORWARD,), False), ((FORWARD, BACKWARD), True)])
-def test_learns_the_cycle(method, goal, commands, shared):
+def test_learns_the_cycle(goal, commands, shared):
     for seed in (0, 1):
-        task, L, run = learn(goal, method, commands, shared, seed)
+        task, L, run = learn(goal, commands, shared, seed)
         for c in commands:
             assert run.cycle_since[c] is not None, f"seed {seed} command {c}: no cycle"
             assert task.greedy_forms_cycle(L, c)
@@ -51,34 +50,24 @@ def greedy_lap_cost(task, L, c):
 def test_goal_transition_values_follow_eq6():
     """Converged forward values on the 'step' ring: every forward step achieves the
     goal, so Q[s, fwd] -> r_t = -1 (Q_virtual = 0)."""
-    task, L, run = learn("step", "dyna", (FORWARD,), False, seed=0, ticks=3000)
+    task, L, run = learn("step", (FORWARD,), False, seed=0, ticks=3000)
     for s in range(6):
         assert L.evaluations(FORWARD, (s,))[task.fwd[s]] == pytest.approx(-1.0, abs=1e-2)
-
-
-def test_dyna_needs_fewer_ticks_than_td_on_sparse_goal():
-    ticks = {}
-    for method in ("td", "dyna"):
-        ticks[method] = np.median([learn("lap", method, (FORWARD,), False, seed, 1500)[2]
-                                   .cycle_since[FORWARD] for seed in range(4)])
-    assert ticks["dyna"] < 0.6 * ticks["td"]
 
 
 def test_shared_judgement_speeds_up_learning_two_commands():
     def ticks(shared):
         out = []
         for seed in range(4):
-            _, _, run = learn("lap", "td", (FORWARD, BACKWARD), shared, seed, 1500)
+            _, _, run = learn("lap", (FORWARD, BACKWARD), shared, seed, 1500)
             out.append(max(run.cycle_since.values()))
         return np.median(out)
     assert ticks(True) < ticks(False)
 
 
-@pytest.mark.parametrize("method", ["td", "dyna"])
-def test_default_exploration_solves_sparse_goal_ring(method):
+def test_default_exploration_solves_sparse_goal_ring():
     for seed in (0, 1):
-        task, L, run = learn("lap", method, (FORWARD, BACKWARD), True, seed, 3000,
-                             exploration=None)
+        task, L, run = learn("lap", (FORWARD, BACKWARD), True, seed, 3000, exploration="random_bonus")
         assert L.exploration.name == "random_bonus"
         for c in (FORWARD, BACKWARD):
             assert run.cycle_since[c] is not None
@@ -89,5 +78,5 @@ def test_default_exploration_solves_sparse_goal_ring(method):
 def test_default_exploration_can_lock_into_a_loop():
     """Documents the trap: with the random bonus the 'step' ring's greedy policy
     does not form both cycles (seed 0), epsilon-greedy does (test above)."""
-    task, L, run = learn("step", "td", (FORWARD, BACKWARD), True, 0, 3000, exploration=None)
+    task, L, run = learn("step", (FORWARD, BACKWARD), True, 0, 3000, exploration="random_bonus")
     assert None in run.cycle_since.values()

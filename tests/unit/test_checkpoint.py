@@ -12,7 +12,8 @@ import pytest
 
 from dacs_bus import checkpoint as ck
 from dacs_bus.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
-from services.abm.learner import TDLearner
+from services.abm.learner import TDLearner, TDParams
+from services.abm.protocol import Outcome
 
 STATE = {"q": b"\x00\x01" * 100, "n": 3, "nested": {"a": [1, 2.5, None]}, 7: "int key"}
 
@@ -26,12 +27,12 @@ def test_round_trip(tmp_path):
 
 
 def test_learner_state_through_checkpoint(tmp_path):
-    L = TDLearner(625, method="dyna", seed=3)
+    L = TDLearner(TDParams(), n_actions=625, seed=3)
     s = (0,) * 16
     for i in range(50):
         u = L.act(0, s)
         w = (i % 3,) * 16
-        L.update_shared(s, u, w, -1.0, 0.0, {0: i % 4 == 0, 1: False})
+        L.update(s, u, w, [Outcome(0, -1.0 if i % 4 == 0 else -2.0, i % 4 == 0), Outcome(1, -2.0, False)])
         s = w
     save_checkpoint(tmp_path / "l.ck", L.state_dict(), {"tick": 50})
     state, _ = load_checkpoint(tmp_path / "l.ck")

@@ -1,0 +1,121 @@
+"""What an Adaptive Behaviour Module calls on its learner: the :class:`Learner`
+protocol, the :class:`Outcome` of a judged transition, and the registry of
+learners (:data:`LEARNERS`, :func:`make_learner`).
+
+Equation numbers refer to Digney & Gupta 1993 (PAPER.md). The ABM owns Eq. 1:
+it sums ``r_t = a_e r_e + a_g r_g + a_s r_s`` (in that order) per judged
+command, ``r_g`` supplied by the level above for that command, and hands the
+learner ``r_t``; the learner knows neither the weights nor ``R_g``. A learner
+keeps one evaluation function ``Q^c`` per command ``c`` (Eq. 9) and learns it
+by TD (Eqs. 3-8); its options are one frozen parameter dataclass
+(:class:`~services.abm.learner.TDParams`,
+:class:`~services.abm.hybrid.HybridParams`), parsed from a deployment's
+``learner = {...}`` table by :func:`make_learner`.
+"""
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any, NamedTuple, Protocol, runtime_checkable
+
+import numpy as np
+
+from dacs_bus.params import parse
+
+from .hybrid import HybridLearner, HybridParams
+from .learner import TDLearner, TDParams
+from .statekeys import Key
+
+
+class Outcome(NamedTuple):
+    """One command's judgement of a real transition: its total reinforcement
+    ``r_t`` (Eq. 1, already summed) and whether the transition performed the
+    command (then ``Q_virtual = 0``, Eq. 6)."""
+
+    command: Key
+    r_t: float
+    performed: bool
+
+
+@runtime_checkable
+class Learner(Protocol):
+    """The learner of an ABM (implemented by :class:`TDLearner`, :class:`HybridLearner`).
+
+    Commands and states are hashable keys (ints, tuples of ints; numpy values
+    are normalised, :mod:`services.abm.statekeys`); actions are ints in
+    ``0..n_actions-1``. All randomness comes from the learner's own seeded RNG,
+    part of :meth:`state_dict`.
+    """
+
+    gamma: float
+    """The discount of Eq. 4 (e.g. for potential-based shaping with the same gamma)."""
+
+    def act(self, command: Key, state: Key, *, afresh: bool = False) -> int:
+        """Eq. 3 with exploration: ``u* = argmax_u (Q^c[s,u] + zeta)`` over the allowed
+        actions, zeta decaying in the exploration index of (command, state);
+        ``afresh``: explore as in an unvisited state (index 0)."""
+        ...
+
+    def greedy(self, command: Key, state: Key) -> int:
+        """Eq. 3 with zeta = 0: the greedy allowed action (lowest index among ties);
+        uses no randomness."""
+        ...
+
+    def update(self, s: Key, u: int, w: Key, outcomes: Sequence[Outcome], commanded: Key | None = None) -> None:
+        """One real transition ``s --u--> w`` judged for one or several commands:
+        Eqs. 4-8 on each ``outcome.command``'s ``Q^c`` in order, with ``outcome.r_t``
+        and ``Q_virtual = 0`` when ``outcome.performed`` (Eq. 6), else
+        ``max_u Q^c[w, u]`` (Eq. 5). ``commanded``: the command the action was chosen
+        for (HybridLearner's ``count="commanded"`` counts only its update in the
+        exploration index; None: all count)."""
+        ...
+
+    def readapt(self) -> None:
+        """Restart the step-size and exploration schedules, keep the evaluations
+        (e.g. when an actuator fails)."""
+        ...
+
+    def forget_allowed(self) -> None:
+        """The ``allowed_fn`` given at construction changed: forget its cached results."""
+        ...
+
+    def evaluations(self, command: Key, state: Key) -> np.ndarray:
+        """A copy of ``Q^c[s, :]`` over all actions (``q_init`` if unvisited)."""
+        ...
+
+    def visits(self, command: Key, state: Key) -> int:
+        """The exploration index of (command, state)."""
+        ...
+
+    def visited_states(self, command: Key) -> list:
+        """The states with a row in ``Q^c``, in order of first visit."""
+        ...
+
+    def state_dict(self) -> dict:
+        """Everything learned, the parameters and the RNG state, as msgpack-able
+        plain data; restoring it continues exactly."""
+        ...
+
+    def load_state_dict(self, d: Mapping[str, Any]) -> None:
+        """Restore :meth:`state_dict` output (refused if saved with other parameters)."""
+        ...
+
+
+LEARNERS: dict[str, tuple[type, type]] = {"td": (TDLearner, TDParams), "hybrid": (HybridLearner, HybridParams)}
+"""``learner_kind`` -> (learner class, its parameter dataclass)."""
+
+
+def make_learner(kind: str, params: Mapping | Any, *, n_actions: int, seed: int,
+                 allowed_fn: Callable[[Key], Any] | None = None) -> Learner:
+    """The learner ``kind`` (a key of :data:`LEARNERS`) with ``params`` (a table,
+    checked by :func:`dacs_bus.params.parse` with errors prefixed ``learner.``, or
+    the parameter dataclass itself)."""
+    try:
+        cls, pcls = LEARNERS[kind]
+    except (KeyError, TypeError):
+        raise ValueError(f"learner_kind: expected one of {sorted(LEARNERS)}, got {kind!r}") from None
+    if not isinstance(params, pcls):
+        params = parse(pcls, params, prefix="learner.")
+    return cls(params, n_actions=n_actions, seed=seed, allowed_fn=allowed_fn)
+
+
+__all__ = ["Learner", "Outcome", "LEARNERS", "make_learner"]
