@@ -24,7 +24,7 @@ class HungerParams:
 class HungerDrive(LevelPlugin):
     commands = ()
     actions = ("seek_food",)
-    trace_fields = ("performed", "r_g", "food_distance", "eaten_total", "falls_total", "report_below")
+    trace_fields = ("performed", "r_g", "food_distance", "eaten_total", "falls_total", "x", "y", "report_below")
 
     def __init__(self, params: dict, seed: int) -> None:
         super().__init__(params, seed)
@@ -47,6 +47,7 @@ class HungerDrive(LevelPlugin):
         rb = inputs.report_below
         row = {"performed": performed, "r_g": r_g, "food_distance": float(sense.food_distance),
                "eaten_total": int(sense.food_eaten_total), "falls_total": int(sense.falls_total),
+               "x": float(sense.pose.x), "y": float(sense.pose.y),
                "report_below": "" if rb is None else rb}
         return LevelOutputs(action=0, r_g_below=r_g, performed_below=performed, verdicts_below=(performed,) if goals else (),
                             goals_below=goals, potentials_below=pots, report=0.0, telemetry=row)

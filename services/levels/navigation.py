@@ -53,7 +53,7 @@ class NavigationLevel(AdaptiveLevel):
     commands = ("seek_food",)
     actions = MODES
     Params = NavigationParams
-    extra_fields = ("food_distance", "food_bearing", "eaten")
+    extra_fields = ("food_distance", "food_bearing", "eaten", "wall")
 
     def __init__(self, params: dict, seed: int) -> None:
         super().__init__(params, seed)
@@ -74,7 +74,7 @@ class NavigationLevel(AdaptiveLevel):
 
     def telemetry(self, sense) -> dict:
         return {"food_distance": float(sense.food_distance), "food_bearing": float(sense.food_bearing),
-                "eaten": int(sense.food_eaten)}
+                "eaten": int(sense.food_eaten), "wall": bool(sense.wall_contact)}
 
     def state_dict(self) -> dict:
         return {**super().state_dict(), "judge": self.judge.state_dict()}
