@@ -110,14 +110,11 @@ class Deployment:
             d.init_from = str(Path(init_from).resolve())
         if init_phase is not None:
             d.init_phase = int(init_phase)
-        if d.init_from is not None:
-            for robot in d.robots:
-                for lv in robot.levels:
-                    ck = d.init_checkpoint(robot.name, lv.name)
-                    if not ck.is_file():
-                        raise DeploymentError(f"--init {d.init_from}: no checkpoint {ck} for level "
-                                              f"{robot.name}.{lv.name}; expected the results folder of a run "
-                                              f"of the same robots and levels")
+        if d.init_from is not None and not any(d.init_checkpoint(r.name, lv.name)
+                                               for r in d.robots for lv in r.levels):
+            names = [f"{r.name}.{lv.name}" for r in d.robots for lv in r.levels]
+            raise DeploymentError(f"--init {d.init_from}: no checkpoint for any of the levels {names}; "
+                                  f"expected the results folder of a run with some of the same robots and levels")
         if seed is not None:
             d.seed = int(seed)
         if world_file is not None:
@@ -152,7 +149,8 @@ class Deployment:
         if self.init_from is None:
             return None
         tag = "" if self.init_phase is None else f".phase{self.init_phase}"
-        return Path(self.init_from) / "checkpoints" / f"{robot}.{level}{tag}.ckpt"
+        ck = Path(self.init_from) / "checkpoints" / f"{robot}.{level}{tag}.ckpt"
+        return ck if ck.is_file() else None
 
 
 def parse_set(text: str) -> tuple[str, list[str], object]:

@@ -61,7 +61,7 @@ def plan_services(dep: Deployment, out_dir: Path, port: int, log_level: str = "I
                 "below": names[i - 1] if i > 0 else None,
                 "out_dir": str(out_dir), "checkpoint_every": dep.checkpoint_every,
                 "telemetry_every": dep.telemetry_every,
-                "init_from": None if dep.init_from is None else str(dep.init_checkpoint(robot.name, lv.name)),
+                "init_from": None if dep.init_checkpoint(robot.name, lv.name) is None else str(dep.init_checkpoint(robot.name, lv.name)),
             }
             name = f"{robot.name}.{lv.name}"
             alive = keys.alive(robot.name, lv.name)
