@@ -43,7 +43,7 @@ def test_init_from_a_run_and_frozen_replays_its_policy_unchanged(tmp_path):
 
 def test_init_errors_name_what_is_missing(tmp_path):
     dep = load_deployment(PAPER)
-    with pytest.raises(DeploymentError, match=r"--init .*no checkpoint .*r0\.locomotion\.ckpt for level r0\.locomotion"):
+    with pytest.raises(DeploymentError, match=r"--init .*no checkpoint for any of the levels .*r0\.locomotion"):
         dep.with_overrides(init_from=str(tmp_path))
     with pytest.raises(DeploymentError, match="--init-phase 0: needs --init DIR"):
         dep.with_overrides(init_phase=0)
