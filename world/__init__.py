@@ -7,8 +7,10 @@
 Modules: ``robot`` (geometry, actuators, ACTIONS), ``sim`` (Simulation: ticks, faults,
 reset), ``sensors`` (readings, Eqs. 13-14 quantization, thresholds, work figures),
 ``worldfile`` (WorldSpec, TOML world files), ``terrain`` (static bodies), ``render``
-(TinyRenderer pictures, PNG), ``scripted_gaits`` (GAITS as data), ``bench``
-(``python -m world.bench``: speed, gaits, work). ``service`` wraps it for the bus.
+(TinyRenderer pictures, PNG), ``scripted_gaits`` (GAITS as data), ``food`` (food items:
+eating, respawning), ``bench`` (``python -m world.bench``: speed, gaits, work),
+``fault_survey`` (``python -m world.fault_survey``: what each fault leaves of the scripted
+trots, docs/severe-fault.md). ``service`` wraps it for the bus.
 """
 
 from .robot import ACTIONS, LEG_NAMES, QuadrupedParams

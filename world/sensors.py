@@ -33,6 +33,25 @@ plain dict per robot (msgpack-able); keys and units:
 * ``fallen``: the body dropped more than FALL_DROP_M below the terrain it last stood on,
   or below the world's floor_z; stays True until the robot is reset.
 * ``faults``: [[leg, "v"|"h"], ...] currently disabled actuators.
+* ``food_bearing`` rad, in [-pi, pi): the direction of the nearest food item (world file
+  ``[food]``) from the body centre, relative to the body's heading (its forward axis
+  projected on the ground), counter-clockwise > 0 (food to the left); raw, a level
+  quantizes it as it needs. ``food_distance`` m: the horizontal distance from the body
+  centre to that item's centre. With no food present (none in the world, or every item
+  eaten and not back yet): ``food_distance`` = NO_FOOD_DISTANCE = -1.0 and
+  ``food_bearing`` = 0.0 (no infinity: the readings go through msgpack and JSON).
+  Eaten items do not smell. Taken after this tick's eating and respawning.
+* ``food_eaten`` int: items this robot ate on this tick (its body centre came within the
+  food radius of them; usually 0 or 1); ``food_eaten_total`` int: since construction or
+  its last reset.
+* ``fell`` bool: True on the tick ``fallen`` turned True (the tick of the fall, so the
+  level whose action led there can take its pain); ``falls_total`` int: falls since
+  construction or the robot's last reset.
+* ``reset`` bool: True when these readings do not follow from the last tick's readings
+  and action: the robot was put back at its start pose on this tick (world file
+  ``[falls] reset_after_ticks`` ticks after a fall; its readings are then the settled
+  start readings, ``fallen`` False), or ``Simulation.reset(..., mark=True)`` came before
+  the step. A level skips learning the transition into a tick with ``reset``.
 
 Work, ``python -m world.bench --work`` (default parameters, flat ground, from the start
 pose; J per tick):
@@ -68,6 +87,7 @@ CLIFF_LOOKAHEAD_M = 0.35     # m ahead of the body centre (0.15 m ahead of the n
 CLIFF_DROP_M = 0.15          # m below the feet with no terrain = cliff ahead
 FALL_DROP_M = 0.15           # m below the last terrain stood on = fallen
 DIFFICULT_WORK_J = 0.15      # J per tick; see the module docstring
+NO_FOOD_DISTANCE = -1.0      # m; food_distance when no food is present (food_bearing 0.0)
 
 
 def quantize_force(f: float, deadband: float = FORCE_DEADBAND_N) -> int:

@@ -25,8 +25,29 @@ position.
 
 Several robots share the world and are stepped by the same stepSimulation loop;
 auto-placed robots are ``WorldSpec.robot_spacing`` (2 m) apart. A robot stepped with
-others gives bit-identical readings to the same robot alone at the same start pose.
-Nothing depends on wall-clock time: identical calls give identical readings.
+others gives bit-identical readings to the same robot alone at the same start pose
+(unless they share food: who eats an item changes what the others smell). Nothing
+depends on wall-clock time: identical calls give identical readings.
+
+Food (world file ``[food]``, :mod:`world.food`): items on the ground, each drawn as a
+visual-only disc of the eating radius with a ball on it (no collision). After a tick's
+physics every robot eats the present items within ``radius`` of its body centre
+(``food_eaten``), and eaten items due back come back (``respawn`` "random" in
+``region``, away from walls, cliffs, robots and other items; "same"; or "never") after
+``respawn_delay_ticks``. The random spots come from a generator seeded by ``seed``:
+the same seed gives the same run, another seed other spots. Each robot smells the
+nearest present item (``food_bearing``, ``food_distance``). A substance region named
+"food" is something else: a patch of surface (``substance``).
+
+Falls (world file ``[falls] reset_after_ticks = N``): a robot that fell (``fell`` on
+the tick it did, ``fallen`` from then on) is put back at its settled start pose N ticks
+later, within :meth:`Simulation.step`: that tick's readings are the start readings with
+``reset = True``. The only robot of a world is put back by restoring the state saved at
+construction (the food and the tick count left as they are): with Bullet's friction
+exactly as a fresh start, with ``foot_contact = "anchor"`` closely (that friction reads
+Bullet's contact cache, which the saved state does not hold: as after :meth:`reset`);
+one of several like ``reset(robot)``. Faults stay. Without ``[falls]`` a fallen robot
+stays fallen until :meth:`Simulation.reset`.
 
 Speed (``python -m world.bench``: best of 3 x 300 ticks of the forward gait, on a 2-core
 machine shared with other work, five runs): 1 robot 690-845 ticks/s; 4 robots 137-214
@@ -52,6 +73,7 @@ import numpy as np
 import pybullet as p
 
 from . import sensors as S
+from .food import FoodState
 from .foot_friction import AnchorFriction, FootContact
 from .robot import (ACTIONS, H_EX, H_RT, HOLD, N_LEGS, V_EX, V_RT, QuadrupedParams,
                     build_quadruped, h_joint, v_joint)
@@ -72,7 +94,7 @@ class _Robot:
                  "disabled", "foot_factor", "drag", "work", "readings", "ground_ref",
                  "fallen", "pose0", "snapshot", "snapshot_readings", "feet", "plan", "plan_t",
                  "moving", "active", "force_of", "enabled", "forces", "kp", "kd", "friction",
-                 "friction_snapshot")
+                 "friction_snapshot", "fall_tick", "falls_total", "food_total", "reset_mark")
 
     def __init__(self, name: str, index: int):
         self.name = name
@@ -95,6 +117,10 @@ class _Robot:
         self.kd: list[float] = []
         self.friction: AnchorFriction | None = None  # foot_contact = "anchor"
         self.friction_snapshot: tuple = ([], [])
+        self.fall_tick: int | None = None  # the tick it last fell on, while fallen
+        self.falls_total = 0
+        self.food_total = 0
+        self.reset_mark = False           # the next tick's readings say reset = True
 
 
 def _trapezoid(d: float, vmax: float, amax: float) -> tuple[float, float, float]:
@@ -134,7 +160,7 @@ class Simulation:
                  seed: int = 0, params: QuadrupedParams | None = None):
         self.spec = spec if spec is not None else WorldSpec()
         self.params = params if params is not None else QuadrupedParams()
-        self.seed = int(seed)  # the physics has no random element; kept for callers
+        self.seed = int(seed)  # the physics has no random element; food respawns draw from it
         if isinstance(robots, str) or not isinstance(robots, Iterable):
             raise ValueError(f"robots must be a sequence of names, got {robots!r}")
         names = list(robots)
@@ -180,6 +206,10 @@ class Simulation:
             self._apply_drag()
             self._apply_foot_friction()
             p.stepSimulation(physicsClientId=c)
+        self._tick = 0   # ticks stepped since construction or the last full reset
+        self.food = (FoodState(self.spec.food, self.terrain, self.seed, c, self.spec.source)
+                     if self.spec.food is not None else None)
+        self._food_snapshot = self.food.state() if self.food is not None else None
         for r in self._robots.values():
             pos, orn = p.getBasePositionAndOrientation(r.body, physicsClientId=c)
             r.pose0 = (pos, orn)
@@ -187,6 +217,7 @@ class Simulation:
             r.ground_ref = ground if ground is not None else pos[2] - self.params.stand_height
             r.work = 0.0
             r.readings = self._read(r, self._rays([r])[0])
+            self._add_events(r, r.readings, eaten=0, fell=False, reset=False)
             r.snapshot = self._capture(r)
             r.snapshot_readings = r.readings
             r.friction_snapshot = r.friction.state() if r.friction else ([], [])
@@ -518,26 +549,90 @@ class Simulation:
                 states = get_states(r.body, _ALL_JOINTS, physicsClientId=c)
                 r.work += dt * sum([abs(s[1] * s[3]) for s in states])     # |v * F| dt
         rays = self._rays(robots)
-        out = {}
+        was_fallen = [r.fallen for r in robots]
         for r, ray in zip(robots, rays):
             r.readings = self._read(r, ray)
-            out[r.name] = r.readings
-        return out
+        self._tick += 1
+        self._events(robots, was_fallen)
+        return {r.name: r.readings for r in robots}
+
+    # ------------------------------------------------------------ per-tick events
+    def _events(self, robots: list[_Robot], was_fallen: list[bool]) -> None:
+        """After a tick's physics and readings: falls, fall resets, food (module docstring,
+        "Falls" and "Food"); adds their readings."""
+        tick, after = self._tick, self.spec.falls.reset_after_ticks
+        fell, reset = [], []
+        for r, was in zip(robots, was_fallen):
+            f = r.fallen and not was
+            if f:
+                r.fall_tick = tick
+                r.falls_total += 1
+            fell.append(f)
+            reset.append(r.reset_mark)
+            r.reset_mark = False
+        back = [r for r in robots if after is not None and r.fallen and tick - r.fall_tick >= after]
+        if back:
+            exact = len(self._robots) == 1
+            if exact:   # the only robot: restore the whole state saved at construction
+                p.restoreState(self._state, physicsClientId=self.client)
+            for r in back:
+                self._restore_robot(r, body=not exact)
+                reset[robots.index(r)] = True
+            if exact and self.food is not None:
+                self.food.place_markers()
+        eaten = [0] * len(robots)
+        if self.food is not None:
+            centres = [(r.readings["pose"][0], r.readings["pose"][1]) for r in robots]
+            eaten = self.food.eat(centres, tick)
+            self.food.respawn(centres, tick)
+        for k, r in enumerate(robots):
+            r.food_total += eaten[k]
+            self._add_events(r, r.readings, eaten=eaten[k], fell=fell[k], reset=reset[k])
+
+    def _add_events(self, r: _Robot, readings: dict, eaten: int, fell: bool, reset: bool) -> None:
+        """The food smell and the food / fall readings of ``r`` (in place)."""
+        x, y, yaw = readings["pose"][0], readings["pose"][1], readings["pose"][5]
+        near = self.food.nearest(x, y) if self.food is not None else None
+        if near is None:
+            bearing, dist = 0.0, S.NO_FOOD_DISTANCE
+        else:
+            bearing, dist = S.wrap_angle(math.atan2(near[1], near[0]) - yaw), near[2]
+        readings.update({
+            "food_bearing": float(bearing), "food_distance": float(dist), "food_eaten": int(eaten),
+            "food_eaten_total": int(r.food_total), "fell": bool(fell), "reset": bool(reset),
+            "falls_total": int(r.falls_total),
+        })
+
+    def food_items(self) -> list[tuple[float, float] | None]:
+        """Per food item of the world file: its (x, y) if present, None while eaten."""
+        self._check_open()
+        return self.food.items() if self.food is not None else []
+
+    @property
+    def tick(self) -> int:
+        """Ticks stepped since construction or the last full :meth:`reset`."""
+        return self._tick
 
     def readings(self, robot: str) -> dict:
         """A copy of the current readings of ``robot`` (after the last tick or reset)."""
         self._check_open()
         return copy.deepcopy(self._robot(robot).readings)
 
-    def reset(self, robot: str | None = None) -> None:
+    def reset(self, robot: str | None = None, mark: bool = False) -> None:
         """Put all robots (``robot=None``) or one back to its settled start pose.
 
         Resetting all (or the only robot) restores the whole simulation state saved after
-        construction, so the run that follows repeats a fresh Simulation's exactly.
+        construction, food and :attr:`tick` included, so the run that follows repeats a
+        fresh Simulation's exactly (with ``foot_contact = "anchor"`` closely, about 1e-10 m
+        at first: that friction reads Bullet's contact cache, which the saved state lacks).
         Resetting one of several robots restores its body and joints only (the others are
-        untouched, the world is not stepped); PyBullet's cached contacts of that robot are
-        not restored, so its run afterwards matches a fresh one closely but not bit for bit.
+        untouched, the world is not stepped, the food stays as it is); PyBullet's cached
+        contacts of that robot are not restored, so its run afterwards matches a fresh one
+        closely but not bit for bit. A reset robot's ``food_eaten_total`` and
+        ``falls_total`` restart from 0.
         Faults persist across resets; clear them with :meth:`set_fault`.
+        ``mark=True``: the readings of the next tick say ``reset = True`` (for a caller
+        that resets between a tick's readings and its step, as the bus world does).
         """
         self._check_open()
         if robot is not None:
@@ -547,24 +642,36 @@ class Simulation:
         targets = list(self._robots.values()) if robot is None else [self._robot(robot)]
         if robot is None:
             p.restoreState(self._state, physicsClientId=self.client)
+            self._tick = 0
+            if self.food is not None:
+                self.food.restore(self._food_snapshot)
         for r in targets:
-            pos, orn, lin, ang, js, ht, vt, gref = r.snapshot
-            if robot is not None:
-                p.resetBasePositionAndOrientation(r.body, pos, orn, physicsClientId=self.client)
-                p.resetBaseVelocity(r.body, lin, ang, physicsClientId=self.client)
-                for j, (q, qd) in zip(_ALL_JOINTS, js):
-                    p.resetJointState(r.body, j, q, qd, physicsClientId=self.client)
-            r.h_target, r.v_target, r.ground_ref = list(ht), list(vt), gref
-            r.plan, r.plan_t, r.moving, r.active = {}, 0.0, False, set()
-            r.fallen = False
-            r.work = 0.0
-            r.foot_factor = [None] * N_LEGS  # force a friction refresh
-            if r.friction is not None:
-                r.friction.restore(r.friction_snapshot)
-            self._update_substance(r)
-            self._send_motors(r)
-            r.readings = copy.deepcopy(r.snapshot_readings)
-            r.readings["faults"] = self._faults(r)
+            self._restore_robot(r, body=robot is not None)
+            r.falls_total = r.food_total = 0
+            r.reset_mark = bool(mark)
+            self._add_events(r, r.readings, eaten=0, fell=False, reset=False)
+
+    def _restore_robot(self, r: _Robot, body: bool) -> None:
+        """``r``'s settled start state; ``body=False`` when restoreState has already put
+        its body and joints back. Its readings become the settled start readings."""
+        pos, orn, lin, ang, js, ht, vt, gref = r.snapshot
+        if body:
+            p.resetBasePositionAndOrientation(r.body, pos, orn, physicsClientId=self.client)
+            p.resetBaseVelocity(r.body, lin, ang, physicsClientId=self.client)
+            for j, (q, qd) in zip(_ALL_JOINTS, js):
+                p.resetJointState(r.body, j, q, qd, physicsClientId=self.client)
+        r.h_target, r.v_target, r.ground_ref = list(ht), list(vt), gref
+        r.plan, r.plan_t, r.moving, r.active = {}, 0.0, False, set()
+        r.fallen = False
+        r.fall_tick = None
+        r.work = 0.0
+        r.foot_factor = [None] * N_LEGS  # force a friction refresh
+        if r.friction is not None:
+            r.friction.restore(r.friction_snapshot)
+        self._update_substance(r)
+        self._send_motors(r)
+        r.readings = copy.deepcopy(r.snapshot_readings)
+        r.readings["faults"] = self._faults(r)
 
     def set_fault(self, robot: str, leg: int, direction: str, disabled: bool) -> None:
         """Disable (``disabled=True``) or restore one actuator: ``direction`` "v" or "h"."""

@@ -7,7 +7,9 @@ edge, plateaus and cliffs boxes from z = -0.05 m up to their ``height``, walls b
 standing on z = 0. Substances have no collision shape: they are
 thin coloured visuals; their friction (a factor on the feet's friction) and drag (N s/m
 on the body) are applied by the simulation per foot / per body. All terrain bodies are in
-collision group :data:`TERRAIN_GROUP`, so rays with that mask see terrain only.
+collision group :data:`TERRAIN_GROUP`, so rays with that mask see terrain only. Food
+items (:func:`food_marker`) are visual-only bodies too: a disc of the eating radius with
+a small ball on it, moved by the simulation when an item is eaten or comes back.
 """
 
 from __future__ import annotations
@@ -139,6 +141,21 @@ class Terrain:
         self._finish(body, r.friction)
 
     # -- queries
+    def blocked(self, x: float, y: float, margin: float) -> bool:
+        """True if (x, y) is over no terrain or within ``margin`` (m) of the footprint of a
+        wall or a cliff (mesa): where a random food item must not come back."""
+        if self.height_at(x, y) is None:
+            return True
+        for w in self.spec.walls:
+            u, v = _local(w.center[0], w.center[1], w.yaw_deg, x, y)
+            if abs(u) <= w.length / 2 + margin and abs(v) <= w.thickness / 2 + margin:
+                return True
+        for pl in self.spec.cliffs:
+            u, v = _local(pl.center[0], pl.center[1], pl.yaw_deg, x, y)
+            if abs(u) <= pl.size[0] / 2 + margin and abs(v) <= pl.size[1] / 2 + margin:
+                return True
+        return False
+
     def height_at(self, x: float, y: float) -> float | None:
         """Top surface z at (x, y) (m): the highest terrain piece there; None over a void."""
         best = 0.0 if self.spec.ground.enabled else None
@@ -153,3 +170,24 @@ class Terrain:
             if abs(u) <= pl.size[0] / 2 and abs(v) <= pl.size[1] / 2:
                 best = pl.height if best is None else max(best, pl.height)
         return best
+
+
+FOOD_HIDDEN_Z = -50.0   # m: where the marker of an eaten item waits (out of every picture)
+
+
+def food_marker(client: int, radius: float, colour) -> int:
+    """A visual-only body (no collision shape) marking one food item: a 4 mm disc of the
+    eating ``radius`` and a 3 cm ball 4 cm above it; its origin is on the disc's bottom.
+    Created hidden (at :data:`FOOD_HIDDEN_Z`); place it with :func:`place_food_marker`."""
+    rgba = list(colour) + [1.0]
+    vis = p.createVisualShapeArray(
+        shapeTypes=[p.GEOM_CYLINDER, p.GEOM_SPHERE], radii=[radius, 0.03], lengths=[0.004, 0.0],
+        visualFramePositions=[[0, 0, 0.002], [0, 0, 0.04]], rgbaColors=[rgba, rgba],
+        physicsClientId=client)
+    return p.createMultiBody(0, -1, vis, [0.0, 0.0, FOOD_HIDDEN_Z], physicsClientId=client)
+
+
+def place_food_marker(client: int, body: int, x: float, y: float, z: float | None) -> None:
+    """Put a food marker on the surface at (x, y, z); ``z=None`` hides it."""
+    pos = [0.0, 0.0, FOOD_HIDDEN_Z] if z is None else [x, y, z + 0.001]
+    p.resetBasePositionAndOrientation(body, pos, [0, 0, 0, 1], physicsClientId=client)

@@ -1,7 +1,7 @@
 """Landscape description (:class:`WorldSpec`) and its TOML world file (paper Sec. 5).
 
 A world is flat ground plus optional ramps, plateaus, cliffs, walls and substance
-regions, robot start poses and physics settings. All lengths in metres, angles in
+regions, robot start poses, physics settings, food items and what happens after a fall. All lengths in metres, angles in
 degrees, x/y in the world frame (z up). Example (see ``world/landscape.toml``)::
 
     name = "demo"
@@ -53,7 +53,23 @@ degrees, x/y in the world frame (z up). Example (see ``world/landscape.toml``)::
     position = [0.0, 0.0]          # z is found on the terrain
     yaw_deg = 0.0
 
-Any invalid content, unknown keys included, raises :class:`WorldFileError` naming the
+    [food]                         # optional: food items a robot eats by standing on one
+    items = [[1.5, 0.0], [-1.0, 2.0]]  # where they lie at the start (x, y)
+    radius = 0.15                  # eaten when a body centre comes within this (horizontally)
+    respawn = "random"             # where an eaten item comes back: "random" (in region),
+                                   # "same" (where it was) or "never"
+    region = [-3.0, 3.0, -3.0, 3.0]  # xmin, xmax, ymin, ymax; required for "random"
+    respawn_delay_ticks = 0        # ticks an eaten item stays away (0: back at once)
+    clearance = 0.3                # a random spot keeps this far from walls, cliffs, robots
+    colour = [0.1, 0.85, 0.1]      # of its visual-only marker
+
+    [falls]                        # optional
+    reset_after_ticks = 50         # a fallen robot is put back at its start pose this many
+                                   # ticks after it fell (absent: it stays fallen until reset)
+
+Food and fall resets are the simulation's (world.sim.Simulation: "Food", "Falls");
+food is not a substance: a ``[[substances]]`` region named "food" is only a patch of
+surface under the body. Any invalid content, unknown keys included, raises :class:`WorldFileError` naming the
 file, the field (e.g. ``ramps[1].slope_deg``) and what was expected.
 """
 
@@ -176,6 +192,27 @@ class Substance:
 
 
 @dataclass(frozen=True)
+class Food:
+    """Food items (``[food]``); see :class:`~world.sim.Simulation`, "Food"."""
+
+    items: tuple[tuple[float, float], ...]
+    radius: float = 0.15                                   # m
+    respawn: str = "random"                                # "random", "same" or "never"
+    region: tuple[float, float, float, float] | None = None  # xmin, xmax, ymin, ymax (m)
+    respawn_delay_ticks: int = 0
+    clearance: float = 0.3                                 # m
+    colour: tuple[float, float, float] = (0.1, 0.85, 0.1)
+
+
+@dataclass(frozen=True)
+class Falls:
+    """What happens to a fallen robot (``[falls]``): put back at its start pose
+    ``reset_after_ticks`` ticks after it fell; None: it stays fallen until reset."""
+
+    reset_after_ticks: int | None = None
+
+
+@dataclass(frozen=True)
 class RobotStart:
     name: str
     position: tuple[float, float]
@@ -198,6 +235,8 @@ class WorldSpec:
     walls: tuple[Wall, ...] = ()
     substances: tuple[Substance, ...] = ()
     robots: tuple[RobotStart, ...] = ()
+    food: Food | None = None
+    falls: Falls = field(default_factory=Falls)
     source: str = field(default="<default>", compare=False)
 
     def start_for(self, robot: str, index: int) -> RobotStart:
@@ -385,6 +424,34 @@ def _physics(ctx: _Ctx, d: Any, where: str) -> PhysicsParams:
     return PhysicsParams(**t)
 
 
+def _food(ctx: _Ctx, d: Any, where: str) -> Food:
+    def items(c: _Ctx, v: Any, w: str) -> tuple:
+        if not isinstance(v, list) or not v:
+            c.fail(w, "a non-empty list of [x, y] positions", v)
+        return tuple(_vec(2)(c, x, f"{w}[{i}]") for i, x in enumerate(v))
+
+    t = ctx.table(d, where, {
+        "items": items, "radius": _number(0.0, 2.0, lo_open=True),
+        "respawn": _one_of("random", "same", "never"), "region": _vec(4),
+        "respawn_delay_ticks": _integer(0, 1_000_000), "clearance": _number(0.0, 10.0),
+        "colour": _colour,
+    }, required=("items",))
+    region = t.get("region")
+    if region is not None:
+        if not region[0] < region[1]:
+            ctx.fail(f"{where}.region", "[xmin, xmax, ymin, ymax] with xmin < xmax", list(region))
+        if not region[2] < region[3]:
+            ctx.fail(f"{where}.region", "[xmin, xmax, ymin, ymax] with ymin < ymax", list(region))
+    elif t.get("respawn", "random") == "random":
+        raise WorldFileError(f"{ctx.source}: {where}.region: missing, expected [xmin, xmax, ymin, ymax] "
+                             'for respawn = "random" (the default)')
+    return Food(**t)
+
+
+def _falls(ctx: _Ctx, d: Any, where: str) -> Falls:
+    return Falls(**ctx.table(d, where, {"reset_after_ticks": _integer(1, 1_000_000)}))
+
+
 def _ground(ctx: _Ctx, d: Any, where: str) -> Ground:
     return Ground(**ctx.table(d, where, {"enabled": _bool, "friction": _FRICTION}))
 
@@ -402,6 +469,7 @@ def parse_world(data: dict, source: str = "<world>") -> WorldSpec:
         "walls": lambda c, v, k: _list_of(c, v, k, _wall),
         "substances": lambda c, v, k: _list_of(c, v, k, _substance),
         "robots": lambda c, v, k: _list_of(c, v, k, _robot),
+        "food": _food, "falls": _falls,
     })
     names = [r.name for r in t.get("robots", ())]
     for i, n in enumerate(names):
@@ -427,12 +495,12 @@ def load_world_file(path: str | Path) -> WorldSpec:
 
 
 def bundled_world(name: str) -> Path:
-    """Path of a world file shipped with the package (``"flat"``, ``"landscape"``)."""
+    """Path of a world file shipped with the package (``"flat"``, ``"landscape"``, ``"forage"``)."""
     return Path(__file__).with_name(f"{name}.toml")
 
 
 __all__ = [
     "CLIFF_MIN_HEIGHT", "SUBSTANCE_DEFAULTS", "WorldFileError", "PhysicsParams", "Ground",
-    "Ramp", "Plateau", "Wall", "Substance", "RobotStart", "WorldSpec", "parse_world",
+    "Ramp", "Plateau", "Wall", "Substance", "Food", "Falls", "RobotStart", "WorldSpec", "parse_world",
     "load_world_file", "bundled_world",
 ]

@@ -16,7 +16,8 @@ from world.sensors import heading_motion, wrap_angle
 from world.worldfile import Plateau, Ramp, RobotStart, Substance, Wall
 
 KEYS = {"force", "force_q", "pos", "pos_q", "belly_force", "belly_contact", "motion", "pose",
-        "work", "substance", "wall_contact", "cliff_ahead", "fallen", "faults"}
+        "work", "substance", "wall_contact", "cliff_ahead", "fallen", "faults",
+        "food_bearing", "food_distance", "food_eaten", "food_eaten_total", "fell", "reset", "falls_total"}
 
 
 @pytest.fixture(scope="module")
