@@ -144,6 +144,23 @@ def _bool_list(v: Any, name: str) -> list[bool]:
     return [_bool(x, f"{name}[{i}]") for i, x in enumerate(v)]
 
 
+def _float_list(v: Any, name: str) -> list[float]:
+    if not isinstance(v, (list, tuple)):
+        raise CodecError(f"field {name!r}: expected list of numbers, got {type(v).__name__}")
+    return [_float(x, f"{name}[{i}]") for i, x in enumerate(v)]
+
+
+def _pair_list(v: Any, name: str) -> list[list[float]]:
+    if not isinstance(v, (list, tuple)):
+        raise CodecError(f"field {name!r}: expected list of [number, number], got {type(v).__name__}")
+    out = []
+    for i, p in enumerate(v):
+        if not isinstance(p, (list, tuple)) or len(p) != 2:
+            raise CodecError(f"field {name}[{i}]: expected [number, number], got {p!r}")
+        out.append([_float(p[0], f"{name}[{i}][0]"), _float(p[1], f"{name}[{i}][1]")])
+    return out
+
+
 def _map(v: Any, name: str) -> dict:
     if not isinstance(v, dict):
         raise CodecError(f"field {name!r}: expected map, got {type(v).__name__}")
@@ -158,6 +175,8 @@ _VALIDATORS = {
     "str": _str,
     "ints": _int_list,
     "bools": _bool_list,
+    "floats": _float_list,
+    "pairs": _pair_list,
     "map": _map,
     "any": _plain,
 }
@@ -215,13 +234,18 @@ class Cmd(Message):
     transition into ``tick``: goal reinforcement ``r_g`` (Eq. 15) and verdict
     ``performed``. ``verdicts`` (optional) judges that same transition for
     *every* command it could have given, so the level below can learn all its
-    evaluation functions from each transition (see ``dacs_bus.plugin``)."""
+    evaluation functions from each transition (see ``dacs_bus.plugin``); so do,
+    per command (optional), ``goals``, that transition's r_g, and ``potentials``,
+    the judge's shaping potential [Phi before, Phi after] of it."""
 
-    SPEC: ClassVar = {"tick": "tick", "command": "int", "r_g": "float", "performed": "bool", "verdicts": "bools"}
+    SPEC: ClassVar = {"tick": "tick", "command": "int", "r_g": "float", "performed": "bool", "verdicts": "bools",
+                      "goals": "floats", "potentials": "pairs"}
     command: int
     r_g: float
     performed: bool
     verdicts: list = field(default_factory=list)
+    goals: list = field(default_factory=list)
+    potentials: list = field(default_factory=list)
 
 
 @message("report")

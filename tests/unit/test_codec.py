@@ -19,7 +19,8 @@ messages = st.one_of(
               readings=st.dictionaries(st.text(max_size=8), plain, max_size=6), resend=st.booleans()),
     st.builds(Act, tick=ticks, robot=names, action=st.lists(st.integers(0, 4), min_size=4, max_size=4)),
     st.builds(Cmd, tick=ticks, command=st.integers(0, 10), r_g=finite, performed=st.booleans(),
-              verdicts=st.lists(st.booleans(), max_size=4)),
+              verdicts=st.lists(st.booleans(), max_size=4), goals=st.lists(finite, max_size=4),
+              potentials=st.lists(st.lists(finite, min_size=2, max_size=2), max_size=4)),
     st.builds(Report, tick=ticks, cost=finite),
     st.builds(Fault, tick=ticks, leg=st.integers(0, 3), direction=st.sampled_from(["v", "h"]),
               disabled=st.booleans()),
@@ -54,6 +55,15 @@ def test_random_maps_only_raise_codec_error(body):
             pass
 
 
+def test_cmd_carries_goals_and_potentials_per_command_and_defaults_to_none():
+    c = Cmd(tick=4, command=1, r_g=-1.0, performed=False, verdicts=[False, True], goals=[-1.0, 0.0],
+            potentials=[[0.5, 0.25], [1.0, 2.0]])
+    assert decode(encode(c)) == c
+    old = decode(msgpack.packb({"v": SCHEMA_VERSION, "t": "cmd", "tick": 3, "command": 1, "r_g": -1.0,
+                                "performed": False}))
+    assert old.goals == [] and old.potentials == [] and old.verdicts == []
+
+
 def test_rejections_say_why():
     good = {"v": SCHEMA_VERSION, "t": "cmd", "tick": 3, "command": 1, "r_g": -1.0, "performed": False}
     decode(msgpack.packb(good))
@@ -66,6 +76,10 @@ def test_rejections_say_why():
         ({**good, "performed": 1}, "expected bool"),
         ({**good, "extra": 1}, "unknown field"),
         ({**good, "r_g": math.inf}, "finite"),
+        ({**good, "goals": [0.0, "x"]}, r"goals\[1\]': expected number"),
+        ({**good, "goals": 1.0}, "'goals': expected list of numbers"),
+        ({**good, "potentials": [[0.0, 1.0], [2.0]]}, r"potentials\[1\]: expected \[number, number\]"),
+        ({**good, "potentials": [[0.0, math.nan]]}, "finite"),
     ]
     for body, why in cases:
         with pytest.raises(CodecError, match=why):

@@ -1,0 +1,324 @@
+"""A robot's world readings of one tick, as a typed structure: what a level's
+``inputs.sense`` is.
+
+The world produces them as a plain map (the ``readings`` of a ``sense``
+message; keys and their measurement in ``world/sensors.py``). The level's
+stepper (``dacs_bus.stepper``) turns that map into :class:`Readings` once per
+tick with :meth:`Readings.from_wire`, which checks every field: a reading
+missing, of the wrong type or shape is a :class:`ReadingsError`, and the
+tick's sense is rejected like any malformed message (the level holds).
+
+Units: forces in N, lengths in m, angles in rad, work in J. Legs are indexed
+0 front right, 1 front left, 2 rear left, 3 rear right; a leg's pair is
+(vertical, horizontal) actuator.
+
+Readings are frozen; a test makes its own with keywords (every field has a
+default: a body at rest that senses nothing) and ``dataclasses.replace``::
+
+    Readings(motion=Motion(forward=0.01), belly_contact=True)
+
+Compatibility path (to be removed once the plugins use attributes): a
+:class:`Readings` also answers ``sense["motion"]``, ``sense.get("faults")``
+and ``"reset" in sense`` with the wire-style values (lists, as the map
+carried them), so a plugin written against the map keeps working.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields
+from typing import Any, Mapping, NamedTuple
+
+from .codec import CodecError
+
+LEGS = 4
+Pair = tuple  # (vertical, horizontal)
+
+
+class ReadingsError(CodecError):
+    """A readings map that does not hold valid readings."""
+
+
+class Motion(NamedTuple):
+    """The body's motion over the tick, in the heading frame at the tick's start."""
+
+    forward: float = 0.0  #: m along the heading (> 0 forward)
+    lateral: float = 0.0  #: m across it (> 0 to the left)
+    yaw: float = 0.0  #: rad of heading change (> 0 counter-clockwise, a left turn)
+
+
+class Pose(NamedTuple):
+    """The body's pose at the end of the tick, in the world frame."""
+
+    x: float = 0.0  #: m
+    y: float = 0.0  #: m
+    z: float = 0.0  #: m
+    roll: float = 0.0  #: rad
+    pitch: float = 0.0  #: rad
+    yaw: float = 0.0  #: rad
+
+
+_ZERO_PAIRS = ((0.0, 0.0),) * LEGS
+
+
+@dataclass(frozen=True)
+class Readings:
+    """One robot's readings at the end of a tick (``world/sensors.py`` says how each is measured)."""
+
+    #: per leg (f_v, f_h), N: the ground's force on the foot in the body frame; f_v > 0 loaded,
+    #: f_h > 0 pushed forward
+    force: tuple[Pair, ...] = _ZERO_PAIRS
+    #: per leg (f_v, f_h) quantized (Eq. 13): -1, 0 or +1
+    force_q: tuple[Pair, ...] = ((0, 0),) * LEGS
+    #: per leg (l_v, l_h), m: actuator position from its stroke centre; l_v > 0 extended (foot
+    #: down), l_h > 0 toward the front
+    pos: tuple[Pair, ...] = _ZERO_PAIRS
+    #: per leg (l_v, l_h) quantized (Eq. 14): +1 if l >= 0, else -1
+    pos_q: tuple[Pair, ...] = ((1, 1),) * LEGS
+    #: N: the normal forces on the body's underside
+    belly_force: float = 0.0
+    #: the underside touches the ground (or anything)
+    belly_contact: bool = False
+    #: m, m, rad: the tick's motion (:class:`Motion`)
+    motion: Motion = Motion()
+    #: m, rad: the pose at the end of the tick (:class:`Pose`)
+    pose: Pose = Pose()
+    #: J: the actuators' work over the tick
+    work: float = 0.0
+    #: the substance region under the body centre ("ground" outside any)
+    substance: str = "ground"
+    #: any part of the robot touches a wall
+    wall_contact: bool = False
+    #: no terrain within reach below a point ahead of the body
+    cliff_ahead: bool = False
+    #: the body dropped below the terrain it stood on (until a reset)
+    fallen: bool = False
+    #: the disabled actuators: (leg, "v" | "h")
+    faults: tuple[tuple[int, str], ...] = ()
+    #: the robot was put back to its start this tick (the transition into it is no move)
+    reset: bool = False
+    # navigation readings (worlds with food; optional on the wire)
+    #: rad: bearing of the nearest present food item from the heading (> 0 to the left)
+    food_bearing: float = 0.0
+    #: m: horizontal distance to the nearest present food item, -1 when there is none
+    food_distance: float = -1.0
+    #: food items eaten this tick
+    food_eaten: int = 0
+    #: food items eaten since the start
+    food_eaten_total: int = 0
+    #: the robot fell this tick
+    fell: bool = False
+    #: falls since the start
+    falls_total: int = 0
+    #: readings this version does not know (a newer world's), passed on as they came
+    extra: Mapping[str, Any] = field(default_factory=dict)
+
+    # --- wire form
+
+    @classmethod
+    def from_wire(cls, d: Mapping[str, Any]) -> "Readings":
+        """The readings of a ``sense`` message's map; :class:`ReadingsError` when invalid."""
+        if not isinstance(d, Mapping):
+            raise ReadingsError(f"readings: expected a map, got {type(d).__name__}")
+        missing = [k for k in REQUIRED if k not in d]
+        if missing:
+            raise ReadingsError(f"readings: missing field(s) {missing}")
+        kw = dict(_DEFAULTS)
+        extra = {}
+        for k, v in d.items():
+            conv = _FROM_WIRE.get(k)
+            if conv is None:
+                if type(k) is not str:
+                    raise ReadingsError(f"readings: field names must be str, got {k!r}")
+                extra[k] = v
+            else:
+                kw[k] = conv(v, k)
+        kw["extra"] = extra
+        kw["_wire"] = d
+        r = object.__new__(cls)  # the fields are checked: no __init__ (a frozen one is slow)
+        r.__dict__.update(kw)
+        return r
+
+    def to_wire(self) -> dict:
+        """The map a ``sense`` message carries (lists, plain values); ``from_wire``'s inverse."""
+        d = {
+            "force": [list(p) for p in self.force],
+            "force_q": [list(p) for p in self.force_q],
+            "pos": [list(p) for p in self.pos],
+            "pos_q": [list(p) for p in self.pos_q],
+            "belly_force": self.belly_force,
+            "belly_contact": self.belly_contact,
+            "motion": [self.motion.forward, self.motion.lateral, self.motion.yaw],
+            "pose": [self.pose.x, self.pose.y, self.pose.z, self.pose.roll, self.pose.pitch, self.pose.yaw],
+            "work": self.work,
+            "substance": self.substance,
+            "wall_contact": self.wall_contact,
+            "cliff_ahead": self.cliff_ahead,
+            "fallen": self.fallen,
+            "faults": [[leg, d] for leg, d in self.faults],
+            "reset": self.reset,
+        }
+        for k in NAVIGATION:
+            d[k] = getattr(self, k)
+        d.update(self.extra)
+        return d
+
+    # --- the compatibility path (see the module docstring): mapping access, wire-style values
+
+    def _wire_map(self) -> Mapping[str, Any]:
+        try:
+            return object.__getattribute__(self, "_wire")
+        except AttributeError:
+            w = self.to_wire()
+            object.__setattr__(self, "_wire", w)
+            return w
+
+    def __getitem__(self, key: str) -> Any:
+        """Compatibility path, to be removed: ``sense["motion"]`` -> the wire-style value."""
+        w = self._wire_map()
+        if key in w:
+            return w[key]
+        if key in _DEFAULT_WIRE:
+            return _DEFAULT_WIRE[key]
+        raise KeyError(key)
+
+    def get(self, key: str, default: Any = None) -> Any:
+        """Compatibility path, to be removed: ``sense.get("faults")``."""
+        try:
+            return self[key]
+        except KeyError:
+            return default
+
+    def __contains__(self, key: object) -> bool:
+        return key in self._wire_map() or key in _DEFAULT_WIRE
+
+
+# --- converters of the wire values: each returns the typed value or raises ReadingsError
+
+
+def _num(v: Any, name: str) -> float:
+    t = type(v)
+    if t is float:
+        if v - v == 0.0:  # finite (inf - inf and nan - nan are nan)
+            return v
+    elif t is int:
+        return float(v)
+    raise ReadingsError(f"readings field {name!r}: expected a finite number, got {v!r}")
+
+
+def _count(v: Any, name: str) -> int:
+    if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+        raise ReadingsError(f"readings field {name!r}: expected an integer >= 0, got {v!r}")
+    return v
+
+
+def _flag(v: Any, name: str) -> bool:
+    if type(v) is not bool:
+        raise ReadingsError(f"readings field {name!r}: expected true or false, got {v!r}")
+    return v
+
+
+def _text(v: Any, name: str) -> str:
+    if type(v) is not str:
+        raise ReadingsError(f"readings field {name!r}: expected a string, got {v!r}")
+    return v
+
+
+def _numbers(v: Any, n: int, name: str, what: str) -> list[float]:
+    if type(v) in (list, tuple) and len(v) == n:
+        out = [x if type(x) is float else float(x) if type(x) is int else None for x in v]
+        if None not in out and all(x - x == 0.0 for x in out):
+            return out
+    raise ReadingsError(f"readings field {name!r}: expected {what}, got {v!r}")
+
+
+def _leg_pairs(v: Any, name: str) -> tuple[Pair, ...]:
+    what = f"{LEGS} pairs of numbers (one per leg)"
+    if type(v) in (list, tuple) and len(v) == LEGS:
+        out = []
+        for p in v:
+            if type(p) not in (list, tuple) or len(p) != 2:
+                break
+            a, b = p
+            if type(a) is not float:
+                a = float(a) if type(a) is int else math.nan
+            if type(b) is not float:
+                b = float(b) if type(b) is int else math.nan
+            if a - a != 0.0 or b - b != 0.0:
+                break
+            out.append((a, b))
+        else:
+            return tuple(out)
+    raise ReadingsError(f"readings field {name!r}: expected {what}, got {v!r}")
+
+
+def _levels(allowed: tuple[int, ...]):
+    what = f"{LEGS} pairs of {' / '.join(map(str, allowed))} (one per leg)"
+
+    def conv(v: Any, name: str) -> tuple[Pair, ...]:
+        if type(v) in (list, tuple) and len(v) == LEGS:
+            out = []
+            for p in v:
+                if type(p) not in (list, tuple) or len(p) != 2:
+                    break
+                a, b = p
+                if type(a) is not int or type(b) is not int or a not in allowed or b not in allowed:
+                    break
+                out.append((a, b))
+            else:
+                return tuple(out)
+        raise ReadingsError(f"readings field {name!r}: expected {what}, got {v!r}")
+
+    return conv
+
+
+def _motion(v: Any, name: str) -> Motion:
+    return Motion._make(_numbers(v, 3, name, "[forward m, lateral m, yaw rad]"))
+
+
+def _pose(v: Any, name: str) -> Pose:
+    return Pose._make(_numbers(v, 6, name, "[x, y, z, roll, pitch, yaw] (m, rad)"))
+
+
+def _faults(v: Any, name: str) -> tuple[tuple[int, str], ...]:
+    what = '[[leg 0..3, "v" | "h"], ...]'
+    if type(v) not in (list, tuple):
+        raise ReadingsError(f"readings field {name!r}: expected {what}, got {v!r}")
+    out = []
+    for f in v:
+        if (type(f) not in (list, tuple) or len(f) != 2 or type(f[0]) is not int or not 0 <= f[0] < LEGS
+                or f[1] not in ("v", "h")):
+            raise ReadingsError(f"readings field {name!r}: expected {what}, got {v!r}")
+        out.append((f[0], f[1]))
+    return tuple(out)
+
+
+_FROM_WIRE = {
+    "force": _leg_pairs,
+    "force_q": _levels((-1, 0, 1)),
+    "pos": _leg_pairs,
+    "pos_q": _levels((-1, 1)),
+    "belly_force": _num,
+    "belly_contact": _flag,
+    "motion": _motion,
+    "pose": _pose,
+    "work": _num,
+    "substance": _text,
+    "wall_contact": _flag,
+    "cliff_ahead": _flag,
+    "fallen": _flag,
+    "faults": _faults,
+    "reset": _flag,
+    "food_bearing": _num,
+    "food_distance": _num,
+    "food_eaten": _count,
+    "food_eaten_total": _count,
+    "fell": _flag,
+    "falls_total": _count,
+}
+#: what every world sends; the others are optional (their defaults when absent)
+REQUIRED = ("force", "force_q", "pos", "pos_q", "belly_force", "belly_contact", "motion", "pose", "work",
+            "substance", "wall_contact", "cliff_ahead", "fallen", "faults")
+NAVIGATION = ("food_bearing", "food_distance", "food_eaten", "food_eaten_total", "fell", "falls_total")
+assert set(_FROM_WIRE) == {f.name for f in fields(Readings)} - {"extra"}
+_DEFAULTS = {f.name: f.default for f in fields(Readings) if f.name != "extra"}
+_DEFAULT_WIRE = {k: v for k, v in Readings().to_wire().items() if k not in REQUIRED}
