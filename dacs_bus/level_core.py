@@ -2,8 +2,9 @@
 ``plugin.learn``: the trace file, periodic and per-phase checkpoints, and
 resume from a checkpoint.
 
-Shared by the bus runtime (``level_runtime``) and the in-process runner, so
-both write byte-identical traces for the same seed.
+Driven by the level's stepper (``dacs_bus.stepper``) in the bus runtime
+(``level_runtime``), the in-process runner and the test harness, so they all
+write byte-identical traces for the same seed.
 """
 from __future__ import annotations
 
@@ -132,10 +133,10 @@ class LevelCore:
         """A tick stepped and not yet finished."""
         return self._stepped is not None
 
-    def skip(self, inputs: LevelInputs) -> None:
-        """Mark a tick whose inputs the plugin rejected as done (no step, no learning)."""
+    def skip(self, tick: int, phase: int) -> None:
+        """Mark a tick whose inputs were rejected as done (no step, no learning)."""
         self._stepped = None
-        self.last_tick, self.phase = inputs.tick, inputs.phase
+        self.last_tick, self.phase = tick, phase
 
     def close(self) -> None:
         self.save()

@@ -1,7 +1,8 @@
 """The generic level runtime: hosts one level plugin on the bus.
 
-Per tick ``t`` (see ``dacs_bus.plugin`` for the order and ``lockstep`` for the
-inbox) it waits for ``sense(t)``, for the command in force at t (carried by
+The lockstep itself is the level's :class:`~dacs_bus.stepper.LevelStepper`
+(the same one ``dacs run`` and the test harness use); this module is its I/O.
+Per tick ``t`` (see ``dacs_bus.plugin`` for the order) it waits for ``sense(t)``, for the command in force at t (carried by
 ``cmd(t-1)`` from the level above, unless it is the top) and for the level
 below's ``report(t-1)`` (unless it is the bottom; after ``report_timeout_s`` it
 goes on without, which only happens when the level below has just restarted).
@@ -35,12 +36,12 @@ import time
 from dataclasses import dataclass, field
 
 from . import keys
-from .codec import Act, Cmd, Report, Sense, Telemetry, encode
+from .codec import Cmd, Report, Sense, Telemetry, encode
 from .config import BusConfig
 from .level_core import LevelCore
-from .lockstep import TickInbox
-from .plugin import Judgement, LevelInputs, LevelOutputs, LevelPlugin, load_plugin_class
+from .plugin import LevelPlugin, load_plugin_class
 from .service import Service
+from .stepper import Learned, LevelStepper, Stepped
 from .timing import mark
 
 log = logging.getLogger("dacs")
@@ -74,13 +75,8 @@ class LevelService(Service):
         self.plugin = plugin
         self.core = LevelCore(plugin, spec.robot, spec.level, spec.out_dir, spec.checkpoint_every,
                               init_from=spec.init_from)
-        self.inbox_ticks = TickInbox()
-        if self.core.last_tick is not None:
-            self.inbox_ticks.done_tick = self.core.last_tick
+        self.stepper = LevelStepper(self.core, above=spec.above, below=spec.below, reject_inputs=True)
         self._lock = threading.Lock()  # plugin state: the stepping thread writes, policy queries read
-        self._sent: list[tuple[int, LevelOutputs]] = []  # the outputs of the last two ticks (resends)
-        self._stepped: int | None = None  # a tick stepped and published, awaiting its judgement
-        self._command: tuple[int, int] | None = None  # (tick of the cmd that carried it, command)
         self._waiting_since: float | None = None
         lv = spec.level  # the timing events' names (dacs_bus.timing), made once, not per tick
         self._ev_in = {Sense: f"{lv}.sense_in", Cmd: f"{lv}.cmd_in", Report: f"{lv}.report_in"}
@@ -117,7 +113,7 @@ class LevelService(Service):
                 self._route(msg)
                 while self._try_step():
                     pass
-            except Exception as e:  # not the plugin's rejection (handled in _try_step): a real failure
+            except Exception as e:  # not an input rejection (handled by the stepper): a real failure
                 self.fail(e)
 
     def main(self) -> int:
@@ -131,124 +127,58 @@ class LevelService(Service):
         return 0
 
     def _route(self, msg) -> None:
-        box = self.inbox_ticks
-        if isinstance(msg, Sense):
-            if self._sent and msg.tick == self._sent[-1][0]:
-                for t, out in self._sent:  # a resend: a neighbour missed our outputs
-                    self._publish(t, out)
-                return
-            box.put("sense", msg.tick, msg)
-        elif isinstance(msg, Cmd):
-            box.put("cmd", msg.tick, msg)
-        elif isinstance(msg, Report):
-            box.put("report", msg.tick, msg)
-
-    def _next_tick(self) -> int | None:
-        ticks = [t for t in self.inbox_ticks.ticks("sense") if t > self.inbox_ticks.done_tick]
-        return ticks[0] if ticks else None
+        sent = self.stepper.sent
+        if isinstance(msg, Sense) and sent and msg.tick == sent[-1].tick:
+            for st in sent:  # a resend: a neighbour missed our outputs
+                self._publish(st)
+            return
+        self.stepper.put(msg)
 
     def _try_step(self) -> bool:
         """Learn the stepped tick, or step the next one, if its inputs are in; return
         whether it did (call with the lock)."""
-        if self._stepped is not None:
-            return self._try_learn(self._stepped)
-        t = self._next_tick()
-        if t is None:
+        st = self.stepper
+        missing = st.missing()
+        if missing is None:
             return False
-        s, box = self.spec, self.inbox_ticks
-        if s.above is not None and t > 0 and not self._command_ready(t):
-            return False
-        report = None
-        if s.below is not None and t > 0:
-            rep = box.get("report", t - 1)
-            if rep is None:
-                now = time.monotonic()
-                self._waiting_since = self._waiting_since or now
-                if now - self._waiting_since < s.report_timeout_s:
-                    return False
-                log.warning("%s: no report(%d) from %s after %.1fs; going on without", self.name, t - 1,
-                            s.below, s.report_timeout_s)
-            else:
-                report = rep.cost
-        self._waiting_since = None
-        sense: Sense = box.get("sense", t)
-        inputs = LevelInputs(tick=t, phase=sense.phase, sense=sense.readings,
-                             command=None if self._command is None else self._command[1], report_below=report)
-        try:
-            with self._lock:
-                out = self.core.tick(inputs)
-        except (ValueError, KeyError, TypeError, IndexError) as e:
-            # inputs the plugin cannot use: reject them, and keep the lockstep going with
-            # a safe output (hold at the bottom, the last command above)
-            self.reject(keys.sense(s.robot), f"plugin rejected the inputs of tick {t}: {type(e).__name__}: {e}")
-            last = self._sent[-1][1].action if self._sent and s.below is not None else 0
-            self.core.skip(inputs)
-            out = LevelOutputs(action=[0, 0, 0, 0] if s.below is None else last)
-        else:
-            self.health.ticks += 1
-        self._sent = [x for x in self._sent if x[0] == t - 1] + [(t, out)]
-        self._stepped = t
-        mark(self._ev_stepped, t)
-        self._publish(t, out)
-        mark(self._ev_published, t)
-        return True
-
-    def _command_ready(self, t: int) -> bool:
-        """Whether the command in force at tick ``t`` is known: from ``cmd(t-1)``, or,
-        when a later cmd is in instead (the above skipped t-1), from that one."""
-        if self._command is not None and self._command[0] == t - 1:
-            return True
-        box = self.inbox_ticks
-        cmd = box.get("cmd", t - 1)
-        if cmd is not None:
-            self._command = (t - 1, cmd.command)
-            return True
-        later = [k for k in box.ticks("cmd") if k >= t]
-        if not later:
-            return False
-        # the above skipped t-1 (it restarted, or we did and missed it): its next command
-        self._command = (t - 1, box.get("cmd", later[0]).command)
-        log.info("%s: no cmd(%d) from %s; going on with the command of its cmd(%d)", self.name, t - 1,
-                 self.spec.above, later[0])
-        return True
-
-    def _try_learn(self, t: int) -> bool:
-        s, box = self.spec, self.inbox_ticks
-        judgement = None
-        if s.above is not None:
-            cmd: Cmd | None = box.get("cmd", t)
-            if cmd is not None:
-                judgement = Judgement(r_g=cmd.r_g, performed=cmd.performed, verdicts=tuple(cmd.verdicts))
-                self._command = (t, cmd.command)
-            elif any(k > t for k in box.ticks("cmd")):
-                log.warning("%s: no judgement of tick %d from %s (it skipped the tick); learning without",
-                            self.name, t, s.above)
-            else:
+        without_report = False
+        if missing:
+            if any(slot != "report" for slot, _ in missing):
                 return False
+            # only the below's report is missing: wait for it, up to report_timeout_s
+            now = time.monotonic()
+            self._waiting_since = self._waiting_since or now
+            if now - self._waiting_since < self.spec.report_timeout_s:
+                return False
+            log.warning("%s: no report(%d) from %s after %.1fs; going on without", self.name, missing[0][1],
+                        self.spec.below, self.spec.report_timeout_s)
+            without_report = True
         with self._lock:
-            row = self.core.finish(judgement) if self.core.pending else {}
-        mark(self._ev_learned, t)
-        self._stepped = None
-        box.finish(t)
-        if row and t % s.telemetry_every == 0:
-            self.pub_tel.put(encode(Telemetry(tick=t, data=row)))
-        return True
+            ev = st.advance(without_report=without_report)
+        if isinstance(ev, Stepped):
+            self._waiting_since = None
+            if ev.rejected:
+                self.reject(keys.sense(self.spec.robot), ev.rejected)
+            else:
+                self.health.ticks += 1
+            mark(self._ev_stepped, ev.tick)
+            self._publish(ev)
+            mark(self._ev_published, ev.tick)
+            return True
+        if isinstance(ev, Learned):
+            mark(self._ev_learned, ev.tick)
+            if ev.row and ev.tick % self.spec.telemetry_every == 0:
+                self.pub_tel.put(encode(Telemetry(tick=ev.tick, data=ev.row)))
+            return True
+        return False
 
-    def _publish(self, t: int, out: LevelOutputs) -> None:
-        s = self.spec
+    def _publish(self, st: Stepped) -> None:
         # the action first: it is what the world (or the level below) is waiting for
-        if s.below is None:
-            self.pub_down.put(encode(Act(tick=t, robot=s.robot, action=[int(a) for a in out.action])))
-        else:
-            self.pub_down.put(encode(Cmd(tick=t, command=int(out.action), r_g=float(out.r_g_below),
-                                         performed=bool(out.performed_below),
-                                         verdicts=[bool(v) for v in out.verdicts_below])))
-        self.pub_report.put(encode(Report(tick=t, cost=float(out.report))))
+        self.pub_down.put(encode(st.down))
+        self.pub_report.put(encode(st.report))
 
     def on_stop(self) -> None:
         with self.lock:  # waits for a tick being stepped in Zenoh's thread; none starts after
             self.stopping.set()
-            with self._lock:
-                if self.core.pending:  # stopped before the judgement came: learn without it
-                    self.core.finish(None)
-                self.core.close()
+            with self._lock:  # stopped before the judgement came: learn without it
+                self.stepper.close()

@@ -82,3 +82,18 @@ def phase_at(phase_ticks: list[int], tick: int) -> int:
             return i
         start += n
     return len(phase_ticks) - 1
+
+
+def faults_at(phases, tick: int) -> list:
+    """The scheduled faults to apply at ``tick``: those of the phase whose first tick it
+    is (phases, with ``ticks`` and ``faults``, run back to back from tick 0), else none.
+    The world service and the in-process runner both apply exactly these, before the
+    levels read ``sense(tick)``."""
+    start = 0
+    for p in phases:
+        if tick == start:
+            return list(p.faults)
+        if tick < start:
+            break
+        start += p.ticks
+    return []

@@ -1,11 +1,13 @@
 """The seam between the generic level runtime and a level plugin.
 
 The runtime (bus or in-process) owns I/O; a plugin is pure logic. Each tick
-``t`` the runtime calls, in this order:
+``t`` the level's stepper (``dacs_bus.stepper``, the one lockstep every runner
+uses) calls, in this order:
 
 1. ``outputs = plugin.step(inputs)``, with :class:`LevelInputs`:
 
-   * ``inputs.sense``: the robot's world readings at tick t (after act(t-1));
+   * ``inputs.sense``: the robot's world readings at tick t (after act(t-1)),
+     a :class:`dacs_bus.readings.Readings` (named fields, units documented);
    * ``inputs.command``: the command from the level above in force at tick t
      (the above chose it at tick t-1; ``None`` at tick 0 and at the top);
    * ``inputs.report_below``: the cost the level below reported for its
@@ -13,10 +15,11 @@ The runtime (bus or in-process) owns I/O; a plugin is pure logic. Each tick
 
    It returns :class:`LevelOutputs`: ``action``, at the bottom the actuator
    action of tick t (one int per leg), else the command for the level below
-   **at tick t+1**; ``r_g_below`` / ``performed_below`` / ``verdicts_below``,
-   the judgement of the level below's transition into tick t (Eq. 15);
-   ``report``, our cost for our transition into t (r_e of the level above).
-   The runtime publishes them at once.
+   **at tick t+1** (an index into :attr:`LevelPlugin.actions`);
+   ``r_g_below`` / ``performed_below`` / ``verdicts_below`` / ``goals_below``
+   / ``potentials_below``, the judgement of the level below's transition into
+   tick t (Eq. 15); ``report``, our cost for our transition into t (r_e of the
+   level above). The runtime publishes them at once.
 
 2. ``plugin.learn(judgement)``, once the level above's :class:`Judgement` of
    our transition into tick t is in (``None`` at the top, or when the above
@@ -28,10 +31,13 @@ reaches the level below while it is already acting on the next tick. So each
 tick's critical path is world -> bottom level -> world, however many levels
 sit above (the levels above and the learning run while the world steps), and
 both runners call the same methods in the same order: the same seed gives the
-same trace in one process or many.
+same trace in one process or many. ``dacs_bus.harness`` drives a plugin the
+same way in a unit test.
 
 Plugins are classes registered under the entry point group ``dacs.levels``
-and constructed as ``cls(params: dict, seed: int)``.
+and constructed as ``cls(params: dict, seed: int)``. A deployment is checked
+at load (``deploy.deployment``): a level's :attr:`~LevelPlugin.actions` must
+be the :attr:`~LevelPlugin.commands` of the level below it.
 """
 from __future__ import annotations
 
@@ -40,6 +46,8 @@ from dataclasses import dataclass, field
 from importlib.metadata import entry_points
 from typing import Any, ClassVar
 
+from .readings import Readings
+
 ENTRY_POINT_GROUP = "dacs.levels"
 
 
@@ -47,17 +55,25 @@ ENTRY_POINT_GROUP = "dacs.levels"
 class LevelInputs:
     tick: int
     phase: int
-    sense: dict
+    sense: Readings  # the robot's readings at this tick (dacs_bus.readings)
     command: int | None = None  # in force at this tick (chosen by the above at tick - 1)
     report_below: float | None = None
 
 
 @dataclass(frozen=True)
 class Judgement:
-    """The level above's verdict on a level's transition into tick t (Eq. 15)."""
+    """The level above's verdict on a level's transition into tick t (Eq. 15).
+
+    ``verdicts``, ``goals`` and ``potentials`` (where the above gives them) hold
+    one entry per command of the judged level (index = command id): whether the
+    transition performed that command, its goal reinforcement r_g (Eq. 15 with
+    the judge's R_g), and the judge's shaping potential (Phi before, Phi after)
+    of the transition for that command."""
     r_g: float = 0.0
     performed: bool = False
-    verdicts: tuple = ()  # the verdict for every command of the level, where the above gives them
+    verdicts: tuple[bool, ...] = ()
+    goals: tuple[float, ...] = ()
+    potentials: tuple[tuple[float, float], ...] = ()
 
 
 @dataclass
@@ -67,6 +83,8 @@ class LevelOutputs:
     r_g_below: float = 0.0
     performed_below: bool = False
     verdicts_below: tuple = ()  # our verdict on the below's transition into t for each of its commands
+    goals_below: tuple = ()  # r_g of that transition for each of its commands
+    potentials_below: tuple = ()  # (Phi before, Phi after) of that transition for each of its commands
     report: float = 0.0
     telemetry: dict = field(default_factory=dict)
 
@@ -77,6 +95,9 @@ class LevelPlugin(ABC):
 
     #: names of the commands this level accepts from above (index = command id)
     commands: ClassVar[tuple[str, ...]] = ()
+    #: names of the commands this level sends to the level below (index = command id); they
+    #: must be the below's ``commands``. Empty at the bottom (its actions go to the world)
+    actions: ClassVar[tuple[str, ...]] = ()
     #: True when the level learns (its state is checkpointed)
     adaptive: ClassVar[bool] = False
     #: True when the level's actions go to the world's actuators

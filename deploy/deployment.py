@@ -266,8 +266,8 @@ def _name(r: _Reader, key: str, kind: str) -> str:
         r.fail(key, str(e).split(": ", 1)[-1], v)
 
 
-def _check_plugin(r: _Reader, name: str, params: dict, bottom: bool) -> None:
-    """The plugin exists, sits at the right place and accepts its params."""
+def _check_plugin(r: _Reader, name: str, params: dict, bottom: bool) -> type:
+    """The plugin exists, sits at the right place and accepts its params; its class."""
     try:
         cls = load_plugin_class(name)
     except PluginError as e:
@@ -279,6 +279,18 @@ def _check_plugin(r: _Reader, name: str, params: dict, bottom: bool) -> None:
         cls(params, 0)
     except (ValueError, TypeError, KeyError) as e:
         r.fail("params", f"parameters accepted by plugin {name!r}: {e}")
+    return cls
+
+
+def _check_contract(r: _Reader, name: str, cls: type, below: LevelDecl) -> None:
+    """A level's ``actions`` are the ``commands`` of the level below: a command goes down
+    as its index, so both must name the same commands in the same order."""
+    accepts = tuple(load_plugin_class(below.plugin).commands)
+    if tuple(cls.actions) != accepts:
+        raise DeploymentError(f"{r.path}: field '{r._name('plugin')}': plugin {name!r} sends commands "
+                              f"{list(cls.actions)} but the level below ({below.name!r}, plugin {below.plugin!r}) "
+                              f"accepts {list(accepts)} (a command goes down as its index: the same names, "
+                              f"in the same order)")
 
 
 def load_deployment(path: str | Path) -> Deployment:
@@ -357,7 +369,9 @@ def load_deployment(path: str | Path) -> Deployment:
             lseed = lr.get("seed", int, None)
             lrestart = _restart(lr.table("restart")) if "restart" in lr.t else None
             lr.done()
-            _check_plugin(lr, plugin, params, bottom=not levels)
+            cls = _check_plugin(lr, plugin, params, bottom=not levels)
+            if levels:
+                _check_contract(lr, plugin, cls, levels[-1])
             levels.append(LevelDecl(lname, plugin, params, lseed, lrestart))
         external = rr.get("external_controller", str, None)
         if external is not None:

@@ -1,10 +1,14 @@
 """The in-process runner behind ``dacs run``: the same world and level plugins
-chained by direct calls, no bus.
+chained in memory, no bus.
 
-It follows the lockstep of ``dacs_bus.plugin`` exactly (per tick every level
-steps on the command its above chose the tick before and on the level below's
-report of the previous tick, then learns from its above's judgement of this
-tick; faults at a phase's first tick), so a seed gives the same trace files as
+Each level runs in its :class:`~dacs_bus.stepper.LevelStepper`, the lockstep
+the bus runtime runs too, and the runner passes the very messages the bus
+would carry (``sense``, ``cmd``, ``report``) between them: per tick the
+phase's faults (:func:`~dacs_bus.lockstep.faults_at`, as the world service),
+then per robot its levels step bottom first (each on the command its above
+chose the tick before and on the report of its below of the previous tick),
+the bottom's ``act`` goes to the world, and each level learns from its
+above's ``cmd`` of the tick. So a seed gives the same trace files as
 ``dacs up``.
 """
 from __future__ import annotations
@@ -13,25 +17,38 @@ import sys
 import time
 from pathlib import Path
 
+from dacs_bus.codec import Sense
 from dacs_bus.level_core import LevelCore
-from dacs_bus.lockstep import phase_at
-from dacs_bus.plugin import Judgement, LevelInputs, load_plugin_class
+from dacs_bus.lockstep import faults_at, phase_at
+from dacs_bus.plugin import load_plugin_class
+from dacs_bus.stepper import Learned, LevelStepper, Stepped
 
 from .deployment import Deployment
 
 
-def build_cores(dep: Deployment, out: Path | None) -> dict[str, list[LevelCore]]:
-    """Per robot, its levels' cores, bottom first."""
-    cores = {}
+def build_steppers(dep: Deployment, out: Path | None) -> dict[str, list[LevelStepper]]:
+    """Per robot, its levels' steppers, bottom first."""
+    steppers = {}
     for robot in dep.robots:
         if robot.external_controller:
             raise ValueError(f"robot {robot.name}: an external controller needs the bus (dacs up)")
-        cores[robot.name] = [
-            LevelCore(load_plugin_class(lv.plugin)(lv.params, dep.level_seed(robot.name, lv)), robot.name, lv.name,
-                      out, dep.checkpoint_every, init_from=dep.init_checkpoint(robot.name, lv.name))
-            for lv in robot.levels
+        names = [lv.name for lv in robot.levels]
+        steppers[robot.name] = [
+            LevelStepper(LevelCore(load_plugin_class(lv.plugin)(lv.params, dep.level_seed(robot.name, lv)),
+                                   robot.name, lv.name, out, dep.checkpoint_every,
+                                   init_from=dep.init_checkpoint(robot.name, lv.name)),
+                         above=names[i + 1] if i + 1 < len(names) else None, below=names[i - 1] if i else None)
+            for i, lv in enumerate(robot.levels)
         ]
-    return cores
+    return steppers
+
+
+def _advance(st: LevelStepper, kind: type, t: int):
+    ev = st.advance()
+    if not isinstance(ev, kind):  # every input of the tick is in: only a broken chain gets here
+        raise RuntimeError(f"{st.name}: tick {t}: expected to be {kind.__name__.lower()}, "
+                           f"but it waits for {st.missing()}")
+    return ev
 
 
 def run_inproc(dep: Deployment, out: Path | None, progress: bool = False, sim=None) -> dict:
@@ -40,49 +57,41 @@ def run_inproc(dep: Deployment, out: Path | None, progress: bool = False, sim=No
     if sim is None:
         spec = load_world_file(dep.world_file) if dep.world_file else None
         sim = Simulation(spec, robots=tuple(r.name for r in dep.robots), seed=dep.seed)
-    cores = build_cores(dep, out)
+    steppers = build_steppers(dep, out)
     phase_ticks = [p.ticks for p in dep.phases]
     readings = {r.name: sim.readings(r.name) for r in dep.robots}
-    reports = {r.name: {} for r in dep.robots}  # level -> its report of the previous tick
-    commands = {r.name: {} for r in dep.robots}  # level -> the command its above chose the previous tick
-    last_phase, t0, shown = -1, time.monotonic(), 0.0
+    t0, shown = time.monotonic(), 0.0
     try:
         for t in range(dep.ticks):
+            for f in faults_at(dep.phases, t):
+                sim.set_fault(f["robot"], f["leg"], f["direction"], f["disabled"])
             phase = phase_at(phase_ticks, t)
-            if phase != last_phase:
-                for f in dep.phases[phase].faults:
-                    sim.set_fault(f["robot"], f["leg"], f["direction"], f["disabled"])
-                last_phase = phase
             acts = {}
             for robot in dep.robots:
-                levels = cores[robot.name]  # bottom first
-                cmds, reps = commands[robot.name], reports[robot.name]
-                outs = []
-                for i, core in enumerate(levels):
-                    below = levels[i - 1].level if i > 0 else None
-                    outs.append(core.tick(LevelInputs(tick=t, phase=phase, sense=readings[robot.name],
-                                                      command=cmds.get(core.level),
-                                                      report_below=reps.get(below) if below else None)))
-                acts[robot.name] = [int(a) for a in outs[0].action]
+                levels = steppers[robot.name]  # bottom first
+                sense = Sense(tick=t, robot=robot.name, phase=phase, readings=readings[robot.name])
+                for i, st in enumerate(levels):
+                    st.put(sense)
+                    stepped = _advance(st, Stepped, t)
+                    if i == 0:
+                        acts[robot.name] = stepped.down.action
+                    else:
+                        levels[i - 1].put(stepped.down)  # the below's command for t+1, its judgement of t
+                    if i + 1 < len(levels):
+                        levels[i + 1].put(stepped.report)
                 for i in range(len(levels) - 1, -1, -1):  # top-down, as the judgements go
-                    above = outs[i + 1] if i + 1 < len(levels) else None
-                    row = levels[i].finish(None if above is None else Judgement(
-                        r_g=float(above.r_g_below), performed=bool(above.performed_below),
-                        verdicts=tuple(bool(v) for v in above.verdicts_below)))
-                    if i > 0:
-                        cmds[levels[i - 1].level] = int(outs[i].action)
+                    row = _advance(levels[i], Learned, t).row
                     if progress and i == 0 and row.get("progress") and time.monotonic() - shown > 1.0:
                         shown = time.monotonic()
                         el = shown - t0
                         sys.stdout.write(f"\rtick {t + 1}/{dep.ticks} | {(t + 1) / el:.0f} ticks/s | "
                                          f"{robot.name}: {row['progress']}".ljust(120)[:200])
                         sys.stdout.flush()
-                reports[robot.name] = {core.level: float(o.report) for core, o in zip(levels, outs)}
             readings = sim.step(acts)
     finally:
-        for levels in cores.values():
-            for c in levels:
-                c.close()
+        for levels in steppers.values():
+            for st in levels:
+                st.close()
         if progress:
             print()
     return {"ticks": dep.ticks, "wall_s": time.monotonic() - t0}

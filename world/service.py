@@ -7,7 +7,8 @@ every ``resend_s`` to robots still missing (a restarted controller catches up
 this way); step. A robot whose controller is gone holds still while the others
 go on; with no controller alive at all the clock waits. An invalid action is
 rejected and counted, and that robot holds for the tick. Faults come from the
-phase schedule (applied at a phase's first tick) or from ``fault`` messages.
+phase schedule (applied at a phase's first tick, ``dacs_bus.lockstep.faults_at``,
+as ``dacs run`` applies them) or from ``fault`` messages.
 
 Ticks are stepped in Zenoh's receiving thread of the message that completes
 them (see :class:`WorldService`); the order of ticks and their inputs is the
@@ -25,7 +26,7 @@ from dataclasses import dataclass, field
 from dacs_bus import keys
 from dacs_bus.codec import Act, Done, Fault, Reset, Sense
 from dacs_bus.config import BusConfig
-from dacs_bus.lockstep import Deadline, phase_at
+from dacs_bus.lockstep import Deadline, faults_at, phase_at
 from dacs_bus.service import Service
 from dacs_bus.timing import mark
 
@@ -98,7 +99,6 @@ class WorldService(Service):
         self.finished = threading.Event()
         self._readings: dict = {}
         self._phase = 0
-        self._last_phase = -1
         self._sent = 0.0
 
     def controller_key(self, robot: str) -> str:
@@ -198,11 +198,9 @@ class WorldService(Service):
         """The phase's faults at its first tick, then ``sense(tick)`` for every robot."""
         spec = self.spec
         phase, p = spec.phase_at(self.tick)
-        if phase != self._last_phase:
-            for f in p.faults:
-                self.sim.set_fault(f["robot"], f["leg"], f["direction"], f["disabled"])
-                log.info("%s: phase %s from tick %d: fault %s", self.name, p.name, self.tick, f)
-            self._last_phase = phase
+        for f in faults_at(spec.phases, self.tick):  # the schedule ``dacs run`` applies too
+            self.sim.set_fault(f["robot"], f["leg"], f["direction"], f["disabled"])
+            log.info("%s: phase %s from tick %d: fault %s", self.name, p.name, self.tick, f)
         self._phase = phase
         self.acts = {}
         for r in spec.robots:

@@ -15,6 +15,7 @@ its step costs show how much the physics alone scatters them.
 from __future__ import annotations
 
 from dacs_bus.plugin import Judgement, LevelInputs, LevelOutputs, LevelPlugin
+from dacs_bus.readings import Readings
 
 from .costs import RecentCosts, StepCounter
 from .gait_drive import MODES
@@ -51,7 +52,7 @@ class GaitScriptLevel(LevelPlugin):
         self.recent = RecentCosts(SHORT)
         self._pending: tuple | None = None  # (tick, command, r_e, r_s) of the transition into this tick
 
-    def classify(self, sense: dict) -> tuple[int, ...]:
+    def classify(self, sense: Readings) -> tuple[int, ...]:
         """The trace's state: the posture, as the locomotion ABM's ``posture`` features."""
         return quantized_state(sense, "posture")
 
@@ -62,7 +63,7 @@ class GaitScriptLevel(LevelPlugin):
             raise ValueError(f"command {command} not in 0..{len(MODES) - 1}")
         r_e, r_s = sensor_reinforcement(sense, self.p)
         # the transition into this tick was made under the previous tick's command
-        fresh = self.command is None or sense.get("reset", False)
+        fresh = self.command is None or sense.reset
         self._pending = None if fresh else (inputs.tick, self.command, r_e, r_s)
         if command != self.command:
             self.command, self.frame = command, 0
@@ -71,7 +72,7 @@ class GaitScriptLevel(LevelPlugin):
         self.frame += 1
         row = {"command": command, "state": list(self.classify(sense)), "action": action,
                "judged": -1, "r_e": r_e, "r_g": 0.0, "r_s": r_s, "r_t": 0.0, "performed": False,
-               "work": float(sense["work"])}
+               "work": float(sense.work)}
         return LevelOutputs(action=action, report=r_e + r_s, telemetry=row)
 
     def learn(self, judgement: Judgement | None) -> dict:

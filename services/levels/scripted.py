@@ -2,13 +2,17 @@
 
 * :class:`ScriptedController` (bottom): plays a cyclic script of actuator
   actions, one per tick (params ``script``: list of 4-int actions; default a
-  trot-like forward cycle), ignoring any command.
-* :class:`FixedCommander` (top): commands one fixed command forever (params
-  ``command``, default 0) and reports its below's cost.
+  trot-like forward cycle), ignoring any command. It takes the gait drive's
+  commands (``MODES``), so it can stand in for the locomotion level.
+* :class:`FixedCommander` (top): commands one fixed command of ``MODES``
+  forever (params ``command``, its index, default 0 = forward) and reports
+  its below's cost.
 """
 from __future__ import annotations
 
 from dacs_bus.plugin import LevelInputs, LevelOutputs, LevelPlugin
+
+from .gait_drive import MODES
 
 # hold=0 v_ex=1 v_rt=2 h_ex=3 h_rt=4; legs: 0 FR, 1 FL, 2 RL, 3 RR
 DEFAULT_SCRIPT = [
@@ -31,7 +35,7 @@ def check_script(script) -> list[list[int]]:
 
 
 class ScriptedController(LevelPlugin):
-    commands = ("any",)
+    commands = MODES  # accepted, and ignored
     bottom = True
     trace_fields = ("command", "action", "forward", "yaw", "belly")
 
@@ -41,9 +45,9 @@ class ScriptedController(LevelPlugin):
         self.n = 0
 
     def step(self, inputs: LevelInputs) -> LevelOutputs:
-        motion = inputs.sense["motion"]
-        forward, yaw = float(motion[0]), float(motion[2])
-        belly = bool(inputs.sense["belly_contact"])
+        sense = inputs.sense
+        forward, yaw = float(sense.motion.forward), float(sense.motion.yaw)
+        belly = bool(sense.belly_contact)
         action = self.script[self.n % len(self.script)]
         self.n += 1
         row = {"command": inputs.command if inputs.command is not None else -1, "action": action,
@@ -59,13 +63,16 @@ class ScriptedController(LevelPlugin):
 
 class FixedCommander(LevelPlugin):
     commands = ()
+    actions = MODES
     trace_fields = ("command", "report_below")
 
     def __init__(self, params: dict, seed: int) -> None:
         super().__init__(params, seed)
         self.command = params.get("command", 0)
-        if not isinstance(self.command, int) or self.command < 0:
-            raise ValueError(f"params.command: expected an int >= 0, got {self.command!r}")
+        if isinstance(self.command, bool) or not isinstance(self.command, int) \
+                or not 0 <= self.command < len(self.actions):
+            raise ValueError(f"params.command: expected an int in 0..{len(self.actions) - 1} (an index into "
+                             f"{list(self.actions)}), got {self.command!r}")
 
     def step(self, inputs: LevelInputs) -> LevelOutputs:
         rb = inputs.report_below

@@ -112,3 +112,21 @@ def test_levels_from_copies_an_earlier_robots_levels(tmp_path):
         with pytest.raises(DeploymentError) as e:
             load_deployment(p)
         assert str(p) in str(e.value) and "'robots[1].levels_from'" in str(e.value) and expected in str(e.value)
+
+
+def test_a_levels_actions_must_be_the_commands_of_the_level_below(tmp_path, monkeypatch):
+    p = write(tmp_path, GOOD + '[[robots.levels]]\nname = "drive"\nplugin = "gait"\n')
+    with pytest.raises(DeploymentError) as e:  # the commander takes no commands
+        load_deployment(p)
+    assert str(e.value).startswith(
+        f"{p}: field 'robots[0].levels[2].plugin': plugin 'gait' sends commands "
+        f"['forward', 'backward', 'left', 'right'] but the level below ('top', plugin 'commander') accepts []")
+    from services.levels.scripted import ScriptedController
+
+    monkeypatch.setattr(ScriptedController, "commands", ("forward", "left", "backward", "right"))
+    with pytest.raises(DeploymentError, match=r"field 'robots\[0\].levels\[1\].plugin': plugin 'commander' sends "
+                                              r"commands \['forward', 'backward', 'left', 'right'\] but the level "
+                                              r"below \('ctl', plugin 'scripted'\) accepts \['forward', 'left'"):
+        load_deployment(write(tmp_path, GOOD))  # the same names in another order: another command per index
+    monkeypatch.undo()
+    load_deployment(write(tmp_path, GOOD))

@@ -5,6 +5,7 @@ from pathlib import Path
 import pytest
 
 from dacs_bus.plugin import Judgement, LevelInputs
+from dacs_bus.readings import Readings
 from services.levels.gait_script import GaitScriptLevel
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -13,8 +14,7 @@ GAITS = {"forward": [[2, 1, 2, 1], [3, 4, 3, 4]], "backward": [[1, 1, 1, 1]], "l
 
 
 def sense(work=0.1, belly=False):
-    return {"work": work, "belly_contact": belly, "motion": [0.0, 0.0, 0.0],
-            "force_q": [[1, 0]] * 4, "pos_q": [[1, 1], [1, -1], [-1, 1], [-1, -1]]}
+    return Readings(work=work, belly_contact=belly, force_q=((1, 0),) * 4, pos_q=((1, 1), (1, -1), (-1, 1), (-1, -1)))
 
 
 def test_plays_each_commands_cycle_and_costs_it_like_locomotion():
