@@ -39,14 +39,20 @@ def pid_alive(pid: int) -> bool:
         return False
 
 
-def wait_for(pred, timeout=30.0, every=0.1, what="condition"):
+def wait_for(pred, timeout=30.0, every=0.1, what="condition", fail=True):
+    """Wait by condition: ``pred()``'s first true value, checked every ``every`` s up
+    to ``timeout`` s (then an AssertionError naming ``what``, or None with ``fail=False``).
+    Tests wait this way, never with a fixed sleep."""
     deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
+    while True:
         v = pred()
         if v:
             return v
+        if time.monotonic() >= deadline:
+            if fail:
+                raise AssertionError(f"timed out after {timeout}s waiting for {what}")
+            return None
         time.sleep(every)
-    raise AssertionError(f"timed out after {timeout}s waiting for {what}")
 
 
 class Up:

@@ -53,19 +53,22 @@ def test_lifecycle_restart_rejects_and_clean_stop(up_factory):
     before = {n: health(up.endpoint, n)["rejects"] for n in listened}
     bad = [b"\x00garbage", msgpack.packb({"v": 1, "t": "act", "tick": 0}), msgpack.packb([1, 2, 3]),
            msgpack.packb({"v": 7, "t": "cmd"})]
+
+    def all_rejected() -> bool:
+        hs = {name: health(up.endpoint, name) for name in listened}
+        return all(hs[name]["rejects"].get(k, 0) >= before[name].get(k, 0) + len(bad)
+                   for name, ks in listened.items() for k in ks)
+
     with open_client(up.endpoint) as s:
-        time.sleep(0.5)
-        for ks in listened.values():
-            for k in ks:
-                for b in bad:
-                    s.put(k, b)
-        time.sleep(1.0)
-    for name, ks in listened.items():
-        h = health(up.endpoint, name)
-        for k in ks:
-            assert h["rejects"].get(k, 0) >= before[name].get(k, 0) + len(bad), \
-                (name, k, h["rejects"])
-        assert h["state"] == "running"
+        def send_and_check() -> bool:  # again until every service counted them (routes take a moment)
+            for ks in listened.values():
+                for k in ks:
+                    for b in bad:
+                        s.put(k, b)
+            return wait_for(all_rejected, 1.0, every=0.1, what="rejects", fail=False)
+        wait_for(send_and_check, 20, every=0.0, what="every malformed payload rejected by its service")
+    for name in listened:
+        assert health(up.endpoint, name)["state"] == "running"
     # still stepping after the garbage
     t1 = up.by_name()["world"]["ticks"]
     wait_for(lambda: up.by_name()["world"]["ticks"] > t1 + 20, 20, what="ticks after garbage")

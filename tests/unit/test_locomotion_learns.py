@@ -13,11 +13,14 @@ import csv
 import json
 from pathlib import Path
 
+import pytest
+
 from deploy.analysis import analyse
 from deploy.deployment import load_deployment
 from deploy.inproc import run_inproc
 
 PAPER = Path(__file__).resolve().parents[2] / "deploy" / "paper.toml"
+pytestmark = pytest.mark.slow  # 8,000 ticks of physics and learning (~30 s): ./dev test -m slow
 
 
 def test_paper_locomotion_learns_four_gaits_in_the_intact_phase(tmp_path):
