@@ -214,9 +214,12 @@ def analyse(dep: Deployment, out: Path, wall_s: float | None = None, robot: str 
     steps = steps_from_trace(rows)
     write_steps(dest, steps)
     r = next(x for x in dep.robots if x.name == robot)
-    drive = next((lv.name for lv in r.levels if lv.plugin == "gait"), None)
-    path = out / "trace" / f"{robot}.{drive}.csv"
-    summary = summarize(dep, steps, wall_s, read_trace(path) if drive and path.exists() else None, rows)
+    # the judge of the level (the gait drive): its trace has the body's motion under each command
+    path = out / "trace" / f"{robot}.{r.judge.name}.csv" if r.judge else None
+    drive_rows = read_trace(path) if path and path.exists() else None
+    if drive_rows and not {"command", "dx", "dyaw"} <= set(drive_rows[0]):
+        drive_rows = None  # a judge that does not trace the motion
+    summary = summarize(dep, steps, wall_s, drive_rows, rows)
     if len(dep.robots) > 1:
         summary["robot"] = robot
     (dest / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")

@@ -38,7 +38,7 @@ def cmd_up(args) -> int:
     sup = Supervisor(dep, out, port=args.port, progress=not args.quiet)
     status = sup.run()
     if status == 0 and dep.report:
-        from .report import build_report
+        from .reporting import build_report
 
         build_report(dep, out, wall_s=sup.wall_s)
     print(f"dacs: results in {out} (exit {status})", flush=True)
@@ -53,7 +53,7 @@ def cmd_run(args) -> int:
     run_inproc(dep, out, progress=not args.quiet)
     wall = time.monotonic() - t0
     if dep.report:
-        from .report import build_report
+        from .reporting import build_report
 
         build_report(dep, out, wall_s=wall)
     print(f"dacs: results in {out}", flush=True)

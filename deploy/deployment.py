@@ -51,6 +51,13 @@ class RobotDecl:
     def controller(self) -> str:
         return self.external_controller or self.levels[0].name
 
+    @property
+    def judge(self) -> LevelDecl | None:
+        """The level directly above the bottom one: the judge of the bottom level's
+        transitions (r_g, performed steps; the gait drive in deploy/paper.toml).
+        None for a robot with fewer than two levels."""
+        return self.levels[1] if len(self.levels) > 1 else None
+
 
 @dataclass
 class PhaseDecl:
@@ -293,6 +300,24 @@ def _check_contract(r: _Reader, name: str, cls: type, below: LevelDecl) -> None:
                               f"in the same order)")
 
 
+def _report(r: _Reader) -> dict:
+    """The [report] table: an installed report kind (``deploy.reporting``) and the fields it takes."""
+    from .reporting import ReportError, load_report
+
+    kind = r.get("kind", str)
+    try:
+        cls = load_report(kind)
+    except ReportError as e:
+        r.fail("kind", f"an installed report kind ({e})", kind)
+    params = {k: r.get(k, object) for k in cls.fields if k in r.t}
+    r.done()
+    try:
+        cls(params)
+    except (ValueError, TypeError, KeyError) as e:
+        r.fail("kind", f"fields accepted by report {kind!r}: {e}")
+    return {"kind": kind, **params}
+
+
 def load_deployment(path: str | Path) -> Deployment:
     path = Path(path)
     try:
@@ -414,7 +439,7 @@ def load_deployment(path: str | Path) -> Deployment:
     if not phases:
         top.fail("phases", "at least one phase")
 
-    report = top.get("report", dict, {})
+    report = _report(top.table("report")) if "report" in top.t else {}
     service_names = {world_name} | {f"{r.name}.{lv.name}" for r in robots for lv in r.levels}
     if job not in service_names:
         run.fail("job", f"one of the services {sorted(service_names)}", job)

@@ -7,12 +7,20 @@
   the latest cycle of (state, leg commands) repeated three times with a
   performed step in each repeat (:func:`find_cycle`), from the locomotion
   trace, rendered by replaying the run's actions in a fresh world (the physics
-  is deterministic; the replay checks that it meets the trace's states) as a
-  frame strip (Figs. 8, 9), and tabulated with each frame's r_e, r_g, r_s from
-  the trace (Tables 1, 2). Where the trace cannot be replayed (rows lost when a
-  level was killed) or the phase never commanded the gait: the greedy policy
-  of the phase's checkpoint, replayed;
+  is deterministic; the replay checks that it meets the trace's states), drawn
+  as the paper's Figs. 8, 9 do (:func:`gait_figure`: per frame the robot seen
+  from above, each foot at its horizontal position, up or down, loaded or not,
+  each leg's command, the failed actuator; a close rendered view under it; the
+  body's cumulative motion over the cycle), and tabulated with each frame's
+  r_e, r_g, r_s from the trace (Tables 1, 2). Where the trace cannot be
+  replayed (rows lost when a level was killed) or the phase never commanded the
+  gait: the greedy policy of the phase's checkpoint, replayed;
 * report.md with the figures, the tables and the summary figures.
+
+The report kind ``paper`` (:class:`PaperReport`, ``deploy.reporting``). It reads
+the bottom level's trace and checkpoints and, for the drive's verdicts and the
+body's motion, the level directly above the bottom (``RobotDecl.judge``, the
+gait drive), whatever its plugin's name.
 
 With several robots (each with its own levels) every robot gets all of that in
 ``out/<robot>/``, and ``out`` a report.md and a summary.json over them all.
@@ -38,6 +46,7 @@ from services.levels.locomotion import LocomotionLevel  # noqa: E402
 
 from .analysis import analyse, find_cycle, last_period, period_cycles, read_trace, steps_from_trace  # noqa: E402
 from .deployment import Deployment  # noqa: E402
+from .reporting import Report  # noqa: E402
 
 LEG_ACTIONS = ("hold", "v_ex", "v_rt", "h_ex", "h_rt")
 COLOURS = {"forward": "tab:blue", "backward": "tab:orange", "left": "tab:green", "right": "tab:red"}
@@ -144,7 +153,7 @@ def trace_cycles(dep: Deployment, traces: dict[str, list[dict]], wanted: dict[st
                 for f in dep.phases[ph].faults:
                     sim.set_fault(f["robot"], f["leg"], f["direction"], f["disabled"])
                 last_phase = ph
-            actions, images = {}, {}
+            actions, images, before = {}, {}, {}
             for name in robots:
                 row = by_tick[name].get(t)
                 if row is None:
@@ -155,16 +164,16 @@ def trace_cycles(dep: Deployment, traces: dict[str, list[dict]], wanted: dict[st
                                        f"against {row['state']}")
                 actions[name] = [int(a) for a in row["action"].split()]
             for name, _, _ in frames_at.get(t, []):
+                before[name] = sense[name]
                 if render and name not in images:
-                    images[name] = sim.render(name)
+                    images[name] = sim.render(name, *IMAGE_SIZE)
             sense = sim.step(actions)
             for name, phase, command in frames_at.get(t, []):
                 nxt = by_tick[name].get(t + 1, {})
                 out[name][(phase, command)][1].append({
                     "tick": t, "action": actions[name], "r_e": float(nxt.get("r_e", 0)),
                     "r_g": float(nxt.get("r_g", 0)), "r_s": float(nxt.get("r_s", 0)),
-                    "dx": float(sense[name]["motion"][0]), "dyaw": float(sense[name]["motion"][2]),
-                    "pre_image": images.get(name)})
+                    **_motion(sense[name]), **_body(before[name]), "pre_image": images.get(name)})
     finally:
         sim.close()
     return out
@@ -183,7 +192,11 @@ def replay_cycle(dep: Deployment, ckpt: Path, command: int, faults: list[dict], 
     level = LocomotionLevel(lv.params, dep.level_seed(robot.name, lv))
     state, _ = load_checkpoint(ckpt)
     level.load_state_dict(state["plugin"])
-    drive = GaitDriveLevel(next((x.params for x in robot.levels if x.plugin == "gait"), {}), 0)
+    judge = robot.judge  # the level above locomotion judges its steps (the gait drive)
+    drive = load_plugin_class(judge.plugin)(judge.params, 0) if judge else GaitDriveLevel({}, 0)
+    if not hasattr(drive, "judge_transition"):
+        raise RuntimeError(f"level {robot.name}.{judge.name} (plugin {judge.plugin!r}) above locomotion does not "
+                           f"judge gait steps (no judge_transition)")
     sim = Simulation(load_world_file(dep.world_file) if dep.world_file else None, robots=(robot.name,))
     try:
         for f in faults:
@@ -205,8 +218,9 @@ def replay_cycle(dep: Deployment, ckpt: Path, command: int, faults: list[dict], 
             nxt = sim.step({robot.name: legs})[robot.name]
             r_e, r_s = level.reinforcement(nxt)
             ok = drive.judge_transition(nxt["motion"], bool(nxt["belly_contact"]), bool(nxt.get("faults")))[command]
-            history.append({"tick": t, "state": s, "action": legs, "r_e": r_e, "dx": nxt["motion"][0], "dyaw": nxt["motion"][2], "r_g": 0.0 if ok else -drive.p["R_g"],
-                            "r_s": r_s, "performed": ok, "pre_image": sim.render(robot.name) if render else None})
+            history.append({"tick": t, "state": s, "action": legs, "r_e": r_e, **_motion(nxt), **_body(sense),
+                            "r_g": 0.0 if ok else -drive.p["R_g"], "r_s": r_s, "performed": ok,
+                            "pre_image": sim.render(robot.name, *IMAGE_SIZE) if render else None})
             sense = nxt
         # the shortest period in the greedy (state, action) sequence after settling
         seq = [(h["state"], tuple(h["action"])) for h in history[settle:]]
@@ -218,17 +232,162 @@ def replay_cycle(dep: Deployment, ckpt: Path, command: int, faults: list[dict], 
         sim.close()
 
 
-def strip(frames: list[dict], path: Path, title: str) -> None:
+IMAGE_SIZE = (320, 140)  # the close rendered views under the schematics
+LEG_COLOURS = ("#d93333", "#33a633", "#3359e6", "#e6bf1a")  # as the feet in the rendered views (world.robot)
+# seen from above: h_ex moves the foot forward (to the right), v_ex puts it down, v_rt lifts it
+COMMAND_TEXT = {"hold": "hold", "v_ex": "v_ex: down", "v_rt": "v_rt: lift", "h_ex": "h_ex \u2192",
+                "h_rt": "\u2190 h_rt"}
+LOAD_N = 0.5  # N of f_v above which a foot bears load (world.sensors.FORCE_DEADBAND_N)
+
+
+def _motion(sense: dict) -> dict:
+    """A frame's body motion: the transition it made (readings after the frame)."""
+    m = sense["motion"]
+    return {"dx": float(m[0]), "dy": float(m[1]), "dyaw": float(m[2])}
+
+
+def _body(sense: dict) -> dict:
+    """A frame's leg positions, foot forces and failed actuators (readings before it)."""
+    return {"pos": [[float(v) for v in leg] for leg in sense["pos"]],
+            "force": [[float(v) for v in leg] for leg in sense["force"]],
+            "faults": [[int(leg), str(d)] for leg, d in sense.get("faults", [])],
+            "belly": bool(sense.get("belly_contact", False))}
+
+
+def _schematic(ax, f: dict, geometry) -> None:
+    """One frame seen from above (front to the right, the robot's left up): the body,
+    each leg's foot at its horizontal position along its stroke (drawn x3), big with
+    a solid edge when extended (down), small and dashed when retracted (up), filled
+    when it bears load; the leg's command beside it, a failed actuator in red."""
+    from matplotlib.patches import FancyArrowPatch, Rectangle
+
+    from world.robot import LEG_SIGNS
+
+    bx, by = geometry.body_half_extents[0] * 100, geometry.body_half_extents[1] * 100
+    hx, hy = geometry.hip_x * 100, geometry.hip_y * 100
+    half_h, half_v = geometry.h_stroke * 50, geometry.v_stroke * 50
+    k = 3.0  # horizontal stroke drawn x3
+    ax.add_patch(Rectangle((-bx, -by), 2 * bx, 2 * by, facecolor="#f2f2f2", edgecolor="#555555", lw=1.2,
+                           zorder=1, hatch="////" if f.get("belly") else None))
+    ax.plot([bx, bx + 3, bx], [-3, 0, 3], color="#555555", lw=1.2, zorder=1)  # the nose
+    faults = {(int(leg), d) for leg, d in f.get("faults", [])}
+    for leg, (sx, sy) in enumerate(LEG_SIGNS):
+        l_v, l_h = f["pos"][leg]
+        x0, y = sx * hx, sy * hy
+        x = x0 + k * 100 * l_h
+        h_off, v_off = (leg, "h") in faults, (leg, "v") in faults
+        ax.plot([x0 - k * half_h, x0 + k * half_h], [y, y], color="red" if h_off else "#999999",
+                lw=2.5 if h_off else 1.5, ls="--" if h_off else "-", zorder=2, solid_capstyle="butt")
+        ax.plot([x0], [y], marker="|", color="#777777", ms=6, zorder=2)  # the stroke centre
+        down = l_v >= 0
+        loaded = f["force"][leg][0] > LOAD_N
+        # foot size: 3 cm retracted (up) .. 6 cm extended (down)
+        size = 3.0 + 3.0 * (min(max(l_v, -half_v / 100), half_v / 100) * 100 + half_v) / (2 * half_v)
+        ax.add_patch(Rectangle((x - size / 2, y - size / 2), size, size, zorder=3,
+                               facecolor=LEG_COLOURS[leg] if loaded else "white",
+                               edgecolor=LEG_COLOURS[leg],
+                               lw=1.0 if loaded else 2.0, ls="-" if down else (0, (2, 1.5)),
+                               alpha=1.0 if down else 0.9))
+        if v_off:
+            ax.plot([x], [y], marker="x", color="red", ms=9, mew=2.5, zorder=4)
+        ax.text(sx * 4.0, sy * 4.0, str(leg), ha="center", va="center", fontsize=7, color="#777777",
+                zorder=2)
+        cmd = LEG_ACTIONS[f["action"][leg]]
+        if cmd in ("h_ex", "h_rt"):  # an arrow from the foot the way the leg is told to move
+            d = 1.0 if cmd == "h_ex" else -1.0
+            ax.add_patch(FancyArrowPatch((x + d * size / 2, y), (x + d * (size / 2 + 5.5), y), arrowstyle="-|>",
+                                         mutation_scale=10, lw=1.8, color="black", zorder=5))
+        ty, va = y + sy * (by - hy + 4.5), "bottom" if sy > 0 else "top"
+        ax.text(x0, ty, COMMAND_TEXT[cmd], ha="center", va=va, fontsize=7.5,
+                fontweight="normal" if cmd == "hold" else "bold", zorder=5)
+        off = " ".join(f"{a} off" for a, o in (("h", h_off), ("v", v_off)) if o)
+        if off:
+            ax.text(x0, ty + sy * 4.2, off, ha="center", va=va, fontsize=7.5, color="red", fontweight="bold",
+                    zorder=5)
+    ax.set_xlim(-bx - 9, bx + 9)
+    ax.set_ylim(-by - 14, by + 14)
+    ax.set_aspect("equal")
+    ax.set_xticks([])
+    ax.set_yticks([])
+    for sp in ax.spines.values():
+        sp.set_visible(False)
+
+
+def gait_figure(frames: list[dict], path: Path, title: str, per_row: int = 10) -> None:
+    """The gait cycle as the paper's Figs. 8-9 draw it: per frame a schematic of the
+    robot seen from above (:func:`_schematic`) with the frame's body motion under it,
+    under that (when the frames have them) a close rendered view from the robot's
+    right, and below all a plot of the body's cumulative motion over the cycle."""
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    from world.robot import QuadrupedParams
+
+    geometry = QuadrupedParams()
     n = len(frames)
-    fig, axes = plt.subplots(1, n, figsize=(2.6 * n, 2.6))
-    axes = np.atleast_1d(axes)
-    for i, (ax, f) in enumerate(zip(axes, frames)):
-        ax.imshow(f["pre_image"])
-        ax.set_axis_off()
-        ax.set_title(f"frame {i + 1}\n" + " ".join(LEG_ACTIONS[a] for a in f["action"]), fontsize=7)
-    fig.suptitle(title, fontsize=9)
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
+    cols = max(1, -(-n // -(-n // per_row))) if n else 1  # rows of equal length, at most per_row
+    chunks = [frames[i: i + cols] for i in range(0, n, cols)] or [[]]
+    images = all(f.get("pre_image") is not None for f in frames) and n > 0
+    heights = []
+    for _ in chunks:
+        heights += [1.75] + ([1.0] if images else [])
+    heights.append(1.8)
+    total = sum(heights) + 1.3
+    fig = plt.figure(figsize=(max(2.2 * cols, 8.0), total))
+    gs = fig.add_gridspec(len(heights), cols, height_ratios=heights, hspace=0.3, wspace=0.05,
+                          top=1 - 1.05 / total, bottom=0.35 / total, left=0.07, right=0.93)
+    row = 0
+    for c, chunk in enumerate(chunks):
+        for j, f in enumerate(chunk):
+            i = c * cols + j
+            ax = fig.add_subplot(gs[row, j])
+            _schematic(ax, f, geometry)
+            ax.set_title(f"frame {i + 1}  (tick {f['tick']})", fontsize=8, pad=2)
+            ax.set_xlabel(f"dx {f['dx'] * 100:+.1f} cm, dyaw {math.degrees(f['dyaw']):+.1f}\u00b0", fontsize=7.5,
+                          labelpad=2)
+            if images:
+                im = fig.add_subplot(gs[row + 1, j])
+                im.imshow(f["pre_image"])
+                im.set_axis_off()
+        row += 2 if images else 1
+    ax = fig.add_subplot(gs[row, :])
+    k = np.arange(0, n + 1)
+    dx = np.concatenate([[0], np.cumsum([f["dx"] * 100 for f in frames])])
+    dy = np.concatenate([[0], np.cumsum([f.get("dy", 0.0) * 100 for f in frames])])
+    yaw = np.concatenate([[0], np.degrees(np.cumsum([f["dyaw"] for f in frames]))])
+    ax.plot(k, dx, marker="o", ms=3, color="tab:blue", label="forward, dx (cm)")
+    ax.plot(k, dy, marker=".", ms=3, color="tab:green", ls=":", label="to the left, dy (cm)")
+    ax.set_ylabel("cm", fontsize=8)
+    ax2 = ax.twinx()
+    ax2.plot(k, yaw, marker="s", ms=3, color="tab:red", ls="--", label="yaw, left + (deg)")
+    for a, v in ((ax, np.concatenate([dx, dy])), (ax2, yaw)):  # both zeros in the middle
+        lim = 1.15 * max(float(np.abs(v).max()), 0.5)
+        a.set_ylim(-lim, lim)
+    ax2.set_ylabel("deg", fontsize=8)
+    ax.axhline(0, color="#bbbbbb", lw=0.8)
+    ax.set_xticks(k, ["start"] + [f"after {i}" for i in range(1, n + 1)], fontsize=7)
+    ax.set_xlim(-0.2, n + 0.2)
+    ax.tick_params(labelsize=7)
+    ax2.tick_params(labelsize=7)
+    ax.grid(alpha=0.3)
+    ax.set_title("the body's motion over the cycle (cumulative, in the heading frame of each frame)", fontsize=8,
+                 pad=16)
+    h1, l1 = ax.get_legend_handles_labels()
+    h2, l2 = ax2.get_legend_handles_labels()
+    ax.legend(h1 + h2, l1 + l2, fontsize=7, loc="lower center", bbox_to_anchor=(0.5, 1.0), ncol=3, frameon=False)
+    fig.suptitle(title, fontsize=9.5)
+    key = [Patch(facecolor="#888888", edgecolor="#888888", label="foot bears load"),
+           Patch(facecolor="white", edgecolor="#888888", lw=2, label="no load"),
+           Patch(facecolor="white", edgecolor="#888888", lw=2, ls=(0, (2, 1.5)),
+                 label="small, dashed: retracted (up); big: extended (down)"),
+           Line2D([], [], color="#999999", lw=1.5, label="horizontal stroke (x3), | centre"),
+           Line2D([], [], color="red", marker="x", ls="--", label="failed actuator: h dashed, v \u00d7"),
+           Patch(facecolor="#f2f2f2", edgecolor="#555555", hatch="////", label="belly on the ground")]
+    fig.legend(handles=key, loc="upper center", bbox_to_anchor=(0.5, 1 - 0.28 / total), ncol=3 if cols < 6 else 6,
+               fontsize=7, frameon=False, handlelength=2.2, columnspacing=1.5, title_fontsize=7.5,
+               title="seen from above, front to the right; legs 0 front right, 1 front left, 2 rear left, "
+                     "3 rear right; commands beside them")
+    fig.savefig(path, dpi=110)
     plt.close(fig)
 
 
@@ -242,7 +401,14 @@ def gait_table(frames: list[dict]) -> str:
     return "\n".join(lines)
 
 
-def build_report(dep: Deployment, out: Path, wall_s: float | None = None) -> dict:
+class PaperReport(Report):
+    """``[report] kind = "paper"``: the paper's figures and tables (this module's docstring)."""
+
+    def build(self, dep: Deployment, out: Path, wall_s: float | None = None) -> dict:
+        return build_paper_report(dep, out, wall_s)
+
+
+def build_paper_report(dep: Deployment, out: Path, wall_s: float | None = None) -> dict:
     """The report of a finished run in ``out``. One robot: its files in ``out``. Several
     robots (each with its own levels): each robot's files in ``out/<robot>/``, and in
     ``out`` a summary.json with every robot's summary under ``robots`` and a report.md
@@ -303,7 +469,7 @@ def _robot_report(dep: Deployment, out: Path, robot, rows: list[dict], wanted: l
         what = f"cycle of {period} frames" if period else f"no repeating cycle, {len(frames)} ticks"
         where = f"ticks {frames[0]['tick']}-{frames[-1]['tick']}" if how == "trace" else "greedy replay"
         who = f"{name}: " if many else ""
-        strip(frames, dest / fname, f"{who}{'learned' if learned else 'scripted'} {mode} gait, {label} "
+        gait_figure(frames, dest / fname, f"{who}{'learned' if learned else 'scripted'} {mode} gait, {label} "
                                     f"(phase '{p.name}', {where}): {what}, {net}")
         figures.append(fname)
         sections.append((p.name, mode, period, frames, fname, how))

@@ -1,7 +1,10 @@
 """Off-screen pictures of the world: PyBullet's TinyRenderer (no display, no OpenGL).
 
-``render_body`` looks at one robot from its right-hand side and above (camera 0.8 m away,
-20 degrees down, 50 degree field of view), following the robot's position and heading.
+``render_body`` looks at one robot closely from its right-hand side, low (camera 0.55 m
+away, 2 degrees down, aimed 2.5 cm below the body's centre, 30 degree vertical field of
+view), so that the gap under the belly shows which feet are down (a retracted foot is
+tucked up under the body); it follows the robot's position and heading. Front is to the
+right of the picture.
 ``save_png`` writes an HxWx3 uint8 array with a small zlib PNG writer;
 ``frame_strip`` joins images side by side (for gait frame strips).
 """
@@ -17,24 +20,27 @@ from pathlib import Path
 import numpy as np
 import pybullet as p
 
-CAMERA_DISTANCE_M = 0.8
-CAMERA_PITCH_DEG = -20.0
-CAMERA_FOV_DEG = 50.0
+CAMERA_DISTANCE_M = 0.55
+CAMERA_PITCH_DEG = -2.0
+CAMERA_TARGET_DZ_M = -0.025
+CAMERA_FOV_DEG = 30.0
 
 
 def render_body(client: int, body: int, width: int = 320, height: int = 240,
                 distance: float = CAMERA_DISTANCE_M, pitch_deg: float = CAMERA_PITCH_DEG,
-                side_deg: float = -90.0) -> np.ndarray:
-    """RGB uint8 image (height x width x 3) of ``body``; ``side_deg`` -90 = from its right."""
+                side_deg: float = -90.0, target_dz: float = CAMERA_TARGET_DZ_M,
+                fov_deg: float = CAMERA_FOV_DEG) -> np.ndarray:
+    """RGB uint8 image (height x width x 3) of ``body``; ``side_deg`` -90 = from its right;
+    the camera aims ``target_dz`` m above (< 0: below) the body's centre."""
     if not (isinstance(width, int) and isinstance(height, int)) or width < 1 or height < 1:
         raise ValueError(f"width and height must be positive integers, got {width!r} x {height!r}")
     pos, orn = p.getBasePositionAndOrientation(body, physicsClientId=client)
     m = p.getMatrixFromQuaternion(orn)
     yaw = math.degrees(math.atan2(m[3], m[0]))
     view = p.computeViewMatrixFromYawPitchRoll(
-        cameraTargetPosition=pos, distance=distance, yaw=yaw + side_deg + 90.0,
+        cameraTargetPosition=(pos[0], pos[1], pos[2] + target_dz), distance=distance, yaw=yaw + side_deg + 90.0,
         pitch=pitch_deg, roll=0.0, upAxisIndex=2)
-    proj = p.computeProjectionMatrixFOV(CAMERA_FOV_DEG, width / height, 0.05, 50.0)
+    proj = p.computeProjectionMatrixFOV(fov_deg, width / height, 0.05, 50.0)
     _, _, rgba, _, _ = p.getCameraImage(width, height, view, proj, renderer=p.ER_TINY_RENDERER,
                                         flags=p.ER_NO_SEGMENTATION_MASK, physicsClientId=client)
     img = np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)

@@ -59,7 +59,7 @@ def schedule_window(dep) -> int:
     the window of the learning curves, so that each point holds one period of each gait."""
     from services.levels.gait_drive import GaitDriveLevel
 
-    drive = next((lv for lv in dep.robots[0].levels if lv.plugin == "gait"), None)
+    drive = dep.robots[0].judge   # the level above locomotion
     p = GaitDriveLevel(drive.params if drive else {}, 0).p   # the drive's own merge of its defaults
     return int(p["period_ticks"]) * len(p["order"])
 
