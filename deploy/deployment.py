@@ -51,6 +51,13 @@ class RobotDecl:
     def controller(self) -> str:
         return self.external_controller or self.levels[0].name
 
+    @property
+    def judge(self) -> LevelDecl | None:
+        """The level directly above the bottom one: the judge of the bottom level's
+        transitions (r_g, performed steps; the gait drive in deploy/paper.toml).
+        None for a robot with fewer than two levels."""
+        return self.levels[1] if len(self.levels) > 1 else None
+
 
 @dataclass
 class PhaseDecl:
@@ -264,8 +271,8 @@ def _name(r: _Reader, key: str, kind: str) -> str:
         r.fail(key, str(e).split(": ", 1)[-1], v)
 
 
-def _check_plugin(r: _Reader, name: str, params: dict, bottom: bool) -> None:
-    """The plugin exists, sits at the right place and accepts its params."""
+def _check_plugin(r: _Reader, name: str, params: dict, bottom: bool) -> type:
+    """The plugin exists, sits at the right place and accepts its params; its class."""
     try:
         cls = load_plugin_class(name)
     except PluginError as e:
@@ -277,6 +284,36 @@ def _check_plugin(r: _Reader, name: str, params: dict, bottom: bool) -> None:
         cls(params, 0)
     except (ValueError, TypeError, KeyError) as e:
         r.fail("params", f"parameters accepted by plugin {name!r}: {e}")
+    return cls
+
+
+def _check_contract(r: _Reader, name: str, cls: type, below: LevelDecl) -> None:
+    """A level's ``actions`` are the ``commands`` of the level below: a command goes down
+    as its index, so both must name the same commands in the same order."""
+    accepts = tuple(load_plugin_class(below.plugin).commands)
+    if tuple(cls.actions) != accepts:
+        raise DeploymentError(f"{r.path}: field '{r._name('plugin')}': plugin {name!r} sends commands "
+                              f"{list(cls.actions)} but the level below ({below.name!r}, plugin {below.plugin!r}) "
+                              f"accepts {list(accepts)} (a command goes down as its index: the same names, "
+                              f"in the same order)")
+
+
+def _report(r: _Reader) -> dict:
+    """The [report] table: an installed report kind (``deploy.reporting``) and the fields it takes."""
+    from .reporting import ReportError, load_report
+
+    kind = r.get("kind", str)
+    try:
+        cls = load_report(kind)
+    except ReportError as e:
+        r.fail("kind", f"an installed report kind ({e})", kind)
+    params = {k: r.get(k, object) for k in cls.fields if k in r.t}
+    r.done()
+    try:
+        cls(params)
+    except (ValueError, TypeError, KeyError) as e:
+        r.fail("kind", f"fields accepted by report {kind!r}: {e}")
+    return {"kind": kind, **params}
 
 
 def load_deployment(path: str | Path) -> Deployment:
@@ -355,7 +392,9 @@ def load_deployment(path: str | Path) -> Deployment:
             lseed = lr.get("seed", int, None)
             lrestart = _restart(lr.table("restart")) if "restart" in lr.t else None
             lr.done()
-            _check_plugin(lr, plugin, params, bottom=not levels)
+            cls = _check_plugin(lr, plugin, params, bottom=not levels)
+            if levels:
+                _check_contract(lr, plugin, cls, levels[-1])
             levels.append(LevelDecl(lname, plugin, params, lseed, lrestart))
         external = rr.get("external_controller", str, None)
         if external is not None:
@@ -398,7 +437,7 @@ def load_deployment(path: str | Path) -> Deployment:
     if not phases:
         top.fail("phases", "at least one phase")
 
-    report = top.get("report", dict, {})
+    report = _report(top.table("report")) if "report" in top.t else {}
     service_names = {world_name} | {f"{r.name}.{lv.name}" for r in robots for lv in r.levels}
     if job not in service_names:
         run.fail("job", f"one of the services {sorted(service_names)}", job)
