@@ -41,7 +41,9 @@ from dacs_bus.checkpoint import load_checkpoint  # noqa: E402
 from dacs_bus.lockstep import phase_at  # noqa: E402
 from dacs_bus.plugin import load_plugin_class  # noqa: E402
 from services.abm.actions import decode_action  # noqa: E402
+from dacs_bus.readings import Readings  # noqa: E402
 from services.levels.gait_drive import MODES, GaitDriveLevel  # noqa: E402
+from services.levels.progress import LocomotionJudge  # noqa: E402
 from services.levels.locomotion import LocomotionLevel  # noqa: E402
 
 from .analysis import analyse, find_cycle, last_period, period_cycles, read_trace, steps_from_trace  # noqa: E402
@@ -194,9 +196,10 @@ def replay_cycle(dep: Deployment, ckpt: Path, command: int, faults: list[dict], 
     level.load_state_dict(state["plugin"])
     judge = robot.judge  # the level above locomotion judges its steps (the gait drive)
     drive = load_plugin_class(judge.plugin)(judge.params, 0) if judge else GaitDriveLevel({}, 0)
-    if not hasattr(drive, "judge_transition"):
+    progress = getattr(drive, "judge", None)
+    if not isinstance(progress, LocomotionJudge) or not hasattr(drive, "order"):
         raise RuntimeError(f"level {robot.name}.{judge.name} (plugin {judge.plugin!r}) above locomotion does not "
-                           f"judge gait steps (no judge_transition)")
+                           f"judge gait steps on a schedule (no LocomotionJudge and order)")
     sim = Simulation(load_world_file(dep.world_file) if dep.world_file else None, robots=(robot.name,))
     try:
         for f in faults:
@@ -207,19 +210,20 @@ def replay_cycle(dep: Deployment, ckpt: Path, command: int, faults: list[dict], 
         # order left the robot (from the start pose some policies just hold)
         before = drive.order[(drive.order.index(command) - 1) % len(drive.order)] if command in drive.order else None
         for _ in range(lead_in if before is not None else 0):
-            sense = sim.step({robot.name: list(decode_action(level.learner.greedy(before, level.classify(sense))))})[
-                robot.name]
-        drive.reset_progress()
+            s = level.abm.classify(level.observe(Readings.from_wire(sense)))
+            sense = sim.step({robot.name: level.output(level.abm.learner.greedy(before, s))})[robot.name]
+        progress.judge.restart()
         history = []
         for t in range(settle + 3 * max_cycle):
-            s = level.classify(sense)
-            u = level.learner.greedy(command, s)
-            legs = list(decode_action(u))
+            s = level.abm.classify(level.observe(Readings.from_wire(sense)))
+            legs = level.output(level.abm.learner.greedy(command, s))
             nxt = sim.step({robot.name: legs})[robot.name]
-            r_e, r_s = level.reinforcement(nxt)
-            ok = drive.judge_transition(nxt["motion"], bool(nxt["belly_contact"]), bool(nxt.get("faults")))[command]
+            rn = Readings.from_wire(nxt)
+            r_e, r_s = level.effort(rn), level.pain(rn)
+            j = progress(rn, command, command)
+            ok = j.performed
             history.append({"tick": t, "state": s, "action": legs, "r_e": r_e, **_motion(nxt), **_body(sense),
-                            "r_g": 0.0 if ok else -drive.p["R_g"], "r_s": r_s, "performed": ok,
+                            "r_g": j.r_g, "r_s": r_s, "performed": ok,
                             "pre_image": sim.render(robot.name, *IMAGE_SIZE) if render else None})
             sense = nxt
         # the shortest period in the greedy (state, action) sequence after settling

@@ -60,8 +60,8 @@ def schedule_window(dep) -> int:
     from services.levels.gait_drive import GaitDriveLevel
 
     drive = dep.robots[0].judge   # the level above locomotion
-    p = GaitDriveLevel(drive.params if drive else {}, 0).p   # the drive's own merge of its defaults
-    return int(p["period_ticks"]) * len(p["order"])
+    cfg = GaitDriveLevel(drive.params if drive else {}, 0).cfg   # the drive's own parameters
+    return cfg.period_ticks * len(cfg.order)
 
 
 def cost_curve(steps: list[dict], phase: int, start: int, ticks: int, window: int) -> dict:
