@@ -10,7 +10,7 @@ import json
 import math
 from pathlib import Path
 
-from services.levels.costs import StepCounter, converged_at
+from services.abm.costs import StepCounter, converged_at
 from services.levels.gait_drive import MODES
 
 from .deployment import Deployment

@@ -160,7 +160,7 @@ def trace_cycles(dep: Deployment, traces: dict[str, list[dict]], wanted: dict[st
                 row = by_tick[name].get(t)
                 if row is None:
                     raise RuntimeError(f"the trace of {name} has no row for tick {t}")
-                state = " ".join(str(x) for x in levels[name].classify(sense[name]))
+                state = " ".join(str(x) for x in levels[name].classify(Readings.from_wire(sense[name])))
                 if state != row["state"]:
                     raise RuntimeError(f"the replay left the trace of {name} at tick {t}: state {state} "
                                        f"against {row['state']}")
@@ -210,12 +210,12 @@ def replay_cycle(dep: Deployment, ckpt: Path, command: int, faults: list[dict], 
         # order left the robot (from the start pose some policies just hold)
         before = drive.order[(drive.order.index(command) - 1) % len(drive.order)] if command in drive.order else None
         for _ in range(lead_in if before is not None else 0):
-            s = level.abm.classify(level.observe(Readings.from_wire(sense)))
+            s = level.classify(Readings.from_wire(sense))
             sense = sim.step({robot.name: level.output(level.abm.learner.greedy(before, s))})[robot.name]
         progress.judge.restart()
         history = []
         for t in range(settle + 3 * max_cycle):
-            s = level.abm.classify(level.observe(Readings.from_wire(sense)))
+            s = level.classify(Readings.from_wire(sense))
             legs = level.output(level.abm.learner.greedy(command, s))
             nxt = sim.step({robot.name: legs})[robot.name]
             rn = Readings.from_wire(nxt)

@@ -6,7 +6,7 @@ crippled). ``--ticks`` scales the phases run, as ``dacs up --ticks`` does.
 ``--set LEVEL.KEY=VALUE`` (repeatable) overrides one level parameter for the
 sweep, e.g. ``--set gait.period_ticks=400`` or ``--set locomotion.learner.eta=0.3``
 (VALUE is read as TOML, else taken as a string). A gait's convergence tick is
-the definition of ``services.levels.costs``; a seed's figure per phase is the
+the definition of ``services.abm.costs``; a seed's figure per phase is the
 last of its four gaits' (None if one did not converge), and its figure overall
 (``ticks_to_converge``, ``median``, ``converged_all``) the latest over the
 phases run. ``median`` counts a seed that did not converge as converging

@@ -6,8 +6,9 @@ is the example, about 100 lines):
 * ``commands``: what the level above may command it; ``actions``: what it
   sends down (the commands of the level below), or, at the bottom, the
   number of actuator actions (:meth:`n_actions`, :meth:`output`);
-* ``Params``: a frozen dataclass of its parameters with an ``abm`` field
-  (:class:`~services.abm.abm.ABMParams`), declared with ``dacs_bus.params.param``;
+* ``Params``: a frozen dataclass of its parameters that extends
+  :class:`~services.abm.abm.ABMParams` (the knobs every ABM has), declared
+  with ``dacs_bus.params.param``;
 * :meth:`observe`: its own sensor vector from the readings (the ABM
   classifies it into a state); :meth:`pain`: r_s from the readings;
   :meth:`effort`: r_e at the bottom (above it, r_e is the level below's report);
@@ -36,6 +37,8 @@ class AdaptiveLevel(LevelPlugin):
     base_fields: ClassVar[tuple[str, ...]] = ("command", "state", "action", "judged", "r_e", "r_g", "r_s",
                                               "r_t", "performed")
     extra_fields: ClassVar[tuple[str, ...]] = ()
+    #: the commands' names on the progress line (default: their first five letters)
+    short_names: ClassVar[tuple[str, ...] | None] = None
 
     def __init_subclass__(cls, **kw):
         super().__init_subclass__(**kw)
@@ -45,12 +48,12 @@ class AdaptiveLevel(LevelPlugin):
     def __init__(self, params: dict, seed: int) -> None:
         super().__init__(params, seed)
         self.cfg = parse(self.Params, params)
-        abm: ABMParams = self.cfg.abm
+        abm: ABMParams = self.cfg
         self.abm = ABM(abm, n_commands=len(self.commands), n_actions=self.n_actions(), seed=seed,
                        allowed_fn=self.allowed, mirror_fn=self.mirrors)
         self.weights = abm.weights
         self.steps = StepCounter()
-        self.recent = RecentCosts(tuple(c[:5] for c in self.commands))
+        self.recent = RecentCosts(self.short_names or tuple(c[:5] for c in self.commands))
         self.last_tick: int | None = None
         self._judge_next: tuple | None = None   # (tick, command, r_e, r_s) of the move learn() judges
         self._down: list = []                    # our last two outputs downward: [(tick, action)]
@@ -94,12 +97,16 @@ class AdaptiveLevel(LevelPlugin):
     def on_faults(self) -> None:
         """The faults reading changed (the ABM has already readapted if asked)."""
 
+    def classify(self, sense) -> Any:
+        """The level's state for these readings."""
+        return self.abm.classify(self.observe(sense))
+
     # ---- the lockstep's calls ----------------------------------------------
     def step(self, inputs: LevelInputs) -> LevelOutputs:
         sense, t = inputs.sense, inputs.tick
         if self.abm.faults_changed(sense.faults):
             self.on_faults()
-        w = self.abm.classify(self.observe(sense))
+        w = self.classify(sense)
         r_s = self.pain(sense)
         r_e = self.effort(sense) if self.bottom else float(inputs.report_below or 0.0)
         command = 0 if inputs.command is None else int(inputs.command)

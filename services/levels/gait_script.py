@@ -14,18 +14,21 @@ its step costs show how much the physics alone scatters them.
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
+from dacs_bus.params import param, parse
 from dacs_bus.plugin import Judgement, LevelInputs, LevelOutputs, LevelPlugin
 from dacs_bus.readings import Readings
 
-from .costs import RecentCosts, StepCounter
+from ..abm.costs import RecentCosts, StepCounter
 from .gait_drive import MODES
-from .locomotion import DEFAULTS as LOCOMOTION_DEFAULTS
-from .locomotion import SHORT, quantized_state, sensor_reinforcement
-from .params import merged_params
+from .locomotion import SHORT, BodyCosts, quantized_state
 from .scripted import check_script
 
-REINFORCEMENT = ("R_low", "R_high", "R_s", "difficult_work_j")
-DEFAULTS = {"gaits": None, **{k: LOCOMOTION_DEFAULTS[k] for k in REINFORCEMENT}}
+
+@dataclass(frozen=True)
+class GaitScriptParams(BodyCosts):
+    gaits: dict = param({}, "per mode, its cycle of frames (4 leg commands each)")
 
 
 class GaitScriptLevel(LevelPlugin):
@@ -35,8 +38,8 @@ class GaitScriptLevel(LevelPlugin):
 
     def __init__(self, params: dict, seed: int) -> None:
         super().__init__(params, seed)
-        p = merged_params("gait script", params, DEFAULTS, REINFORCEMENT)
-        gaits = p["gaits"]
+        p = parse(GaitScriptParams, params)
+        gaits = p.gaits
         if not isinstance(gaits, dict) or set(gaits) != set(MODES):
             raise ValueError(f"gaits: expected a table with a cycle of frames for each of {list(MODES)}, "
                              f"got {sorted(gaits) if isinstance(gaits, dict) else gaits!r}")
@@ -61,7 +64,7 @@ class GaitScriptLevel(LevelPlugin):
         command = 0 if inputs.command is None else int(inputs.command)
         if command not in self.gaits:
             raise ValueError(f"command {command} not in 0..{len(MODES) - 1}")
-        r_e, r_s = sensor_reinforcement(sense, self.p)
+        r_e, r_s = self.p.effort(sense), self.p.pain(sense)
         # the transition into this tick was made under the previous tick's command
         fresh = self.command is None or sense.reset
         self._pending = None if fresh else (inputs.tick, self.command, r_e, r_s)

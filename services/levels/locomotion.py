@@ -45,13 +45,26 @@ from .symmetry import mirror_action, mirror_mode, mirror_state, mirror_values, p
 
 
 @dataclass(frozen=True)
-class LocomotionParams(ABMParams):
-    learner_kind: Literal["hybrid", "td"] = param("hybrid", "'hybrid': the joint table with a learned per-leg "
-                                                            "prior for untried actions; 'td': the paper's rule")
+class BodyCosts:
+    """The body's own reinforcements (Eqs. 16, 17), for any bottom level of the quadruped."""
     R_low: float = param(1.0, "Eq. 16: -r_e of an easy tick", ge=0)
     R_high: float = param(2.0, "Eq. 16: -r_e of a difficult tick", ge=0)
     R_s: float = param(4.0, "Eq. 17: -r_s while the belly touches", ge=0)
     difficult_work_j: float = param(0.5, "Eq. 16: a tick is difficult above this actuator work, J", ge=0)
+
+    def effort(self, sense) -> float:
+        """r_e (Eq. 16): -R_high when the tick's actuator work exceeded difficult_work_j, else -R_low."""
+        return -self.R_high if float(sense.work) > self.difficult_work_j else -self.R_low
+
+    def pain(self, sense) -> float:
+        """r_s (Eq. 17): -R_s while the belly touches."""
+        return -self.R_s if sense.belly_contact else 0.0
+
+
+@dataclass(frozen=True)
+class LocomotionParams(BodyCosts, ABMParams):
+    learner_kind: Literal["hybrid", "td"] = param("hybrid", "'hybrid': the joint table with a learned per-leg "
+                                                            "prior for untried actions; 'td': the paper's rule")
     state_features: Literal["paper", "contact", "posture"] = param("paper", "the per-leg readings in the state")
     prune_equivalent: bool = param(False, "evaluate only actions without redundant leg commands")
     prune_faulty: bool = param(False, "a command to a failed actuator counts as redundant")
@@ -71,6 +84,8 @@ class LocomotionParams(ABMParams):
         if self.mask_faulty and self.state_features != "posture":
             raise ValueError("mask_faulty: needs state_features = 'posture'")
 
+
+SHORT = ("fwd", "back", "left", "right")  # the modes on the progress line
 
 STATE_FEATURES = {
     "paper": lambda fq, pq, leg: (int(fq[leg][0]), int(fq[leg][1]), int(pq[leg][0]), int(pq[leg][1])),
@@ -116,6 +131,7 @@ class LocomotionLevel(AdaptiveLevel):
     commands = MODES
     bottom = True
     Params = LocomotionParams
+    short_names = SHORT
     extra_fields = ("work",)
 
     def __init__(self, params: dict, seed: int) -> None:
@@ -137,10 +153,10 @@ class LocomotionLevel(AdaptiveLevel):
         return q
 
     def effort(self, sense) -> float:
-        return -self.cfg.R_high if float(sense.work) > self.cfg.difficult_work_j else -self.cfg.R_low
+        return self.cfg.effort(sense)
 
     def pain(self, sense) -> float:
-        return -self.cfg.R_s if sense.belly_contact else 0.0
+        return self.cfg.pain(sense)
 
     def allowed(self, state):
         if not self.cfg.prune_equivalent:

@@ -57,10 +57,10 @@ def test_drive_step_needs_the_sum_not_any_single_tick():
 
 
 def test_drive_judges_against_the_faulty_thresholds_while_a_leg_has_failed():
-    h = drive(yaw_tol_rad=0.05, faulty={"yaw_tol_rad": 0.2})
+    h = drive(step={"yaw_tol_rad": 0.05}, faulty={"yaw_tol_rad": 0.2})
     veering = [moving(0.011, 0.04, faults=((0, "h"),)) for _ in range(3)]
     assert [o.performed_below for o in (h.step(r) for r in veering)] == [False, False, True]
-    h = drive(yaw_tol_rad=0.05, faulty={"yaw_tol_rad": 0.2})
+    h = drive(step={"yaw_tol_rad": 0.05}, faulty={"yaw_tol_rad": 0.2})
     assert not any(h.step(moving(0.011, 0.04)).performed_below for _ in range(3))  # intact: it veered too far
 
 

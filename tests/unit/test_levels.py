@@ -5,7 +5,7 @@ import pytest
 
 from dacs_bus.plugin import Judgement, LevelInputs
 from services.abm.actions import decode_action
-from services.levels.costs import StepCounter, converged_at
+from services.abm.costs import StepCounter, converged_at
 from services.levels.gait_drive import GaitDriveLevel
 from services.levels.locomotion import LocomotionLevel, effective_actions, quantized_state
 
