@@ -27,7 +27,7 @@ def test_sets_copy_and_name_bad_levels():
     # a value the level does not accept stops before any run, naming the override
     with pytest.raises(DeploymentError, match="locomotion.learner.gamma=2.*not accepted by plugin 'locomotion'"):
         dep.with_overrides(sets=["locomotion.learner.gamma=2"])
-    with pytest.raises(DeploymentError, match="not accepted by plugin 'gait'.*unknown gait drive"):
+    with pytest.raises(DeploymentError, match="not accepted by plugin .gait.*unknown parameter"):
         dep.with_overrides(sets=["gait.speed=1"])
 
 

@@ -12,7 +12,7 @@ from services.levels.locomotion import LocomotionLevel
 
 
 def _learner(out, name="r0.locomotion.ckpt"):
-    return load_checkpoint(out / "checkpoints" / name)[0]["plugin"]["learner"]
+    return load_checkpoint(out / "checkpoints" / name)[0]["plugin"]["abm"]["learner"]
 
 
 def test_init_from_a_run_and_frozen_replays_its_policy_unchanged(tmp_path):
@@ -33,7 +33,7 @@ def test_init_from_a_run_and_frozen_replays_its_policy_unchanged(tmp_path):
     assert len(rows) == 120
     for r in rows:
         s = tuple(int(x) for x in r["state"].split())
-        assert [int(x) for x in r["action"].split()] == list(decode_action(policy.learner.greedy(int(r["command"]), s)))
+        assert [int(x) for x in r["action"].split()] == list(decode_action(policy.abm.learner.greedy(int(r["command"]), s)))
 
     # without frozen the same start learns on
     run_inproc(load_deployment(PAPER).with_overrides(ticks=120, init_from=str(first), init_phase=0),
