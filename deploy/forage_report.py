@@ -148,7 +148,7 @@ def policy_table(dep, robot, level, ckpt: Path) -> list[str]:
 
     if not ckpt.is_file():
         return [f"(no checkpoint {ckpt.name})"]
-    plugin = load_plugin_class(level.plugin)(level.params, 0)
+    plugin = load_plugin_class(level.plugin)(level.params, dep.level_seed(robot.name, level))
     if not plugin.adaptive:
         return [f"(level {level.name} is not adaptive: plugin {level.plugin})"]
     state, _ = load_checkpoint(ckpt)
