@@ -102,6 +102,8 @@ class LevelPlugin(ABC):
     adaptive: ClassVar[bool] = False
     #: True when the level's actions go to the world's actuators
     bottom: ClassVar[bool] = False
+    #: the plugin's declared parameters (a frozen dataclass; ``dacs params PLUGIN`` lists them)
+    Params: ClassVar[type | None] = None
     #: columns of the per-tick telemetry row (the trace file's header)
     trace_fields: ClassVar[tuple[str, ...]] = ()
 

@@ -165,6 +165,37 @@ def cmd_policy(args) -> int:
     return 1
 
 
+def cmd_params(args) -> int:
+    """A plugin's declared parameters: name, type, default, range, help (ROS 2's ``param describe``)."""
+    from dacs_bus.params import describe
+    from dacs_bus.plugin import PluginError, available_plugins, load_plugin_class
+
+    if args.plugin is None:
+        for name, ep in sorted(available_plugins().items()):
+            print(f"{name:20s} {ep.value}")
+        return 0
+    try:
+        cls = load_plugin_class(args.plugin)
+    except PluginError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 1
+    rows = describe(cls.Params) if getattr(cls, "Params", None) is not None else []
+    kind = next((r["default"] for r in rows if r["name"] == "learner_kind"), None)
+    if kind is not None:  # an ABM: its learner's parameters too
+        from services.abm.protocol import LEARNERS
+        rows += describe(LEARNERS[kind][1], prefix="learner.")
+    if args.json:
+        print(json.dumps(rows, default=str))
+        return 0
+    print(f"{args.plugin}: commands {list(cls.commands)}, actions {list(cls.actions) or '(actuators)'}")
+    for r in rows:
+        allowed = f" {r['allowed']}" if r["allowed"] else ""
+        print(f"  {r['name']} ({r['type']}{allowed}) = {json.dumps(r['default'], default=str)}\n      {r['help']}")
+    if not rows:
+        print("  (no declared parameters)")
+    return 0
+
+
 def cmd_bench(args) -> int:
     from .bench import run_benchmark
 
@@ -218,6 +249,11 @@ def build_parser() -> argparse.ArgumentParser:
             sp.add_argument("level")
             sp.add_argument("--command", type=int)
             sp.add_argument("--state", help="a state as comma-separated ints (default: all visited)")
+
+    pp = sub.add_parser("params", help="list the level plugins, or one plugin's declared parameters")
+    pp.add_argument("plugin", nargs="?", help="an entry point of group dacs.levels (default: list them)")
+    pp.add_argument("--json", action="store_true")
+    pp.set_defaults(fn=cmd_params)
 
     b = sub.add_parser("bench", help="benchmarks: bus, world, learn, overhead")
     b.add_argument("name", choices=["bus", "world", "learn", "overhead"])

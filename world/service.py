@@ -191,7 +191,7 @@ class WorldService(Service):
                      "disabled" if f.disabled else "restored")
         self.pending_faults.clear()
         for robot in self.pending_resets:
-            self.sim.reset(robot)
+            self.sim.reset(robot, mark=True)  # the levels learn nothing across it
         self.pending_resets.clear()
 
     def _begin_tick(self) -> None:

@@ -66,9 +66,8 @@ class ABMParams:
     learner_kind: Literal["hybrid", "td"] = param(
         "td", "'td': the paper's rule (Eqs. 3-8); 'hybrid': the joint table with a learned per-leg prior "
         "for untried actions (625 leg actions only)")
-    learner: dict = param({}, "the learner's parameters (`dacs params PLUGIN` lists them)")
+    learner: dict = param({}, "the learner's parameters, learner.* below")
     classifier: Literal["ideal", "art2a"] = param("ideal", "state classification (Eq. 2)")
-    classifier_params: dict = param({}, "ART2-A's parameters (rho, beta, ...)")
     learn_all_commands: bool = param(True, "learn every command's evaluations from each transition, where "
                                            "the judge gives a verdict for each")
     max_ticks: int = param(1, "the longest own transition, in ticks", ge=1)
@@ -102,7 +101,7 @@ class ABM:
         self.weights = params.weights
         self.learner = make_learner(params.learner_kind, params.learner, n_actions=n_actions, seed=seed,
                                     allowed_fn=allowed_fn)
-        self.classifier = make_classifier(params.classifier, **params.classifier_params)
+        self.classifier = make_classifier(params.classifier)
         self.mirror_fn = mirror_fn
         self.open: _Open | None = None     # the transition in progress
         self.ended: _Open | None = None    # the one that ended at this tick, awaiting the judgement

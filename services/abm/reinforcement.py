@@ -10,14 +10,16 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass
 
+from dacs_bus.params import param
+
 
 @dataclass(frozen=True)
 class ReinforcementWeights:
     """The relative importances ``a_e, a_g, a_s`` of Eq. 1."""
 
-    a_e: float = 1.0
-    a_g: float = 1.0
-    a_s: float = 1.0
+    a_e: float = param(1.0, "Eq. 1: the weight of r_e, the level below's cost (or the body's effort)")
+    a_g: float = param(1.0, "Eq. 1: the weight of r_g, the level above's judgement")
+    a_s: float = param(1.0, "Eq. 1: the weight of r_s, the level's own pain")
 
     def total(self, r_e: float, r_g: float, r_s: float) -> float:
         """Eq. 1: ``r_t = a_e*r_e + a_g*r_g + a_s*r_s``."""

@@ -38,6 +38,7 @@ class GaitDriveParams:
 
 
 class GaitDriveLevel(LevelPlugin):
+    Params = GaitDriveParams
     commands = ()
     actions = MODES
     adaptive = False
@@ -45,7 +46,7 @@ class GaitDriveLevel(LevelPlugin):
 
     def __init__(self, params: dict, seed: int) -> None:
         super().__init__(params, seed)
-        self.cfg = parse(GaitDriveParams, params)
+        self.cfg = parse(self.Params, params)
         self.order = [MODES.index(m) for m in self.cfg.order]
         self.judge = LocomotionJudge(self.cfg.R_g, NetProgressJudge(self.cfg.step, self.cfg.faulty))
         self.last: tuple[int, int] | None = None  # (tick, mode in force then)

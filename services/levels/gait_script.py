@@ -32,13 +32,14 @@ class GaitScriptParams(BodyCosts):
 
 
 class GaitScriptLevel(LevelPlugin):
+    Params = GaitScriptParams
     commands = MODES
     bottom = True
     trace_fields = ("command", "state", "action", "judged", "r_e", "r_g", "r_s", "r_t", "performed", "work")
 
     def __init__(self, params: dict, seed: int) -> None:
         super().__init__(params, seed)
-        p = parse(GaitScriptParams, params)
+        p = parse(self.Params, params)
         gaits = p.gaits
         if not isinstance(gaits, dict) or set(gaits) != set(MODES):
             raise ValueError(f"gaits: expected a table with a cycle of frames for each of {list(MODES)}, "

@@ -22,13 +22,14 @@ class HungerParams:
 
 
 class HungerDrive(LevelPlugin):
+    Params = HungerParams
     commands = ()
     actions = ("seek_food",)
     trace_fields = ("performed", "r_g", "food_distance", "eaten_total", "falls_total", "x", "y", "report_below")
 
     def __init__(self, params: dict, seed: int) -> None:
         super().__init__(params, seed)
-        self.cfg = parse(HungerParams, params)
+        self.cfg = parse(self.Params, params)
         self.last: int | None = None
         self.phi = 0.0
 

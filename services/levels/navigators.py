@@ -32,13 +32,14 @@ class NavigatorParams:
 
 
 class _Navigator(LevelPlugin):
+    Params = NavigatorParams
     commands = ("seek_food",)
     actions = MODES
     trace_fields = ("action", "performed_below", "food_distance", "eaten", "wall")
 
     def __init__(self, params: dict, seed: int) -> None:
         super().__init__(params, seed)
-        self.cfg = parse(NavigatorParams, params)
+        self.cfg = parse(self.Params, params)
         self.judge = LocomotionJudge(self.cfg.R_g, NetProgressJudge(self.cfg.step, self.cfg.faulty))
         self.rng = np.random.Generator(np.random.PCG64(seed))
         self.down: list = []  # [(tick, action)] of the last two ticks
