@@ -1,9 +1,12 @@
 """Mirror symmetries of the quadruped: the pure maps, and that the physics obeys them."""
 import itertools
+import re
 
 import numpy as np
 import pytest
 
+from dacs_bus.plugin import Judgement, LevelInputs
+from dacs_bus.readings import Readings
 from services.abm.actions import decode_action, encode_action
 from services.levels.locomotion import LocomotionLevel
 from services.levels.symmetry import (FEATURE_LAYOUTS, MIRRORS, mirror_action, mirror_mode, mirror_state,
@@ -79,26 +82,31 @@ def test_physics_obeys_the_mirrors(gait, m):
     assert mdyaw == pytest.approx(sy * dyaw, abs=0.08), (dyaw, mdyaw)
 
 
-def _sense(pos_h):
-    return {"force_q": [[1, 0]] * 4, "pos_q": [[1, h] for h in pos_h], "force": [[3.0, 0.0]] * 4,
-            "pos": [[0.02, 0.02 * h] for h in pos_h], "work": 0.1, "belly_contact": False,
-            "motion": [0.0, 0.0, 0.0], "faults": []}
+def _sense(pos_h, faults=()):
+    return Readings(force_q=((1, 0),) * 4, pos_q=tuple((1, h) for h in pos_h), force=((3.0, 0.0),) * 4,
+                    pos=tuple((0.02, 0.02 * h) for h in pos_h), work=0.1, belly_contact=False, faults=tuple(faults))
+
+
+def _judged(verdicts, commanded=0):
+    """A judgement as the drive sends it: a verdict and an r_g (Eq. 15) for every mode."""
+    goals = tuple(0.0 if v else -1.0 for v in verdicts)
+    return Judgement(r_g=goals[commanded], performed=verdicts[commanded], verdicts=tuple(verdicts), goals=goals)
 
 
 def test_locomotion_learns_mirror_images_only_while_intact():
-    from dacs_bus.plugin import Judgement, LevelInputs
-
-    def run(faults):
-        lv = LocomotionLevel({"symmetry": "all", "state_features": "contact", "prune_equivalent": True}, seed=3)
+    def run(faults, symmetry="all"):
+        lv = LocomotionLevel({"symmetry": symmetry, "state_features": "contact", "prune_equivalent": True}, seed=3)
         for t in range(2):
-            sense = dict(_sense([1, 1, 1, -1]), faults=faults)
-            lv.step(LevelInputs(tick=t, phase=0, sense=sense, command=0))
-            lv.learn(Judgement(r_g=0.0, performed=True, verdicts=(True, False, False, False)))
-        return lv.learner
+            lv.step(LevelInputs(tick=t, phase=0, sense=_sense([1, 1, 1, -1], faults), command=0))
+            lv.learn(_judged((True, False, False, False)))
+        return lv.abm.learner
 
-    s_fb = mirror_state((1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, -1), "fb", "contact")
-    assert run([]).visits(1, s_fb) > 0           # the mirrored state was learned for backward
-    assert run([[0, "h"]]).visits(1, s_fb) == 0  # not once an actuator has failed
+    s = (1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, -1)
+    s_fb = mirror_state(s, "fb", "contact")
+    assert run([]).visits(0, s) > 0                      # the transition itself, for forward
+    assert run([]).visits(1, s_fb) > 0                   # the mirrored state was learned for backward
+    assert run([], symmetry="none").visits(1, s_fb) == 0  # only by the mirror
+    assert run([(0, "h")]).visits(1, s_fb) == 0          # not once an actuator has failed
 
 
 def test_parse_mirrors():
@@ -112,37 +120,45 @@ def test_parse_mirrors():
 
 
 def test_readapt_on_fault_once_per_change_and_resumes():
-    from dacs_bus.plugin import Judgement, LevelInputs
+    def counting(lv):
+        calls = []
+        real = lv.abm.learner.readapt
+        lv.abm.learner.readapt = lambda: (calls.append(1), real())
+        return calls
 
-    lv = LocomotionLevel({"readapt_on_fault": True, "state_features": "posture"}, seed=1)
-    calls = []
-    real = lv.learner.readapt
-    lv.learner.readapt = lambda: (calls.append(1), real())
-    for t, faults in enumerate([[], [], [[0, "h"]], [[0, "h"]], []]):
-        lv.step(LevelInputs(tick=t, phase=0, sense=dict(_sense([1, 1, 1, -1]), faults=faults), command=0))
-        lv.learn(Judgement(r_g=-1.0, verdicts=(False,) * 4))
+    params = {"readapt_on_fault": True, "state_features": "posture", "prune_equivalent": True}
+    lv = LocomotionLevel(params, seed=1)
+    calls = counting(lv)
+    for t, faults in enumerate([[], [], [(0, "h")], [(0, "h")], []]):
+        lv.step(LevelInputs(tick=t, phase=0, sense=_sense([1, 1, 1, -1], faults), command=0))
+        lv.learn(_judged((False,) * 4))
         if t == 3:
             saved = lv.state_dict()
     assert len(calls) == 2                       # the failure, then the repair
-    again = LocomotionLevel({"readapt_on_fault": True, "state_features": "posture"}, seed=1)
+    again = LocomotionLevel(params, seed=1)
     again.load_state_dict(saved)
-    assert again.faults == [[0, "h"]]            # a resumed level does not readapt again
+    assert again.abm.faults == [[0, "h"]]
+    calls = counting(again)
+    again.step(LevelInputs(tick=4, phase=0, sense=_sense([1, 1, 1, -1], [(0, "h")]), command=0))
+    assert calls == []                           # a resumed level does not readapt again
+    again.learn(_judged((False,) * 4))
+    again.step(LevelInputs(tick=5, phase=0, sense=_sense([1, 1, 1, -1]), command=0))
+    assert len(calls) == 1                       # but does at the repair
+    off = LocomotionLevel(dict(params, readapt_on_fault=False), seed=1)
+    calls = counting(off)
+    off.step(LevelInputs(tick=0, phase=0, sense=_sense([1, 1, 1, -1], [(0, "h")]), command=0))
+    assert calls == [] and off.abm.faults == [[0, "h"]]  # readapt_on_fault off: the fault is noted only
 
 
-def test_stall_explore_explores_afresh_after_k_ticks_without_a_step():
-    from dacs_bus.plugin import Judgement, LevelInputs
-
-    lv = LocomotionLevel({"stall_explore": 3, "state_features": "posture"}, seed=2)
-    flags = []
-    real = lv.learner.act
-    lv.learner.act = lambda c, s, afresh=False: (flags.append(afresh), real(c, s, afresh=afresh))[1]
-    performed = [False, False, False, False, False, True, False]
-    for t, p in enumerate(performed):
-        lv.step(LevelInputs(tick=t, phase=0, sense=_sense([1, 1, 1, -1]), command=0))
-        lv.learn(Judgement(r_g=0.0 if p else -1.0, performed=p, verdicts=(p, False, False, False)))
-    # transitions judged from tick 1 on; the action of tick t knows the judgements up to t-1:
-    # 3 without a step by tick 3 (so tick 4 explores), reset by the step into tick 5 (from tick 6)
-    assert flags == [False, False, False, False, True, True, False]
+@pytest.mark.parametrize("learner_kind", ["td", pytest.param("hybrid", marks=pytest.mark.xfail(
+    strict=True, raises=TypeError, reason="HybridLearner._allowed does not take allowed_fn's None (all actions), "
+    "which LocomotionLevel.allowed returns without prune_equivalent"))])
+def test_locomotion_steps_without_pruning(learner_kind):
+    lv = LocomotionLevel({"state_features": "posture", "learner_kind": learner_kind}, seed=0)
+    for t in range(3):
+        out = lv.step(LevelInputs(tick=t, phase=0, sense=_sense([1, 1, 1, -1]), command=0))
+        lv.learn(_judged((False,) * 4))
+    assert len(out.action) == 4 and lv.abm.learner.visits(0, lv.classify(_sense([1, 1, 1, -1]))) == 2
 
 
 def test_mask_faulty_hides_a_failed_actuators_position():
@@ -150,33 +166,40 @@ def test_mask_faulty_hides_a_failed_actuators_position():
     intact = _sense([1, -1, 1, -1])
     assert lv.classify(intact) == (1, 1, 1, -1, 1, 1, 1, -1)
     for h in (1, -1):   # leg1's horizontal actuator failed: its position no longer tells states apart
-        crippled = dict(_sense([1, h, 1, -1]), faults=[[1, "h"]])
+        crippled = _sense([1, h, 1, -1], [(1, "h")])
         assert lv.classify(crippled) == (1, 1, 1, 1, 1, 1, 1, -1)
     plain = LocomotionLevel({"state_features": "posture"}, seed=0)
-    assert plain.classify(dict(_sense([1, -1, 1, -1]), faults=[[1, "h"]])) == (1, 1, 1, -1, 1, 1, 1, -1)
+    assert plain.classify(_sense([1, -1, 1, -1], [(1, "h")])) == (1, 1, 1, -1, 1, 1, 1, -1)
 
 
 def test_frozen_acts_greedily_and_learns_nothing():
-    from dacs_bus.plugin import Judgement, LevelInputs
-
-    lv = LocomotionLevel({"frozen": True, "stall_explore": 1, "state_features": "posture",
-                          "shaping": 1.0}, seed=2)
-    before = lv.learner.state_dict()
+    params = {"state_features": "posture", "prune_equivalent": True, "shaping": 1.0}
+    lv = LocomotionLevel(dict(params, frozen=True), seed=2)
+    before = lv.abm.learner.state_dict()
+    j = Judgement(r_g=-1.0, performed=False, verdicts=(False,) * 4, goals=(-1.0,) * 4,
+                  potentials=((0.0, 0.5),) * 4)
     for t in range(6):
         s = lv.step(LevelInputs(tick=t, phase=0, sense=_sense([1, 1, 1, -1]), command=t % 2))
-        assert s.action == list(decode_action(lv.learner.greedy(t % 2, lv.classify(_sense([1, 1, 1, -1])))))
-        row = lv.learn(Judgement(r_g=-1.0, performed=False, verdicts=(False,) * 4))
-    assert lv.learner.state_dict() == before and row["r_t"] == -2.0   # accounted, not learned
+        assert s.action == list(decode_action(lv.abm.learner.greedy(t % 2, lv.classify(_sense([1, 1, 1, -1])))))
+        row = lv.learn(j)
+    assert lv.abm.learner.state_dict() == before and row["r_t"] == -2.0   # accounted (unshaped), not learned
+    live = LocomotionLevel(params, seed=2)
+    for t in range(2):
+        live.step(LevelInputs(tick=t, phase=0, sense=_sense([1, 1, 1, -1]), command=0))
+        live.learn(j)
+    assert live.abm.learner.state_dict() != before                       # the same, not frozen, learns
 
 
 @pytest.mark.parametrize("params, match", [
     ({"frozen": 1}, "frozen: expected true or false"),
-    ({"mask_faulty": True, "state_features": "contact"}, "mask_faulty needs state_features = 'posture'"),
-    ({"stall_explore": -1}, "stall_explore: expected an int >= 0"),
-    ({"stall_explore": 2.5}, "stall_explore: expected an int >= 0"),
-    ({"stall_explore": 5, "learner_kind": "td"}, "stall_explore needs"),
-    ({"shaping": 1.0, "learn_all_commands": False}, "shaping needs"),
+    ({"readapt_on_fault": "yes"}, "readapt_on_fault: expected true or false"),
+    ({"mask_faulty": True, "state_features": "contact"}, "mask_faulty: needs state_features = 'posture'"),
+    ({"prune_equivalent": True, "classifier": "art2a"}, "prune_equivalent: needs classifier = 'ideal'"),
+    ({"symmetry": "fb", "learn_all_commands": False}, "symmetry: needs classifier = 'ideal' and learn_all_commands"),
+    ({"symmetry": "diagonal"}, "symmetry"),
+    ({"shaping": -1.0}, "shaping: expected a number >= 0"),
+    ({"state_features": "raw"}, "state_features: expected one of"),
 ])
 def test_bad_learning_options_are_named(params, match):
-    with pytest.raises(ValueError, match=match):
+    with pytest.raises(ValueError, match=re.escape(match)):
         LocomotionLevel(params, seed=0)
