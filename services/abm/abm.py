@@ -37,9 +37,12 @@ that carries a verdict and an r_g for every command (``verdicts``,
 ``goals``), one transition updates every command's evaluation function (the
 same Eqs. 4-8 off-policy; each command keeps its own Q^c). **Shaping:** a
 judge may also send its potential per command (``potentials``: Phi before
-and after the tick); with ``shaping = w`` the learner (not the trace) sees
-``r_g + w * (gamma * after - before)`` (potential-based, so the best policy
-is unchanged).
+and after each tick); with ``shaping = w`` the learner (not the trace) sees,
+once per own transition, ``r_g + w * (gamma * Phi(end) - Phi(start))``, Phi(start)
+the potential before the transition's first tick and Phi(end) after its last
+(potential-based with the transition's own discount, so the best policy is
+unchanged; applied per tick instead, a multi-tick transition would collect
+``(gamma - 1) * Phi`` every tick, a bias toward low potentials).
 """
 from __future__ import annotations
 
@@ -89,6 +92,8 @@ class _Open:
     r_s: float = 0.0
     r_g: list = field(default_factory=list)       # per command: sum of (shaped) r_g; [commanded] without verdicts
     performed: list = field(default_factory=list)  # per command: judged performed in this transition
+    phi: list = field(default_factory=list)        # per command: the judge's potential at its start (shaping)
+    phi_end: list = field(default_factory=list)    # ... and at its end
 
 
 class ABM:
@@ -157,15 +162,15 @@ class ABM:
             return  # the move into this tick belongs to no transition (a restart)
         every = self.p.learn_all_commands and len(verdicts) == self.n_commands and len(goals) == self.n_commands
         if every:
-            shaped = list(goals)
-            if self.p.shaping and len(potentials) == self.n_commands:
-                g, k = self.learner.gamma, self.p.shaping
-                shaped = [x + k * (g * a - b) for x, (b, a) in zip(goals, potentials)]
-            if not o.r_g:
+            if len(o.r_g) != self.n_commands:
                 o.r_g, o.performed = [0.0] * self.n_commands, [False] * self.n_commands
             for c in range(self.n_commands):
-                o.r_g[c] += shaped[c]
+                o.r_g[c] += goals[c]
                 o.performed[c] = o.performed[c] or bool(verdicts[c])
+            if self.p.shaping and len(potentials) == self.n_commands:
+                if not o.phi:  # Phi at the transition's start: before its first judged tick
+                    o.phi = [float(b) for b, _ in potentials]
+                o.phi_end = [float(a) for _, a in potentials]
         else:
             if not o.r_g:
                 o.r_g, o.performed = [0.0], [False]
@@ -183,7 +188,11 @@ class ABM:
             return
         wt = self.weights
         if every:
-            outcomes = tuple(Outcome(c, wt.total(o.r_e, o.r_g[c], o.r_s), o.performed[c])
+            r_g = list(o.r_g)
+            if o.phi:  # potential-based shaping, once per own transition: w (gamma Phi(end) - Phi(start))
+                g, k = self.learner.gamma, self.p.shaping
+                r_g = [x + k * (g * a - b) for x, b, a in zip(r_g, o.phi, o.phi_end)]
+            outcomes = tuple(Outcome(c, wt.total(o.r_e, r_g[c], o.r_s), o.performed[c])
                              for c in range(self.n_commands))
         else:
             outcomes = (Outcome(o.command, wt.total(o.r_e, o.r_g[0], o.r_s), o.performed[0]),)
@@ -215,7 +224,7 @@ class ABM:
     def state_dict(self) -> dict:
         def tr(o: _Open | None):
             return None if o is None else [o.tick, key_to_wire(o.s), o.u, o.command, o.ticks, o.r_e, o.r_s,
-                                           list(o.r_g), list(o.performed)]
+                                           list(o.r_g), list(o.performed), list(o.phi), list(o.phi_end)]
         return {"learner": self.learner.state_dict(), "classifier": self.classifier.state_dict(),
                 "open": tr(self.open), "faults": self.faults}
 
@@ -225,7 +234,8 @@ class ABM:
         o = state.get("open")
         self.open = None if o is None else _Open(int(o[0]), key_from_wire(o[1]), int(o[2]), int(o[3]), int(o[4]),
                                                  float(o[5]), float(o[6]), [float(x) for x in o[7]],
-                                                 [bool(x) for x in o[8]])
+                                                 [bool(x) for x in o[8]], [float(x) for x in o[9]],
+                                                 [float(x) for x in o[10]])
         self.ended = None
         self.faults = [list(f) for f in state.get("faults", [])]
         self.learner.forget_allowed()

@@ -153,10 +153,11 @@ class HybridLearner:
     def _allowed(self, s: Key) -> np.ndarray:
         a = self._allowed_cache.get(s)
         if a is None:
-            if self.allowed_fn is None:
+            a = None if self.allowed_fn is None else self.allowed_fn(s)
+            if a is None:  # no restriction: every action
                 a = np.arange(self.n_actions)
             else:
-                a = np.asarray(self.allowed_fn(s))
+                a = np.asarray(a)
                 a = np.flatnonzero(a) if a.dtype == bool else a.astype(np.intp).ravel()
             self._allowed_cache[s] = a
         return a

@@ -18,7 +18,8 @@ from dacs_bus.plugin import LevelInputs, LevelOutputs, LevelPlugin
 @dataclass(frozen=True)
 class HungerParams:
     R_g: float = param(1.0, "Eq. 15: r_g = -R_g for a tick without food", ge=0)
-    shaping_m: float = param(1.0, "the potential's length scale, m: Phi = -distance / shaping_m", gt=0)
+    shaping_m: float = param(0.02, "the potential's length scale, m: Phi = -distance / shaping_m (0.02: an "
+                                          "approach of 2 cm is worth one tick of hunger)", gt=0)
 
 
 class HungerDrive(LevelPlugin):

@@ -81,6 +81,8 @@ class LocomotionParams(BodyCosts, ABMParams):
             raise ValueError("prune_faulty: needs prune_equivalent = true")
         if parse_mirrors(self.symmetry) and (not ideal or not self.learn_all_commands):
             raise ValueError("symmetry: needs classifier = 'ideal' and learn_all_commands = true")
+        if self.shaping and not self.learn_all_commands:
+            raise ValueError("shaping: needs learn_all_commands = true (the judge's potentials come per command)")
         if self.mask_faulty and self.state_features != "posture":
             raise ValueError("mask_faulty: needs state_features = 'posture'")
 

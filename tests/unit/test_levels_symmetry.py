@@ -150,9 +150,7 @@ def test_readapt_on_fault_once_per_change_and_resumes():
     assert calls == [] and off.abm.faults == [[0, "h"]]  # readapt_on_fault off: the fault is noted only
 
 
-@pytest.mark.parametrize("learner_kind", ["td", pytest.param("hybrid", marks=pytest.mark.xfail(
-    strict=True, raises=TypeError, reason="HybridLearner._allowed does not take allowed_fn's None (all actions), "
-    "which LocomotionLevel.allowed returns without prune_equivalent"))])
+@pytest.mark.parametrize("learner_kind", ["td", "hybrid"])
 def test_locomotion_steps_without_pruning(learner_kind):
     lv = LocomotionLevel({"state_features": "posture", "learner_kind": learner_kind}, seed=0)
     for t in range(3):
