@@ -59,6 +59,7 @@ from .protocol import Outcome, make_learner
 from .reinforcement import ReinforcementWeights
 from .statekeys import key_from_wire, key_to_wire
 
+STATE_FORMAT, STATE_VERSION = "dacs.abm.ABM", 1
 Mirror = Callable[[Any, int, Any, tuple, int], Iterable[tuple]]
 
 
@@ -225,10 +226,13 @@ class ABM:
         def tr(o: _Open | None):
             return None if o is None else [o.tick, key_to_wire(o.s), o.u, o.command, o.ticks, o.r_e, o.r_s,
                                            list(o.r_g), list(o.performed), list(o.phi), list(o.phi_end)]
-        return {"learner": self.learner.state_dict(), "classifier": self.classifier.state_dict(),
-                "open": tr(self.open), "faults": self.faults}
+        return {"format": STATE_FORMAT, "version": STATE_VERSION, "learner": self.learner.state_dict(),
+                "classifier": self.classifier.state_dict(), "open": tr(self.open), "faults": self.faults}
 
     def load_state_dict(self, state: dict) -> None:
+        if state.get("format") != STATE_FORMAT or state.get("version") != STATE_VERSION:
+            raise ValueError(f"not a {STATE_FORMAT} v{STATE_VERSION} state: {state.get('format')!r} "
+                             f"v{state.get('version')!r}")
         self.learner.load_state_dict(state["learner"])
         self.classifier.load_state_dict(state["classifier"])
         o = state.get("open")
