@@ -3,9 +3,13 @@
     python -m world.bench                 # ticks/s for 1, 4, 8 robots (forward gait)
     python -m world.bench --gaits         # displacement / yaw per gait cycle
     python -m world.bench --work          # actuator work of typical moves (DIFFICULT_WORK_J)
+    python -m world.bench --compare world/flat.toml world/flat_anchor_no_traction.toml
+                                          # ticks/s of worlds against each other, alternating rounds
+    python -m world.bench --profile world/flat_anchor_no_traction.toml
+                                          # where a tick's time goes (cProfile of the trot)
 
-Speeds are wall-clock (time.perf_counter, best of 3 runs); the physics itself never reads
-a clock.
+Speeds are wall-clock (time.perf_counter, best of 3 runs, or in alternating rounds); the
+physics itself never reads a clock.
 """
 
 from __future__ import annotations
@@ -13,13 +17,14 @@ from __future__ import annotations
 import argparse
 import math
 import time
+from collections.abc import Mapping
 
 import numpy as np
 
 from .robot import H_EX, H_RT, HOLD, V_EX, V_RT
 from .scripted_gaits import GAITS
 from .sim import Simulation
-from .worldfile import WorldSpec
+from .worldfile import WorldSpec, load_world_file
 
 H, VE, VR, HE, HR = HOLD, V_EX, V_RT, H_EX, H_RT
 
@@ -41,6 +46,55 @@ def ticks_per_second(n_robots: int, ticks: int = 300, repeats: int = 3,
     finally:
         sim.close()
     return ticks / best
+
+
+def alternating_ticks_per_s(specs: Mapping[str, WorldSpec | None], ticks: int = 300, rounds: int = 4,
+                            gait: str = "forward") -> dict[str, float]:
+    """Ticks/s of one robot walking ``gait`` in each world of ``specs`` (name -> spec),
+    measured in alternating rounds: A B, B A, A B, ... (each round restarts each world
+    with :meth:`Simulation.reset`), each world's total ticks over its total time. On a
+    shared machine the load changes within seconds; this way it weighs on all alike."""
+    sims = {name: Simulation(spec) for name, spec in specs.items()}
+    spent = dict.fromkeys(sims, 0.0)
+    frames = GAITS[gait]
+    try:
+        for sim in sims.values():  # warm-up: the first ticks in a process run slower
+            for t in range(20):
+                sim.step({"r0": frames[t % len(frames)]})
+        order = list(sims)
+        for rnd in range(rounds):
+            for name in order if rnd % 2 == 0 else order[::-1]:
+                sim = sims[name]
+                sim.reset()
+                t0 = time.perf_counter()
+                for t in range(ticks):
+                    sim.step({"r0": frames[t % len(frames)]})
+                spent[name] += time.perf_counter() - t0
+    finally:
+        for sim in sims.values():
+            sim.close()
+    return {name: rounds * ticks / spent[name] for name in sims}
+
+
+def profile_tick(spec: WorldSpec | None = None, ticks: int = 300, top: int = 25, gait: str = "forward") -> str:
+    """cProfile of ``ticks`` ticks of one robot walking ``gait``: the ``top`` functions
+    by own time (a profiler's cost per call inflates the Python parts)."""
+    import cProfile
+    import io
+    import pstats
+
+    frames = GAITS[gait]
+    with Simulation(spec) as sim:
+        for t in range(20):
+            sim.step({"r0": frames[t % len(frames)]})
+        prof = cProfile.Profile()
+        prof.enable()
+        for t in range(ticks):
+            sim.step({"r0": frames[t % len(frames)]})
+        prof.disable()
+    out = io.StringIO()
+    pstats.Stats(prof, stream=out).sort_stats("tottime").print_stats(top)
+    return out.getvalue()
 
 
 def gait_cycles(cycles: int = 6, spec: WorldSpec | None = None) -> dict[str, np.ndarray]:
@@ -121,7 +175,20 @@ def main(argv=None) -> None:
     ap.add_argument("--ticks", type=int, default=300)
     ap.add_argument("--gaits", action="store_true", help="displacement per gait cycle")
     ap.add_argument("--work", action="store_true", help="actuator work of typical moves")
+    ap.add_argument("--compare", nargs="+", metavar="WORLD.toml",
+                    help="ticks/s of one robot trotting in each world, in alternating rounds")
+    ap.add_argument("--rounds", type=int, default=4, help="--compare: rounds")
+    ap.add_argument("--profile", metavar="WORLD.toml", help="cProfile of the trot in this world")
     args = ap.parse_args(argv)
+    if args.compare:
+        tps = alternating_ticks_per_s({f: load_world_file(f) for f in args.compare}, args.ticks, args.rounds)
+        first = tps[args.compare[0]]
+        for f, v in tps.items():
+            print(f"{f:45s} {v:7.1f} ticks/s  x{v / first:.3f} of the first")
+        return
+    if args.profile:
+        print(profile_tick(load_world_file(args.profile), args.ticks))
+        return
     if args.gaits:
         for name, cyc in gait_cycles().items():
             print(f"{name:8s} forward {100 * cyc[:, 0].mean():6.2f} cm/cycle "

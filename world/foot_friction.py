@@ -19,9 +19,19 @@ a friction force of our own, the same at every heading:
   by ``bound / K`` (so a foot that stops sliding sticks, held at the bound).
 
 The forces lag the solver by one substep (they use the contact forces and
-velocities of the previous one); with K = 2000 N/m and D = 30 N s/m at 0.5 ms
-substeps that is stable, and a robot holding still facing up a slope creeps 0.003 mm
-per tick at 10 deg and 0.006 at 20 deg (measured; Bullet's pyramid: 0.01 and 0.14).
+velocities of the previous one; the feet's positions are PyBullet's cached link
+frames, which are one substep older still); with K = 2000 N/m and D = 30 N s/m at
+10 ms substeps that is stable, and a robot holding still facing up a slope creeps
+0.003 mm per tick at 10 deg and 0.006 at 20 deg (measured; Bullet's pyramid: 0.01
+and 0.14).
+
+Cost: this is the anchor world's hot path (every substep, every robot). Per robot
+and substep the world makes one getContactPoints, and with a foot down one
+getLinkStates of the feet down, one getBasePositionAndOrientation and one
+applyExternalForce per foot pushed (:meth:`world.sim.Simulation._apply_foot_friction`),
+and :meth:`AnchorFriction.step` does the arithmetic on plain floats. A trot in the
+anchor world runs at about 0.7 x the ticks/s of one with Bullet's friction; the
+PyBullet calls alone would allow about 0.8 (``dacs bench world``, docs/performance.md).
 """
 from __future__ import annotations
 
@@ -34,13 +44,9 @@ ANCHOR_D = 30.0    # N s/m
 Vec = tuple[float, float, float]
 
 
-def _dot(a: Vec, b: Vec) -> float:
-    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-
-
 @dataclass
 class FootContact:
-    """One foot's contact this substep (world frame; plain tuples: this runs 80 times a tick)."""
+    """One foot's contact this substep (world frame), for :meth:`AnchorFriction.forces`."""
     normal: Vec            # from the surface toward the foot (need not be unit)
     force: float           # N, normal force (> 0)
     mu_x: float            # friction coefficient along the foot's forward axis
@@ -52,58 +58,139 @@ class FootContact:
 
 @dataclass
 class AnchorFriction:
-    """The anchors of one robot's feet; :meth:`forces` is the model above."""
+    """The anchors of one robot's feet and the model above: :meth:`step` on plain
+    tuples (the world calls it every substep), :meth:`forces` on :class:`FootContact`
+    records (the same numbers)."""
     n_feet: int = 4
     k: float = ANCHOR_K
     d: float = ANCHOR_D
     anchors: list = field(default_factory=list)
 
     last: list = field(default_factory=list)  # the forces of the last call (the sensors read them)
+    gain: list = field(default_factory=list)  # per foot, a factor on its friction (the world sets it)
 
     def __post_init__(self) -> None:
         if not self.anchors:
             self.anchors = [None] * self.n_feet
         if not self.last:
             self.last = [None] * self.n_feet
+        if not self.gain:
+            self.gain = [1.0] * self.n_feet
 
     def forces(self, contacts: list[FootContact | None]) -> list[Vec | None]:
         """The friction force (world frame) on each foot; None for a foot in the air,
         whose anchor is dropped."""
         out: list[Vec | None] = []
-        k, d = self.k, self.d
+        anchors = self.anchors
         for i, c in enumerate(contacts):
-            if c is None or c.force <= 0.0:
-                self.anchors[i] = None
+            if c is None:
+                anchors[i] = None
                 out.append(None)
+            else:  # one foot at a time: each has its own forward axis here
+                self.anchors = [anchors[i] if j == i else None for j in range(self.n_feet)]
+                out.append(self.step([(i, *c.normal, c.force, c.mu_x, c.mu_y, c.position, c.velocity)],
+                                     c.forward)[i])
+                anchors[i] = self.anchors[i]
+        self.anchors = anchors
+        self.last = out
+        return out
+
+    def lift(self) -> None:
+        """Every foot in the air: all anchors dropped, no forces."""
+        n = self.n_feet
+        self.anchors = [None] * n
+        self.last = [None] * n
+
+    def step(self, feet, forward: Vec) -> list[Vec | None]:
+        """The model for the feet in contact: ``feet`` a list of ``(foot, nx, ny, nz,
+        normal force, mu_x, mu_y, position, velocity)`` (world frame; the normal (nx, ny,
+        nz) from the surface toward the foot, need not be unit), ``forward`` the body's
+        forward axis; the feet not listed are in the air (anchors dropped). Returns the
+        force (world frame) on each foot, None for none.
+
+        Written out scalar by scalar: it runs for every robot every substep, and with a
+        few feet numpy's cost per call is larger than the arithmetic. On level ground
+        (normal (0, 0, c), c > 0: the contact frame's tangents are horizontal) the frame
+        is computed once for all feet and the terms that are zero there are left out;
+        this gives the same numbers as the general case."""
+        k, dmp = self.k, self.d
+        old = self.anchors
+        anchors: list = [None] * self.n_feet
+        out: list[Vec | None] = [None] * self.n_feet
+        fx, fy, fz = forward
+        flat = None  # the level contact frame (ax, ay, bx, by), once; False: undefined
+        last_n = None
+        for i, nx, ny, nz, force, mu_x, mu_y, pos, vel in feet:
+            if force <= 0.0:
                 continue
-            ln = math.sqrt(_dot(c.normal, c.normal))
-            n = (c.normal[0] / ln, c.normal[1] / ln, c.normal[2] / ln)
-            fn = _dot(c.forward, n)
-            t1 = (c.forward[0] - fn * n[0], c.forward[1] - fn * n[1], c.forward[2] - fn * n[2])
-            lt = math.sqrt(_dot(t1, t1))
-            if lt < 1e-9:  # the foot's forward axis along the normal: no defined skid direction
-                self.anchors[i] = None
-                out.append(None)
+            if nx == 0.0 and ny == 0.0 and nz > 0.0:
+                if flat is None:
+                    lt = math.sqrt(fx * fx + fy * fy)
+                    flat = (fx / lt, fy / lt, -fy / lt, fx / lt) if lt >= 1e-9 else False
+                if not flat:
+                    continue
+                ax, ay, bx, by = flat
+                px, py, pz = pos
+                vx, vy, _ = vel
+                a = old[i]
+                if a is None:
+                    d1 = d2 = 0.0
+                else:
+                    dx, dy = px - a[0], py - a[1]
+                    d1 = dx * ax + dy * ay
+                    d2 = dx * bx + dy * by
+                f1 = -k * d1 - dmp * (vx * ax + vy * ay)
+                cap = mu_x * force
+                if abs(f1) > cap:  # sliding: the anchor follows, so that the spring alone pulls with the bound
+                    f1 = math.copysign(cap, f1)
+                    d1 = -f1 / k
+                f2 = -k * d2 - dmp * (vx * bx + vy * by)
+                cap = mu_y * force
+                if abs(f2) > cap:
+                    f2 = math.copysign(cap, f2)
+                    d2 = -f2 / k
+                anchors[i] = (px - d1 * ax - d2 * bx, py - d1 * ay - d2 * by, pz)
+                out[i] = (f1 * ax + f2 * bx, f1 * ay + f2 * by, 0.0)
                 continue
-            t1 = (t1[0] / lt, t1[1] / lt, t1[2] / lt)
-            t2 = (n[1] * t1[2] - n[2] * t1[1], n[2] * t1[0] - n[0] * t1[2], n[0] * t1[1] - n[1] * t1[0])
-            pos = c.position
-            a = self.anchors[i]
+            # any other plane: its frame from the normal and the forward axis
+            ln = math.sqrt(nx * nx + ny * ny + nz * nz)
+            n = (nx / ln, ny / ln, nz / ln)
+            if n != last_n:
+                last_n = n
+                nx, ny, nz = n
+                fn = fx * nx + fy * ny + fz * nz
+                ax, ay, az = fx - fn * nx, fy - fn * ny, fz - fn * nz
+                lt = math.sqrt(ax * ax + ay * ay + az * az)
+                if lt < 1e-9:  # the forward axis along the normal: no defined skid direction
+                    frame = None
+                else:
+                    ax, ay, az = ax / lt, ay / lt, az / lt
+                    frame = (ax, ay, az, ny * az - nz * ay, nz * ax - nx * az, nx * ay - ny * ax)
+            if frame is None:
+                continue
+            ax, ay, az, bx, by, bz = frame
+            px, py, pz = pos
+            vx, vy, vz = vel
+            a = old[i]
             if a is None:
-                a = pos
-            disp = (pos[0] - a[0], pos[1] - a[1], pos[2] - a[2])
-            dl = [_dot(disp, t1), _dot(disp, t2)]
-            vl = (_dot(c.velocity, t1), _dot(c.velocity, t2))
-            f = [0.0, 0.0]
-            for j, cap in enumerate((c.mu_x * c.force, c.mu_y * c.force)):
-                fj = -k * dl[j] - d * vl[j]
-                if abs(fj) > cap:  # sliding: the anchor follows, so that the spring alone pulls with the bound
-                    fj = math.copysign(cap, fj)
-                    dl[j] = -fj / k
-                f[j] = fj
-            self.anchors[i] = (pos[0] - dl[0] * t1[0] - dl[1] * t2[0], pos[1] - dl[0] * t1[1] - dl[1] * t2[1],
-                               pos[2] - dl[0] * t1[2] - dl[1] * t2[2])
-            out.append((f[0] * t1[0] + f[1] * t2[0], f[0] * t1[1] + f[1] * t2[1], f[0] * t1[2] + f[1] * t2[2]))
+                d1 = d2 = 0.0
+            else:
+                dx, dy, dz = px - a[0], py - a[1], pz - a[2]
+                d1 = dx * ax + dy * ay + dz * az
+                d2 = dx * bx + dy * by + dz * bz
+            f1 = -k * d1 - dmp * (vx * ax + vy * ay + vz * az)
+            cap = mu_x * force
+            if abs(f1) > cap:
+                f1 = math.copysign(cap, f1)
+                d1 = -f1 / k
+            f2 = -k * d2 - dmp * (vx * bx + vy * by + vz * bz)
+            cap = mu_y * force
+            if abs(f2) > cap:
+                f2 = math.copysign(cap, f2)
+                d2 = -f2 / k
+            anchors[i] = (px - d1 * ax - d2 * bx, py - d1 * ay - d2 * by, pz - d1 * az - d2 * bz)
+            out[i] = (f1 * ax + f2 * bx, f1 * ay + f2 * by, f1 * az + f2 * bz)
+        self.anchors = anchors
         self.last = out
         return out
 

@@ -55,7 +55,7 @@ class WorldServiceSpec:
     start_timeout_s: float = 60.0
     await_alive: list = field(default_factory=list)  # liveliness keys to see before tick 0 (besides one
     # controller at least); a robot whose controller is not alive holds still
-    out_dir: str | None = None  # where world_stats.json goes (ticks, lockstep wall time)
+    out_dir: str | None = None  # where world_stats.json goes (ticks, lockstep wall time, physics time)
 
     @property
     def ticks(self) -> int:
@@ -100,6 +100,7 @@ class WorldService(Service):
         self._readings: dict = {}
         self._phase = 0
         self._sent = 0.0
+        self._physics_s = 0.0  # wall time in Simulation.step (world_stats.json: the bus's share is the rest)
 
     def controller_key(self, robot: str) -> str:
         return keys.alive(robot, self.spec.controllers.get(robot, "locomotion"))
@@ -212,7 +213,9 @@ class WorldService(Service):
         acts, self.acts = self.acts, None
         self._apply_pending()  # faults / resets that came in meanwhile
         mark("world.physics_start", self.tick)
+        t0 = time.perf_counter()
         self._readings = self.sim.step(acts)
+        self._physics_s += time.perf_counter() - t0
         mark("world.physics_end", self.tick)
         self.tick += 1
         self.health.ticks = self.tick
@@ -252,7 +255,7 @@ class WorldService(Service):
         wall = time.monotonic() - t_start
         self.check_failure()
         if spec.out_dir:
-            stats = {"ticks": self.tick, "lockstep_wall_s": round(wall, 3),
+            stats = {"ticks": self.tick, "lockstep_wall_s": round(wall, 3), "physics_s": round(self._physics_s, 3),
                      "ticks_per_s": round(self.tick / wall, 1) if wall > 0 else None,
                      "finished": self.tick >= spec.ticks, "rejects": self.health.snapshot()["rejects_total"]}
             Path(spec.out_dir).mkdir(parents=True, exist_ok=True)

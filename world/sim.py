@@ -74,7 +74,7 @@ import pybullet as p
 
 from . import sensors as S
 from .food import FoodState
-from .foot_friction import AnchorFriction, FootContact
+from .foot_friction import AnchorFriction
 from .robot import (ACTIONS, H_EX, H_RT, HOLD, N_LEGS, V_EX, V_RT, QuadrupedParams,
                     build_quadruped, h_joint, v_joint)
 from .terrain import ROBOT_GROUP, TERRAIN_GROUP, Terrain
@@ -85,6 +85,7 @@ from .worldfile import WorldSpec
 START_H = (-1, 1, -1, 1)
 _ALL_JOINTS = list(range(2 * N_LEGS))
 _FOOT_LEG = {v_joint(leg): leg for leg in range(N_LEGS)}  # a foot's link -> its leg
+_CONTACT_ORDER = operator.itemgetter(3, 5)  # a contact point's link on A, position on A
 
 
 class _Robot:
@@ -193,6 +194,7 @@ class Simulation:
                                     deterministicOverlappingPairs=1, physicsClientId=c)
         self.terrain = Terrain(c, self.spec)
         self._surface_mu: dict[tuple[int, int], float] = {}
+        self._foot_links: dict[tuple, list[int]] = {}  # legs -> their feet's links (the anchor model)
         self._robots: dict[str, _Robot] = {}
         for i, name in enumerate(names):
             self._robots[name] = self._add_robot(name, i)
@@ -202,6 +204,8 @@ class Simulation:
         for r in self._robots.values():
             self._update_substance(r)
             self._send_motors(r)
+        for r in self._robots.values():
+            self._friction_gains(r)
         for _ in range(ph.settle_substeps):
             self._apply_drag()
             self._apply_foot_friction()
@@ -424,48 +428,72 @@ class Simulation:
 
     def _apply_foot_friction(self) -> None:
         """foot_contact = "anchor": each foot's friction force for this substep
-        (:mod:`world.foot_friction`), from the last substep's contacts."""
+        (:mod:`world.foot_friction`), from the last substep's contacts.
+
+        The hot path of the anchor world (every substep, every robot): per robot one
+        getContactPoints and, with a foot down, one getLinkStates of the feet down, one
+        getBasePositionAndOrientation and one applyExternalForce per foot pushed."""
         if not self._own_friction:  # Bullet's friction: nothing to do, every substep
             return
-        c, pr = self.client, self.params
+        c = self.client
+        ff, lateral = self.params.foot_friction, self.params.foot_lateral
+        surface, links_of = self._surface_mu, self._foot_links
         for r in self._robots.values():
-            if r.friction is None:
+            fr = r.friction
+            if fr is None:
                 continue
-            n_feet = len(r.feet)
-            normal = [[0.0, 0.0, 0.0] for _ in range(n_feet)]
-            force = [0.0] * n_feet
-            mu = [0.0] * n_feet
-            # in a fixed order, so that the sums do not depend on the order Bullet lists them in
-            for cp in sorted(p.getContactPoints(bodyA=r.body, physicsClientId=c), key=lambda cp: (cp[3], cp[5])):
-                leg, fn = _FOOT_LEG.get(cp[3]), cp[9]
-                if leg is None or cp[2] == r.body or fn <= 0.0:
+            body = r.body
+            cps = p.getContactPoints(bodyA=body, physicsClientId=c)
+            if len(cps) > 1:  # in a fixed order, so that the sums do not depend on the order Bullet lists them in
+                cps = sorted(cps, key=_CONTACT_ORDER)
+            down: dict[int, list] = {}  # leg -> [normal x, y, z (sum of N n), N, its last contact]
+            for cp in cps:
+                fn = cp[9]
+                if fn <= 0.0 or cp[2] == body:
+                    continue
+                leg = _FOOT_LEG.get(cp[3])
+                if leg is None:
                     continue
                 nb = cp[7]  # on B, pointing from B (the surface) to A (the foot)
-                acc = normal[leg]
-                acc[0] += fn * nb[0]
-                acc[1] += fn * nb[1]
-                acc[2] += fn * nb[2]
-                force[leg] += fn
-                mu[leg] = self._surface_friction(cp[2], cp[4])
-            if not any(force):
-                r.friction.forces([None] * n_feet)
+                acc = down.get(leg)
+                if acc is None:  # the sums start from 0.0 (so a -0.0 term gives 0.0, as it always did)
+                    down[leg] = [0.0 + fn * nb[0], 0.0 + fn * nb[1], 0.0 + fn * nb[2], 0.0 + fn, cp]
+                else:
+                    acc[0] += fn * nb[0]
+                    acc[1] += fn * nb[1]
+                    acc[2] += fn * nb[2]
+                    acc[3] += fn
+                    acc[4] = cp
+            if not down:
+                fr.lift()
                 continue
-            states = p.getLinkStates(r.body, r.feet, computeLinkVelocity=1, physicsClientId=c)
-            _, orn = p.getBasePositionAndOrientation(r.body, physicsClientId=c)
-            m = p.getMatrixFromQuaternion(orn)
-            fwd = (m[0], m[3], m[6])
-            contacts = []
-            for leg, st in enumerate(states):
-                if force[leg] <= 0.0:
-                    contacts.append(None)
-                    continue
-                f = r.foot_factor[leg]
-                mx = pr.foot_friction * mu[leg] * (1.0 if f is None else f) * self._traction(r, leg)
-                contacts.append(FootContact(normal=tuple(normal[leg]), force=force[leg], mu_x=mx,
-                                            mu_y=mx * pr.foot_lateral, position=st[0], velocity=st[6], forward=fwd))
-            for link, st, fw in zip(r.feet, states, r.friction.forces(contacts)):
+            legs = tuple(down)  # in leg order: the contacts are sorted by link, v_joint(leg) rises with leg
+            links = links_of.get(legs)
+            if links is None:
+                links = links_of[legs] = [r.feet[leg] for leg in legs]
+            states = p.getLinkStates(body, links, computeLinkVelocity=1, physicsClientId=c)
+            m = p.getMatrixFromQuaternion(p.getBasePositionAndOrientation(body, physicsClientId=c)[1])
+            gain = fr.gain
+            feet = []
+            for leg, st in zip(legs, states):
+                nx, ny, nz, n, cp = down[leg]
+                mu = surface.get((cp[2], cp[4]))
+                if mu is None:
+                    mu = self._surface_friction(cp[2], cp[4])
+                mx = ff * mu * gain[leg]
+                feet.append((leg, nx, ny, nz, n, mx, mx * lateral, st[0], st[6]))
+            out = fr.step(feet, (m[0], m[3], m[6]))
+            for leg, link, st in zip(legs, links, states):
+                fw = out[leg]
                 if fw is not None:
-                    p.applyExternalForce(r.body, link, fw, st[0], p.WORLD_FRAME, physicsClientId=c)
+                    p.applyExternalForce(body, link, fw, st[0], p.WORLD_FRAME, physicsClientId=c)
+
+    def _friction_gains(self, r: _Robot) -> None:
+        """Per foot, its friction factor (substance) x its traction (faults), for the
+        anchor model: they change only between ticks."""
+        if r.friction is not None:
+            r.friction.gain = [(1.0 if f is None else f) * self._traction(r, leg)
+                               for leg, f in enumerate(r.foot_factor)]
 
     def _surface_friction(self, body: int, link: int) -> float:
         key = (body, link)
@@ -534,6 +562,7 @@ class Simulation:
             self._update_substance(r)
             r.pose0 = p.getBasePositionAndOrientation(r.body, physicsClientId=c)
             r.work = 0.0
+            self._friction_gains(r)
         get_states = p.getJointStates
         for _ in range(self.substeps):
             for r in robots:

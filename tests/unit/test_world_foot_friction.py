@@ -62,3 +62,90 @@ def test_in_the_world_the_scripted_turns_make_the_same_turns_at_every_heading():
     for other in runs[1:]:
         assert other == pytest.approx(runs[0], abs=0.05), runs
     assert min(runs[0]) > 25.0, runs
+
+
+def _reference(anchors, contacts, k=2000.0, d=30.0):
+    """The model as first written (one foot at a time, vectors as tuples): what
+    AnchorFriction.step must reproduce bit for bit."""
+    def dot(a, b):
+        return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+    out = []
+    for i, c in enumerate(contacts):
+        if c is None or c.force <= 0.0:
+            anchors[i] = None
+            out.append(None)
+            continue
+        ln = math.sqrt(dot(c.normal, c.normal))
+        n = (c.normal[0] / ln, c.normal[1] / ln, c.normal[2] / ln)
+        fn = dot(c.forward, n)
+        t1 = (c.forward[0] - fn * n[0], c.forward[1] - fn * n[1], c.forward[2] - fn * n[2])
+        lt = math.sqrt(dot(t1, t1))
+        if lt < 1e-9:
+            anchors[i] = None
+            out.append(None)
+            continue
+        t1 = (t1[0] / lt, t1[1] / lt, t1[2] / lt)
+        t2 = (n[1] * t1[2] - n[2] * t1[1], n[2] * t1[0] - n[0] * t1[2], n[0] * t1[1] - n[1] * t1[0])
+        pos = c.position
+        a = anchors[i] if anchors[i] is not None else pos
+        disp = (pos[0] - a[0], pos[1] - a[1], pos[2] - a[2])
+        dl = [dot(disp, t1), dot(disp, t2)]
+        vl = (dot(c.velocity, t1), dot(c.velocity, t2))
+        f = [0.0, 0.0]
+        for j, cap in enumerate((c.mu_x * c.force, c.mu_y * c.force)):
+            fj = -k * dl[j] - d * vl[j]
+            if abs(fj) > cap:
+                fj = math.copysign(cap, fj)
+                dl[j] = -fj / k
+            f[j] = fj
+        anchors[i] = tuple(pos[m] - dl[0] * t1[m] - dl[1] * t2[m] for m in range(3))
+        out.append(tuple(f[0] * t1[m] + f[1] * t2[m] for m in range(3)))
+    return out
+
+
+@pytest.mark.parametrize("level", [True, False])
+def test_the_fast_path_gives_the_reference_numbers_bit_for_bit(level):
+    """step() (what the world calls: level ground's frame once for all feet, the zero
+    terms left out) and forces() against the model as first written, over random
+    contacts: sticking, sliding, lifting, tilted planes."""
+    import random
+    rng = random.Random(3)
+    fast, records, ref_anchors = AnchorFriction(4), AnchorFriction(4), [None] * 4
+    for _ in range(300):
+        yaw, pitch = rng.uniform(-math.pi, math.pi), rng.uniform(-0.2, 0.2)
+        fwd = (math.cos(yaw) * math.cos(pitch), math.sin(yaw) * math.cos(pitch), math.sin(pitch))
+        contacts = []
+        for _foot in range(4):
+            if rng.random() < 0.25:
+                contacts.append(None)
+                continue
+            n_force = rng.uniform(0.1, 8.0)
+            normal = (0.0, 0.0, n_force) if level else \
+                (rng.uniform(-0.3, 0.3) * n_force, rng.uniform(-0.3, 0.3) * n_force, n_force)
+            pos = tuple(rng.uniform(-0.01, 0.01) for _ in range(3))
+            vel = tuple(rng.uniform(-0.1, 0.1) for _ in range(3))
+            mu = rng.uniform(0.0, 0.6)
+            contacts.append(FootContact(normal=normal, force=n_force, mu_x=mu, mu_y=0.1 * mu, position=pos,
+                                        velocity=vel, forward=fwd))
+        want = _reference(ref_anchors, contacts)
+        got = fast.step([(i, *c.normal, c.force, c.mu_x, c.mu_y, c.position, c.velocity)
+                         for i, c in enumerate(contacts) if c is not None], fwd)
+        assert got == want and fast.anchors == ref_anchors
+        assert records.forces(contacts) == want and records.anchors == ref_anchors
+
+
+def test_in_the_main_job_world_the_same_run_twice_is_bit_identical():
+    from world import Simulation, bundled_world, load_world_file
+    from world.scripted_gaits import GAITS
+
+    runs = []
+    for _ in range(2):
+        with Simulation(load_world_file(bundled_world("flat_anchor_no_traction")), robots=("r0", "r1")) as sim:
+            rows = []
+            for t in range(16):
+                if t == 8:
+                    sim.set_fault("r0", 2, "h", True)
+                out = sim.step({"r0": GAITS["left"][t % 4], "r1": GAITS["forward"][t % 4]})
+                rows.append([out[r]["pose"] + [x for f in out[r]["force"] for x in f] for r in out])
+        runs.append(rows)
+    assert runs[0] == runs[1]
