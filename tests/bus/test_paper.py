@@ -105,7 +105,7 @@ def test_init_and_frozen_over_the_bus_equal_in_process(up_factory, tmp_path):
     assert up.proc.wait(timeout=300) == 0, up.output()[-3000:]
     r = dacs("run", PAPER, *replay, "--out", tmp_path / "frozen_inproc", "--quiet", timeout=300)
     assert r.returncode == 0, r.stderr[-2000:]
-    learner = lambda d, f: load_checkpoint(d / "checkpoints" / f)[0]["plugin"]["learner"]  # noqa: E731
+    learner = lambda d, f: load_checkpoint(d / "checkpoints" / f)[0]["plugin"]["abm"]["learner"]  # noqa: E731
     learned = learner(first, "r0.locomotion.phase0.ckpt")
     assert learner(up.out, "r0.locomotion.ckpt") == learned      # each service started from it,
     for f in ("r0.locomotion.csv", "r0.gait.csv"):               # and both ways replay it alike
