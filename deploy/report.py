@@ -496,7 +496,7 @@ def write_robots_markdown(dep: Deployment, out: Path, summaries: dict[str, dict]
             for g, v in ph["gaits"].items():
                 L.append(f"| {name} | {pname} | {faults or '-'} | {g} | {v['steps']} | {v['converged_at_tick']} | "
                          f"{v['final_cost_per_step']} | {v.get('late_progress_per_100_ticks')} |")
-    L += ["", "Late progress: cm forward / backward, degrees left / right (README \"Definitions\").", ""]
+    L += ["", "Late progress: cm forward / backward, degrees left / right (docs/results.md, \"Definitions\").", ""]
     for name in summaries:
         L += [f"## {name}", "", f"[{name}/report.md]({name}/report.md)", "",
               f"![{name}/learning_run.png]({name}/learning_run.png)", ""]
@@ -571,9 +571,9 @@ def write_markdown(dep: Deployment, out: Path, summary: dict, figures: list[str]
         note += (" Of the converged, " + ", ".join(late) + " converged only in the last tenth of the phase. There the "
                 "definition's final level F (the mean of the last 20% of the steps) nearly contains the last "
                 "windows, so a tick that late is weak evidence either way: look at the curves and the strips.")
-    L.append("This run: " + "; ".join(verdict) + "." + note + " Costs are per performed step as defined in the README; "
+    L.append("This run: " + "; ".join(verdict) + "." + note + " Costs are per performed step as defined in docs/results.md; "
              "a gait whose last period holds no repeating cycle with steps is shown by its last ticks. "
-             "Late progress (README \"Definitions\"): " + "; ".join(
+             "Late progress (docs/results.md, \"Definitions\"): " + "; ".join(
                  f"{pname}: " + ", ".join(f"{g} {v.get('late_progress_per_100_ticks')}" for g, v in ph["gaits"].items())
                  for pname, ph in summary["phases"].items()) + " (cm or degrees along the gait per 100 ticks).")
     (out / "report.md").write_text("\n".join(L) + "\n")

@@ -4,7 +4,7 @@ Why: Bullet bounds a contact's friction along directions it picks in the *world*
 frame (the pyramid) or approximates the cone, and with our skid feet (friction
 along the body 10x that across it) a fixed gait cycle then moves the body by
 different amounts at different headings: the scripted turns scatter by 7-13% a
-cycle with the pyramid and more with the cone (README "The robot and the world").
+cycle with the pyramid and more with the cone (docs/world.md).
 Here Bullet's foot friction is off, and each substep every foot in contact gets
 a friction force of our own, the same at every heading:
 

@@ -121,8 +121,7 @@ class PhysicsParams:
     gravity: float = 9.81             # m/s^2
     # false (default): Bullet's pyramid approximation of friction; true: its implicit friction
     # cone (Bullet's own default). With the skid feet, a fixed gait cycle varies about twice as
-    # much from cycle to cycle with the cone, and more with the heading (README "The robot and
-    # the world")
+    # much from cycle to cycle with the cone, and more with the heading (docs/world.md)
     cone_friction: bool = False
     # "bullet" (default): Bullet computes the feet's friction; "anchor": our own, in the foot's
     # frame, the same at every heading (world/foot_friction.py)
