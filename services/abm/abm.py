@@ -15,9 +15,9 @@ An ABM holds what the paper's Fig. 3 shows:
 **Own transitions (semi-Markov).** The lockstep shows an ABM every tick, but
 it decides and learns only at its own transitions. A transition that started
 in state s with action u lasts until the classified state changes, the level
-below has performed the command u (the level's own judge of the level below
-says so), the level above judged the command performed, or ``max_ticks``
-pass; meanwhile the ABM repeats u. Its reinforcement is the sum of r_t over
+below has performed the command u ``below_steps`` times (the level's own
+judge of the level below says so), the level above judged the command
+performed, or ``max_ticks`` pass; meanwhile the ABM repeats u. Its reinforcement is the sum of r_t over
 its ticks, and the TD update (Eq. 4) discounts once per own transition:
 ``e = r_t(s -> w) + gamma * Q_virtual(w) - Q(s, u)``. Per transition rather
 than per tick, because an evaluation then counts the level's own decisions,
@@ -75,6 +75,8 @@ class ABMParams:
     learn_all_commands: bool = param(True, "learn every command's evaluations from each transition, where "
                                            "the judge gives a verdict for each")
     max_ticks: int = param(1, "the longest own transition, in ticks", ge=1)
+    below_steps: int = param(1, "an own transition ends once the level below has performed the command "
+                                "this many times", ge=1)
     shaping: float = param(0.0, "weight of the judge's shaping potentials (0: off)", ge=0)
     readapt_on_fault: bool = param(False, "when the faults reading changes, restart the learner's "
                                           "step-size and exploration schedules, keeping its evaluations")
@@ -89,6 +91,7 @@ class _Open:
     u: int
     command: int
     ticks: int = 0
+    below_steps: int = 0  # how often the level below performed u in it
     r_e: float = 0.0
     r_s: float = 0.0
     r_g: list = field(default_factory=list)       # per command: sum of (shaped) r_g; [commanded] without verdicts
@@ -146,7 +149,9 @@ class ABM:
             o.ticks += 1
             o.r_e += r_e
             o.r_s += r_s
-            if o.ticks >= self.p.max_ticks or w != o.s or below_done or command != o.command:
+            o.below_steps += bool(below_done)
+            if (o.ticks >= self.p.max_ticks or w != o.s or o.below_steps >= self.p.below_steps
+                    or command != o.command):
                 self.ended, o = o, None
         if o is None:
             u = self.learner.greedy(command, w) if self.p.frozen else self.learner.act(command, w)
@@ -225,7 +230,7 @@ class ABM:
     def state_dict(self) -> dict:
         def tr(o: _Open | None):
             return None if o is None else [o.tick, key_to_wire(o.s), o.u, o.command, o.ticks, o.r_e, o.r_s,
-                                           list(o.r_g), list(o.performed), list(o.phi), list(o.phi_end)]
+                                           list(o.r_g), list(o.performed), list(o.phi), list(o.phi_end), o.below_steps]
         return {"format": STATE_FORMAT, "version": STATE_VERSION, "learner": self.learner.state_dict(),
                 "classifier": self.classifier.state_dict(), "open": tr(self.open), "faults": self.faults}
 
@@ -236,10 +241,10 @@ class ABM:
         self.learner.load_state_dict(state["learner"])
         self.classifier.load_state_dict(state["classifier"])
         o = state.get("open")
-        self.open = None if o is None else _Open(int(o[0]), key_from_wire(o[1]), int(o[2]), int(o[3]), int(o[4]),
-                                                 float(o[5]), float(o[6]), [float(x) for x in o[7]],
-                                                 [bool(x) for x in o[8]], [float(x) for x in o[9]],
-                                                 [float(x) for x in o[10]])
+        self.open = None if o is None else _Open(
+            int(o[0]), key_from_wire(o[1]), int(o[2]), int(o[3]), ticks=int(o[4]), r_e=float(o[5]),
+            r_s=float(o[6]), r_g=[float(x) for x in o[7]], performed=[bool(x) for x in o[8]],
+            phi=[float(x) for x in o[9]], phi_end=[float(x) for x in o[10]], below_steps=int(o[11]))
         self.ended = None
         self.faults = [list(f) for f in state.get("faults", [])]
         self.learner.forget_allowed()

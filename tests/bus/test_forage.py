@@ -51,6 +51,7 @@ def test_forage_short_over_bus_equals_in_process(up_factory, tmp_path):
 def test_forage_levels_killed_mid_run_resume_from_checkpoints(up_factory):
     ticks = 2600
     up = up_factory(FORAGE, "--ticks", ticks, name="killed")
+    wait_for(lambda: "ready" in up.output(), 60, what="ready")
     wait_for(lambda: (up.by_name().get("world") or {}).get("ticks", 0) > 1100, 240, what="1100 ticks")
     pid = up.by_name()["r0.navigation"]["pid"]
     os.kill(pid, signal.SIGKILL)
