@@ -27,9 +27,10 @@ One robot walking the scripted forward trot (:data:`world.scripted_gaits.GAITS`)
   slower than alone (``bus_physics_us`` against 1e6 / ``bullet_physics_ticks_per_s``)
   when the level's process and Zenoh's threads compete for the cores.
 
-The four are measured in alternating rounds (bullet, anchor, bus, raw; then the
-reverse order; ...) and each is total ticks (or round trips) over total time, so a
-change of the machine's load during the run weighs on all alike.
+The four are measured in alternating rounds (physics, bus, raw; then the reverse
+order; ...; within a round's physics, bullet and anchor take turns of a fifth of the
+round's ticks each, from the start pose) and each is total ticks (or round trips) over
+total time, so a change of the machine's load during the run weighs on all alike.
 ``robot_ticks_per_s``: robot-ticks/s with 1, 4 and 8 robots in one world (flat),
 measured after the rounds; ``scaling_cost_ratio_8_vs_1``: cost per robot-tick at 8
 robots / at 1.
@@ -56,6 +57,7 @@ from ..netutil import free_port
 ROOT = Path(__file__).resolve().parents[2]
 BULLET_WORLD = "flat"
 ANCHOR_WORLD = "flat_anchor_no_traction"  # the main job's (deploy/paper.toml)
+PHYSICS_CHUNKS = 5  # per round, the two worlds' physics alternate this many times
 TELEMETRY_EVERY = 10  # as a deployment's levels (deploy/deployment.py's default)
 
 # The other end of the raw round trip: answers each sense with an act from inside
@@ -218,22 +220,33 @@ def bench_world(ticks: int = 2000, rounds: int = 4) -> dict:
         raw = _RawRoundTrip(bus, sims["bullet"].readings("r0"))
         raw.run(200)
         bus_physics: list[float] = []
-        measure = {"bullet": lambda: _trot(sims["bullet"], per), "anchor": lambda: _trot(sims["anchor"], per),
-                   "bus": lambda: _over_bus(bus, per, bus_physics), "raw": lambda: raw.run(per)}
-        spent = dict.fromkeys(measure, 0.0)
-        order = list(measure)
+        spent = dict.fromkeys(("bullet", "anchor", "bus", "raw"), 0.0)
+        chunk = per // PHYSICS_CHUNKS
+
+        def physics(rnd: int) -> None:  # the two worlds in turns of `chunk` ticks
+            for j in range(PHYSICS_CHUNKS):
+                for name in ("bullet", "anchor") if (rnd + j) % 2 == 0 else ("anchor", "bullet"):
+                    spent[name] += _trot(sims[name], chunk)
+
+        def over_bus(_rnd: int) -> None:
+            spent["bus"] += _over_bus(bus, per, bus_physics)
+
+        def rtt(_rnd: int) -> None:
+            spent["raw"] += raw.run(per)
+
+        order = [physics, over_bus, rtt]
         for rnd in range(rounds):
-            for name in order if rnd % 2 == 0 else order[::-1]:
-                spent[name] += measure[name]()
+            for measure in order if rnd % 2 == 0 else order[::-1]:
+                measure(rnd)
     finally:
         for sim in sims.values():
             sim.close()
         if raw is not None:
             raw.close()
         router.close()
-    n = rounds * per
-    bullet, anchor, over_bus = n / spent["bullet"], n / spent["anchor"], n / spent["bus"]
-    overhead_us = 1e6 * (spent["bus"] - spent["bullet"]) / n
+    n, n_phys = rounds * per, rounds * PHYSICS_CHUNKS * chunk
+    bullet, anchor, over_bus = n_phys / spent["bullet"], n_phys / spent["anchor"], n / spent["bus"]
+    overhead_us = 1e6 * (spent["bus"] / n - spent["bullet"] / n_phys)
     in_bus_us = 1e6 * sum(bus_physics) / n  # the physics' tick inside the bus run
     rtt_us = 1e6 * spent["raw"] / n
     rt = {str(k): round(_physics(k, max(200, ticks // k)), 1) for k in (1, 4, 8)}
