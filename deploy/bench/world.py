@@ -26,6 +26,8 @@ One robot walking the scripted forward trot (:data:`world.scripted_gaits.GAITS`)
   clock) and ``bus_rest_us`` into everything else; the physics inside the bus run is
   slower than alone (``bus_physics_us`` against 1e6 / ``bullet_physics_ticks_per_s``)
   when the level's process and Zenoh's threads compete for the cores.
+  ``rest_vs_rtt`` = ``bus_rest_us / raw_rtt_us``: the bus's share without that
+  slow-down, from one measurement instead of the difference of two (steadier).
 
 The four are measured in alternating rounds (physics, bus, raw; then the reverse
 order; ...; within a round's physics, bullet and anchor take turns of a fifth of the
@@ -256,4 +258,5 @@ def bench_world(ticks: int = 2000, rounds: int = 4) -> dict:
             "bus_ticks_per_s": round(over_bus, 1), "bus_vs_physics_ratio": round(over_bus / bullet, 3),
             "lockstep_overhead_us": round(overhead_us, 1), "raw_rtt_us": round(rtt_us, 1),
             "bus_physics_us": round(in_bus_us, 1), "bus_rest_us": round(1e6 * spent["bus"] / n - in_bus_us, 1),
-            "overhead_vs_rtt": round(overhead_us / rtt_us, 3), "ticks": n, "rounds": rounds}
+            "overhead_vs_rtt": round(overhead_us / rtt_us, 3),
+            "rest_vs_rtt": round((1e6 * spent["bus"] / n - in_bus_us) / rtt_us, 3), "ticks": n, "rounds": rounds}
