@@ -296,13 +296,14 @@ def test_forage_world_loads_and_its_first_food_is_reachable():
 
 
 def test_forage_mesa_climbed_food_eaten_fall_and_put_back_after_50_ticks():
-    spec = dataclasses.replace(load_world_file(bundled_world("forage")),
-                               robots=(RobotStart("r0", (-1.0, 1.6), 0.0),))
+    spec = load_world_file(bundled_world("forage"))
+    spec = dataclasses.replace(spec, robots=(RobotStart("r0", (-1.0, 1.6), 0.0),),
+                               food=dataclasses.replace(spec.food, items=((1.7, 1.7),)))  # food on the mesa
     with Simulation(spec) as s:
         run = walk(s, "forward", 240)
     ate = [t for t, r in enumerate(run) if r["food_eaten"]]
     fell = [t for t, r in enumerate(run) if r["fell"]]
     reset = [t for t, r in enumerate(run) if r["reset"]]
-    assert len(ate) >= 1 and run[ate[0]]["pose"][2] > 0.2            # f2, eaten on the mesa
+    assert len(ate) >= 1 and run[ate[0]]["pose"][2] > 0.2            # eaten on the mesa
     assert len(fell) == 1 and fell[0] > ate[0] and reset == [fell[0] + 50]
     assert run[reset[0]]["pose"][:2] == pytest.approx([-1.0, 1.6], abs=0.01)
