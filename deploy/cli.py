@@ -255,10 +255,10 @@ def build_parser() -> argparse.ArgumentParser:
     pp.add_argument("--json", action="store_true")
     pp.set_defaults(fn=cmd_params)
 
-    b = sub.add_parser("bench", help="benchmarks: bus, world, learn, overhead")
-    b.add_argument("name", choices=["bus", "world", "learn", "overhead"])
+    b = sub.add_parser("bench", help="benchmarks: bus, world, learn, forage, overhead")
+    b.add_argument("name", choices=["bus", "world", "learn", "forage", "overhead"])
     b.add_argument("--json", action="store_true", help="the last line printed is one JSON object")
-    b.add_argument("--seeds", type=int, default=5, help="learn: number of seeds")
+    b.add_argument("--seeds", type=int, default=None, help="learn, forage: number of seeds (default 5, 3)")
     b.add_argument("--ticks", type=int, default=None, help="learn/overhead: ticks per run")
     b.add_argument("--n", type=int, default=2000, help="bus: round trips")
     b.add_argument("--file", default=None, help="learn: deployment file (default deploy/paper.toml)")
@@ -271,6 +271,8 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--first-seed", type=int, default=1, help="learn: seeds first-seed .. first-seed+seeds-1")
     b.add_argument("--plot", default=None, metavar="FILE.png",
                    help="learn: draw the seeds' learning curves (median and quartiles per gait) into FILE.png")
+    b.add_argument("--pretrain", type=int, default=8000,
+                   help="forage: ticks of gait training (paper.toml's intact phase) before foraging")
     b.add_argument("--timeline", action="store_true",
                    help="overhead: also time the bus run's lockstep events (median / p90 per event)")
     b.set_defaults(fn=cmd_bench)

@@ -18,9 +18,13 @@ def run_benchmark(name: str, args) -> dict:
         from pathlib import Path
 
         kw = {"path": Path(args.file)} if args.file else {}
-        return bench_learn(seeds=args.seeds, ticks=args.ticks, overrides=args.overrides,
+        return bench_learn(seeds=args.seeds or 5, ticks=args.ticks, overrides=args.overrides,
                            all_phases=args.all_phases, first_seed=args.first_seed, world=args.world,
                            frozen=args.frozen, plot=args.plot, **kw)
+    if name == "forage":
+        from .forage import bench_forage
+
+        return bench_forage(seeds=args.seeds or 3, first_seed=args.first_seed, ticks=args.ticks, pretrain=args.pretrain)
     if name == "overhead":
         from .overhead import bench_overhead
 
