@@ -6,7 +6,7 @@ simulation's order eats every present item whose centre lies within ``radius``
 (horizontally) of its body centre; an eaten item stays away ``respawn_delay_ticks`` ticks
 and then comes back: ``"same"``: where it was, as soon as no body centre is within
 ``radius`` of it; ``"random"``: at a spot drawn uniformly in ``region`` that is over
-terrain, at least ``clearance`` from every wall and cliff footprint, ``radius +
+terrain, at least ``clearance`` from every wall and raised terrain (mesa, plateau, ramp), ``radius +
 clearance`` from every body centre and ``2 * radius`` from every present item (up to
 :data:`TRIES` draws a tick; if none fits, it tries again the next tick); ``"never"``: it
 stays eaten. The draws come from a generator seeded by the simulation's seed, and its

@@ -143,16 +143,22 @@ class Terrain:
     # -- queries
     def blocked(self, x: float, y: float, margin: float) -> bool:
         """True if (x, y) is over no terrain or within ``margin`` (m) of the footprint of a
-        wall or a cliff (mesa): where a random food item must not come back."""
+        wall or of raised terrain (a cliff's mesa, a plateau, a ramp): where a random food
+        item must not come back (approached from the side, raised terrain is a face the feet
+        cannot climb)."""
         if self.height_at(x, y) is None:
             return True
         for w in self.spec.walls:
             u, v = _local(w.center[0], w.center[1], w.yaw_deg, x, y)
             if abs(u) <= w.length / 2 + margin and abs(v) <= w.thickness / 2 + margin:
                 return True
-        for pl in self.spec.cliffs:
+        for pl in self.spec.cliffs + self.spec.plateaus:
             u, v = _local(pl.center[0], pl.center[1], pl.yaw_deg, x, y)
             if abs(u) <= pl.size[0] / 2 + margin and abs(v) <= pl.size[1] / 2 + margin:
+                return True
+        for r in self.spec.ramps:
+            u, v = _local(r.center[0], r.center[1], r.yaw_deg, x, y)
+            if abs(u) <= r.length / 2 + margin and abs(v) <= r.width / 2 + margin:
                 return True
         return False
 
