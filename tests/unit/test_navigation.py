@@ -16,7 +16,7 @@ FORWARD = MODES.index("forward")
 
 
 def test_its_own_transition_ends_when_locomotion_makes_a_step():
-    nav = NavigationLevel({"max_ticks": 50}, seed=1)
+    nav = NavigationLevel({"max_ticks": 50, "below_steps": 1}, seed=1)
     h = PluginHarness(nav, above=True, below=True)
     here = Readings(food_bearing=0.0, food_distance=2.0)
     state = nav.classify(here)
@@ -39,7 +39,7 @@ def test_its_own_transition_ends_when_locomotion_makes_a_step():
 def test_smell_state_wall_and_fall_pain():
     nav = NavigationLevel({}, seed=0)
     s = Readings(food_bearing=math.radians(90), food_distance=0.3, wall_contact=True, substance="mud")
-    assert nav.observe(s) == (2 if 6 == 6 else None, 1, 1, 0, 1)
+    assert nav.observe(s) == (2, 1, 1, 0, 1, 0)  # 8 sectors of 45 degrees: 90 is the third
     assert nav.pain(s) == -2.0
     assert nav.pain(Readings(fell=True)) == -50.0
     assert nav.observe(Readings())[0] == -1  # no food in the world
