@@ -1,7 +1,8 @@
 """``dacs bench forage``: the navigation ABM against a random and a hand-written navigator.
 
 Per seed: the locomotion ABM first learns its gaits under the gait drive
-(``deploy/paper.toml``'s intact phase, ``--pretrain`` ticks), then
+(``deploy/paper.toml``'s intact phase, ``--pretrain`` ticks; 0: every level
+learns from scratch), then
 ``deploy/forage.toml`` runs three times from that locomotion (``--init``),
 once per navigator over the same locomotion, world and seed:
 ``navigation`` (the ABM), ``navigation_steer`` (turn toward the smell, then
@@ -118,8 +119,11 @@ def bench_forage(seeds: int = 3, first_seed: int = 1, ticks: int | None = None, 
         root = keep or tmp
         ctx = get_context("spawn")
         with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-            pre = dict(zip(seeds_, pool.map(_pretrain, [(s, pretrain, root) for s in seeds_])))
-            print(f"bench forage: locomotion pretrained for seeds {seeds_}", file=sys.stderr)
+            if pretrain:
+                pre = dict(zip(seeds_, pool.map(_pretrain, [(s, pretrain, root) for s in seeds_])))
+                print(f"bench forage: locomotion pretrained for seeds {seeds_}", file=sys.stderr)
+            else:  # every level learns from scratch
+                pre = {s: None for s in seeds_}
             jobs = [(s, nav, ticks, pre[s], late, root) for s in seeds_ for nav in NAVIGATORS]
             results = []
             for r in pool.map(_forage, jobs):
