@@ -1,4 +1,4 @@
-"""The deterministic lockstep tick (ARCHITECTURE.md), as one reusable piece.
+"""The deterministic lockstep tick (docs/design.md), as one reusable piece.
 
 The world is the clock: it publishes ``sense(t)``; each level consumes what it
 needs for tick ``t`` (``sense(t)``, the above's ``cmd(t-1)``, the below's

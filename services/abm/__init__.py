@@ -1,7 +1,12 @@
 """The learning library of DACS's Adaptive Behaviour Modules (ABMs); pure, no I/O
 (checkpoint files are ``dacs_bus.checkpoint``). Equation numbers refer to Digney & Gupta 1993
-(see PAPER.md).
+(docs/paper.md).
 
+- :mod:`.abm` — :class:`ABM`, the module of the paper's Fig. 3 (classifier, one
+  evaluation function per command, Eq. 1, the semi-Markov TD rule of its own
+  transitions, checkpoint, policy), :class:`ABMParams`; :mod:`.level` —
+  :class:`AdaptiveLevel`, a level plugin built on one ABM.
+- :mod:`.costs` — cost per performed step and the convergence criterion.
 - :mod:`.protocol` — :class:`Learner`, what an ABM calls on its learner (``act``,
   ``greedy``, ``update`` with :class:`Outcome` s, ``readapt``, ...); the registry
   :data:`LEARNERS` and :func:`make_learner`.

@@ -5,7 +5,7 @@ One action-dependent evaluation function ``Q^c[s, u]`` per command ``c``
 float64 row of length ``n_actions``, created on first visit and initialised to
 ``q_init`` (default -8: pessimistic, in keeping with the negative sign; with 0
 every untried action looks best and the learner tries every action in every
-state, see PAPER.md), plus the count ``n`` of real adaptations of that row
+state, see docs/paper.md), plus the count ``n`` of real adaptations of that row
 (the "index of adaption" that decays exploration).
 
 - Eq. 3  action: ``u* = argmax_u (Q^c[s,u] + zeta)``, zeta from

@@ -2,7 +2,7 @@
 protocol, the :class:`Outcome` of a judged transition, and the registry of
 learners (:data:`LEARNERS`, :func:`make_learner`).
 
-Equation numbers refer to Digney & Gupta 1993 (PAPER.md). The ABM owns Eq. 1:
+Equation numbers refer to Digney & Gupta 1993 (docs/paper.md). The ABM owns Eq. 1:
 it sums ``r_t = a_e r_e + a_g r_g + a_s r_s`` (in that order) per judged
 command, ``r_g`` supplied by the level above for that command, and hands the
 learner ``r_t``; the learner knows neither the weights nor ``R_g``. A learner
