@@ -54,6 +54,7 @@ def plan_services(dep: Deployment, out_dir: Path, port: int, log_level: str = "I
     for robot in dep.robots:
         names = [lv.name for lv in robot.levels]
         for i, lv in enumerate(robot.levels):
+            init = dep.init_checkpoint(robot.name, lv.name)
             spec = {
                 "robot": robot.name, "level": lv.name, "plugin": lv.plugin, "params": lv.params,
                 "seed": dep.level_seed(robot.name, lv),
@@ -61,7 +62,7 @@ def plan_services(dep: Deployment, out_dir: Path, port: int, log_level: str = "I
                 "below": names[i - 1] if i > 0 else None,
                 "out_dir": str(out_dir), "checkpoint_every": dep.checkpoint_every,
                 "telemetry_every": dep.telemetry_every,
-                "init_from": None if dep.init_checkpoint(robot.name, lv.name) is None else str(dep.init_checkpoint(robot.name, lv.name)),
+                "init_from": None if init is None else str(init),
             }
             name = f"{robot.name}.{lv.name}"
             alive = keys.alive(robot.name, lv.name)
