@@ -273,6 +273,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="learn: draw the seeds' learning curves (median and quartiles per gait) into FILE.png")
     b.add_argument("--pretrain", type=int, default=8000,
                    help="forage: ticks of gait training (paper.toml's intact phase) before foraging")
+    b.add_argument("--restore", type=int, default=10000,
+                   help="forage: ticks of a last phase with the severe phase's actuators restored (0: none)")
     b.add_argument("--timeline", action="store_true",
                    help="overhead: also time the bus run's lockstep events (median / p90 per event)")
     b.set_defaults(fn=cmd_bench)

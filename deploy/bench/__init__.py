@@ -24,7 +24,8 @@ def run_benchmark(name: str, args) -> dict:
     if name == "forage":
         from .forage import bench_forage
 
-        return bench_forage(seeds=args.seeds or 3, first_seed=args.first_seed, ticks=args.ticks, pretrain=args.pretrain)
+        return bench_forage(seeds=args.seeds or 3, first_seed=args.first_seed, ticks=args.ticks, pretrain=args.pretrain,
+                            restore=args.restore)
     if name == "overhead":
         from .overhead import bench_overhead
 

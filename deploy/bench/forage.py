@@ -9,6 +9,10 @@ once per navigator over the same locomotion, world and seed:
 walk) and ``navigation_random``. Each run has the forage file's phases:
 intact, then severe (an actuator failure that makes a gait impossible).
 
+``--restore`` ticks (default 10,000) then follow with the severe phase's
+actuators restored (``restored`` in the JSON: the food rates and the learned
+navigator's recovery to 0.8 of its intact rate).
+
 Figures per run and phase, from the hunger drive's and the navigator's traces:
 food eaten, falls and wall-contact ticks per 1,000 ticks over the last
 ``late`` fraction of the phase (the learned navigator is still learning
@@ -82,10 +86,14 @@ def run_figures(out: Path, dep, late: float) -> dict:
 
 
 def _forage(args) -> dict:
-    seed, nav, ticks, pre_dir, late, out_root = args
+    seed, nav, ticks, pre_dir, late, out_root, restore = args
+    from ..deployment import PhaseDecl
     from ..inproc import run_inproc
 
     dep = load_deployment(HERE / "forage.toml")
+    if restore:  # a last phase with the severe phase's actuators restored
+        severe = dep.phases[1]
+        dep.phases.append(PhaseDecl("restored", restore, [{**f, "disabled": False} for f in severe.faults]))
     lv = dep.robots[0].levels[1]
     if nav != lv.plugin:
         lv.plugin, lv.params = nav, {k: v for k, v in lv.params.items() if k in ("faulty", "step", "R_g")}
@@ -113,7 +121,8 @@ def _med(xs: list) -> float | None:
 
 
 def bench_forage(seeds: int = 3, first_seed: int = 1, ticks: int | None = None, pretrain: int = 8000,
-                 late: float = 0.25, window: int = 4000, workers: int = 2, keep: str | None = None) -> dict:
+                 late: float = 0.25, window: int = 4000, workers: int = 2, keep: str | None = None,
+                 restore: int = 10000) -> dict:
     seeds_ = list(range(first_seed, first_seed + seeds))
     with tempfile.TemporaryDirectory() as tmp:
         root = keep or tmp
@@ -124,7 +133,7 @@ def bench_forage(seeds: int = 3, first_seed: int = 1, ticks: int | None = None, 
                 print(f"bench forage: locomotion pretrained for seeds {seeds_}", file=sys.stderr)
             else:  # every level learns from scratch
                 pre = {s: None for s in seeds_}
-            jobs = [(s, nav, ticks, pre[s], late, root) for s in seeds_ for nav in NAVIGATORS]
+            jobs = [(s, nav, ticks, pre[s], late, root, restore) for s in seeds_ for nav in NAVIGATORS]
             results = []
             for r in pool.map(_forage, jobs):
                 results.append(r)
@@ -134,19 +143,24 @@ def bench_forage(seeds: int = 3, first_seed: int = 1, ticks: int | None = None, 
     runs = []
     for s in seeds_:
         by = {r["navigator"]: r for r in results if r["seed"] == s}
-        intact, severe = list(by["learned"]["phases"])[:2]
+        names = list(by["learned"]["phases"])
+        intact, severe = names[:2]
         li, ls = by["learned"]["phases"][intact], by["learned"]["phases"][severe]
         si = by["scripted"]["phases"][intact]
         ev = by["learned"]["eaten_ticks"]
         runs.append({
             "seed": s,
             **{f"{n}_{ph}": {k: v for k, v in by[n]["phases"][ph].items() if k not in ("start", "ticks")}
-               for n in ("learned", "scripted", "random") for ph in (intact, severe)},
+               for n in ("learned", "scripted", "random") for ph in names},
             "ticks_to_90": rolling_first(ev, li["start"], li["start"] + li["ticks"], window,
                                          0.9 * si["food_per_1000"]),
             "recovery_ticks": rolling_first(ev, ls["start"], ls["start"] + ls["ticks"], window,
                                             0.8 * li["food_per_1000"]),
         })
+        if len(names) > 2:
+            lr = by["learned"]["phases"][names[2]]
+            runs[-1]["restored_recovery_ticks"] = rolling_first(ev, lr["start"], lr["start"] + lr["ticks"],
+                                                                window, 0.8 * li["food_per_1000"])
     med = lambda key, ph, f: _med([r[f"{key}_{ph}"][f] for r in runs])  # noqa: E731
     intact, severe = list(results[0]["phases"])[:2]
     return {
@@ -161,5 +175,10 @@ def bench_forage(seeds: int = 3, first_seed: int = 1, ticks: int | None = None, 
                    "scripted_food_per_1000": med("scripted", severe, "food_per_1000"),
                    "random_food_per_1000": med("random", severe, "food_per_1000"),
                    "recovery_ticks": median_ticks([r["recovery_ticks"] for r in runs])},
+        **({"restored": {"learned_food_per_1000": med("learned", "restored", "food_per_1000"),
+                         "scripted_food_per_1000": med("scripted", "restored", "food_per_1000"),
+                         "random_food_per_1000": med("random", "restored", "food_per_1000"),
+                         "recovery_ticks": median_ticks([r.get("restored_recovery_ticks") for r in runs])}}
+           if restore else {}),
         "runs": runs,
     }
