@@ -52,8 +52,9 @@ def draw_world(ax, spec) -> None:
     for w in spec.walls:
         _rect(ax, w.center, (w.length, max(w.thickness, 0.04)), w.yaw_deg, color="0.2")
     if spec.food is not None:
-        for x, y in spec.food.items:
-            ax.add_patch(mpatches.Circle((x, y), spec.food.radius, fill=False, ec="green", lw=1, ls="--"))
+        for i, (x, y) in enumerate(spec.food.items):
+            ax.add_patch(mpatches.Circle((x, y), spec.food.radius, fill=False, ec="green", lw=1, ls="--",
+                                         label="food at the start (it comes back elsewhere)" if i == 0 else None))
     ax.set_aspect("equal")
 
 
@@ -94,7 +95,7 @@ def plot_paths(dep, spec, top: list[dict], out: Path) -> list[str]:
             ax.plot([r["x"] for r in falls], [r["y"] for r in falls], "x", color="red", ms=8, mew=2, label="fell")
             ax.set_title(f"{label}: ticks {a}-{b}, {len(meals)} meals, {len(falls)} falls")
             ax.grid(alpha=0.2)
-        axes[0].legend(loc="lower right", fontsize=8)
+        axes[0].legend(loc="lower right", fontsize=7)
         fig.suptitle(f"phase '{name}', seed {dep.seed}: the path from above")
         fig.tight_layout()
         f = f"path_{name}.png"
@@ -155,7 +156,7 @@ def policy_table(dep, robot, level, ckpt: Path) -> list[str]:
     plugin.load_state_dict(state["plugin"])
     rows = plugin.policy({})["policy"][plugin.commands[0]]
     rows.sort(key=lambda r: -r["visits"])
-    lines = ["| state (sector, near, wall, cliff, substance) | greedy | value | visits |", "|---|---|---|---|"]
+    lines = ["| state (sector, near, wall, cliff, substance, stalled) | greedy | value | visits |", "|---|---|---|---|"]
     for r in rows[:24]:
         lines.append(f"| {tuple(r['state'])} | {plugin.actions[r['greedy']]} | {r['value']:.1f} | {r['visits']} |")
     if len(rows) > 24:
