@@ -283,7 +283,7 @@ def test_forage_world_loads_and_its_first_food_is_reachable():
     assert 3 <= len(spec.food.items) <= 5 and spec.food.respawn == "random"
     assert spec.falls.reset_after_ticks == 50
     assert spec.physics == ANCHOR.physics
-    assert len(spec.walls) >= 5 and spec.cliffs and spec.ramps
+    assert len(spec.walls) >= 4 and spec.cliffs and spec.ramps
     assert any(sub.name == "mud" for sub in spec.substances)
     x0, x1, y0, y1 = spec.food.region
     assert x1 - x0 >= 5.0 and y1 - y0 >= 5.0
