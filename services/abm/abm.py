@@ -50,8 +50,6 @@ from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
-import numpy as np
-
 from dacs_bus.params import param
 
 from .classifier import make_classifier
@@ -248,7 +246,3 @@ class ABM:
         self.ended = None
         self.faults = [list(f) for f in state.get("faults", [])]
         self.learner.forget_allowed()
-
-
-def allowed_array(actions: Iterable[int]) -> np.ndarray:
-    return np.array(sorted(int(a) for a in actions))

@@ -59,7 +59,7 @@ import numpy as np
 from dacs_bus.params import param, to_plain
 
 from .exploration import make_exploration
-from .learner import TDParams, _rng_state_from_wire, _rng_state_to_wire, check_saved
+from .learner import TDParams, rng_state_from_wire, rng_state_to_wire, check_saved
 from .statekeys import Key, find_row, key_from_wire, key_to_wire, norm_key
 
 if TYPE_CHECKING:
@@ -315,7 +315,7 @@ class HybridLearner:
                            "inc": t.inc[:n].astype("<i8").tobytes()})
         return {"format": STATE_FORMAT, "version": STATE_VERSION, "config": self.config(),
                 "n_actions": self.n_actions, "seed": self.seed,
-                "rng": _rng_state_to_wire(self.rng.bit_generator.state), "tables": tables,
+                "rng": rng_state_to_wire(self.rng.bit_generator.state), "tables": tables,
                 "stats": {"real_updates": self.real_updates}}
 
     def load_state_dict(self, d: Mapping[str, Any], strict: bool = True) -> None:
@@ -348,7 +348,7 @@ class HybridLearner:
             t.states, t.index = states, {s: i for i, s in enumerate(states)}
             tables[key_from_wire(td["command"])] = t
         rng = np.random.Generator(np.random.PCG64())
-        rng.bit_generator.state = _rng_state_from_wire(d["rng"])
+        rng.bit_generator.state = rng_state_from_wire(d["rng"])
         self._tables, self.rng = tables, rng
         self.real_updates = int(d["stats"]["real_updates"])
         self._allowed_cache.clear()

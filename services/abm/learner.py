@@ -115,7 +115,7 @@ class _Table:
         return r
 
 
-def _rng_state_to_wire(state: dict) -> dict:
+def rng_state_to_wire(state: dict) -> dict:
     """PCG64 state holds 128-bit ints, which msgpack cannot pack: send them as strings."""
     def conv(x):
         if isinstance(x, dict):
@@ -126,7 +126,7 @@ def _rng_state_to_wire(state: dict) -> dict:
     return conv(state)
 
 
-def _rng_state_from_wire(state: dict) -> dict:
+def rng_state_from_wire(state: dict) -> dict:
     def conv(x):
         if isinstance(x, dict):
             if set(x) == {"bigint"}:
@@ -328,7 +328,7 @@ class TDLearner:
         return {
             "format": STATE_FORMAT, "version": STATE_VERSION,
             "config": self.config(), "n_actions": self.n_actions, "seed": self.seed,
-            "rng": _rng_state_to_wire(self.rng.bit_generator.state),
+            "rng": rng_state_to_wire(self.rng.bit_generator.state),
             "tables": tables,
             "stats": {"real_updates": self.real_updates},
         }
@@ -356,7 +356,7 @@ class TDLearner:
             t.index = {s: i for i, s in enumerate(states)}
             tables[key_from_wire(td["command"])] = t
         rng = np.random.Generator(np.random.PCG64())
-        rng.bit_generator.state = _rng_state_from_wire(d["rng"])
+        rng.bit_generator.state = rng_state_from_wire(d["rng"])
         self._tables, self.rng = tables, rng
         self.real_updates = int(d["stats"]["real_updates"])
         self._allowed_cache.clear()

@@ -19,6 +19,7 @@ import numpy as np
 from dacs_bus.params import param, parse
 from dacs_bus.plugin import LevelInputs, LevelOutputs, LevelPlugin
 
+from ..abm.learner import rng_state_from_wire, rng_state_to_wire
 from .progress import MODES, FaultyThresholds, LocomotionJudge, NetProgressJudge, Thresholds
 
 
@@ -65,15 +66,13 @@ class _Navigator(LevelPlugin):
                             report=float(inputs.report_below or 0.0), telemetry=row)
 
     def state_dict(self) -> dict:
-        from services.abm.learner import _rng_state_to_wire
         return {"judge": self.judge.state_dict(), "down": [list(x) for x in self.down], "since": self.since,
-                "rng": _rng_state_to_wire(self.rng.bit_generator.state)}
+                "rng": rng_state_to_wire(self.rng.bit_generator.state)}
 
     def load_state_dict(self, state: dict) -> None:
-        from services.abm.learner import _rng_state_from_wire
         self.judge.load_state_dict(state["judge"])
         self.down, self.since = [tuple(x) for x in state["down"]], int(state["since"])
-        self.rng.bit_generator.state = _rng_state_from_wire(state["rng"])
+        self.rng.bit_generator.state = rng_state_from_wire(state["rng"])
 
 
 class SteerNavigator(_Navigator):

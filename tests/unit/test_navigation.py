@@ -84,3 +84,25 @@ def test_it_learns_to_walk_toward_the_smell():
 def test_bad_parameters_are_named(bad, match):
     with pytest.raises(ValueError, match=match):
         NavigationLevel(bad, seed=0)
+
+
+def test_the_hand_written_navigator_steers_to_the_smell_and_the_random_one_is_seeded():
+    from services.levels.navigators import RandomNavigator, SteerNavigator
+
+    steer = SteerNavigator({}, seed=0)
+    assert steer.choose(Readings(food_bearing=0.1, food_distance=1.0)) == FORWARD
+    assert steer.choose(Readings(food_bearing=1.0, food_distance=1.0)) == MODES.index("left")
+    assert steer.choose(Readings(food_bearing=-1.0, food_distance=1.0)) == MODES.index("right")
+    assert steer.choose(Readings(wall_contact=True, food_distance=1.0)) == MODES.index("backward")
+    picks = [[RandomNavigator({}, seed=s).choose(Readings()) for _ in range(1)] for s in (1, 1, 2)]
+    a, b = RandomNavigator({}, seed=5), RandomNavigator({}, seed=5)
+    assert [a.choose(Readings()) for _ in range(20)] == [b.choose(Readings()) for _ in range(20)]
+    assert len({a.choose(Readings()) for _ in range(50)}) == 4 and picks[0] == picks[1]
+    # a decision is kept until locomotion makes a step or max_ticks pass
+    h = PluginHarness(SteerNavigator({"max_ticks": 3}, seed=0), above=True, below=True)
+    acts = [h.step(Readings(food_bearing=0.0, food_distance=1.0)).action]
+    h.learn(None)
+    for t in range(1, 4):
+        acts.append(h.step(Readings(food_bearing=2.0, food_distance=1.0), command=0, report_below=-1.0).action)
+        h.learn(None)
+    assert acts == [FORWARD, FORWARD, FORWARD, MODES.index("left")]
