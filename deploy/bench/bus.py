@@ -30,7 +30,7 @@ from dacs_bus.codec import Act, Sense, encode
 from dacs_bus.config import BusConfig, router_config
 from dacs_bus.service import Service
 
-from ..netutil import free_port
+from ..netutil import free_port, stop_peer
 
 READINGS = {"motion": [0.0, 0.0, 0.0], "belly_contact": False, "force": [[1.0, 0.0]] * 4,
             "force_q": [[1, 0]] * 4, "pos": [[0.01, 0.01]] * 4, "pos_q": [[1, 1]] * 4,
@@ -127,16 +127,7 @@ class _Raw:
         return (time.perf_counter() - t0) * 1e6
 
     def close(self) -> None:
-        try:
-            self.pub.put(b"stop")
-            self.sub.undeclare()
-        finally:
-            self.s.close()
-            try:
-                self.child.wait(timeout=5)
-            except subprocess.TimeoutExpired:
-                self.child.kill()
-                self.child.wait()
+        stop_peer(self.s, self.child, self.pub, self.sub)
 
 
 def bench_bus(n: int = 2000, warmup: int = 200) -> dict:

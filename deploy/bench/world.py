@@ -54,7 +54,7 @@ from dacs_bus import keys
 from dacs_bus.config import BusConfig, router_config
 from dacs_bus.sched import short_slice
 
-from ..netutil import free_port
+from ..netutil import free_port, stop_peer
 
 ROOT = Path(__file__).resolve().parents[2]
 BULLET_WORLD = "flat"
@@ -133,17 +133,7 @@ class _RawRoundTrip:
         return time.perf_counter() - t0
 
     def close(self) -> None:
-        try:
-            self.pub.put(b"stop")
-            self.sub.undeclare()
-            self.pub.undeclare()
-        finally:
-            self.s.close()
-            try:
-                self.child.wait(timeout=5)
-            except subprocess.TimeoutExpired:
-                self.child.kill()
-                self.child.wait()
+        stop_peer(self.s, self.child, self.pub, self.sub, self.pub)
 
 
 def _trot(sim, ticks: int) -> float:
