@@ -1,33 +1,27 @@
 """Benchmarks behind ``dacs bench NAME``: each returns one JSON-able dict of
-figures measured in one run (ratios, never timed assertions)."""
+figures measured in one run (ratios, never timed assertions).
+
+A benchmark is a module here with ``register(sub)``, which calls
+:func:`add_bench` with its name, help, options and the function that runs it;
+``dacs bench`` finds the modules by listing this package.
+"""
 from __future__ import annotations
 
+import importlib
+import pkgutil
+from typing import Callable
 
-def run_benchmark(name: str, args) -> dict:
-    if name == "bus":
-        from .bus import bench_bus
 
-        return bench_bus(n=args.n)
-    if name == "world":
-        from .world import bench_world
+def add_bench(sub, name: str, help: str, run: Callable[..., dict]):
+    """A ``dacs bench NAME`` parser; ``run(args)`` returns the figures."""
+    sp = sub.add_parser(name, help=help)
+    sp.add_argument("--json", action="store_true", help="the last line printed is one JSON object")
+    sp.set_defaults(bench=run)
+    return sp
 
-        return bench_world()
-    if name == "learn":
-        from .learn import bench_learn
 
-        from pathlib import Path
-
-        kw = {"path": Path(args.file)} if args.file else {}
-        return bench_learn(seeds=args.seeds or 5, ticks=args.ticks, overrides=args.overrides,
-                           all_phases=args.all_phases, first_seed=args.first_seed, world=args.world,
-                           frozen=args.frozen, plot=args.plot, **kw)
-    if name == "forage":
-        from .forage import bench_forage
-
-        return bench_forage(seeds=args.seeds or 3, first_seed=args.first_seed, ticks=args.ticks, pretrain=args.pretrain,
-                            restore=args.restore)
-    if name == "overhead":
-        from .overhead import bench_overhead
-
-        return bench_overhead(ticks=args.ticks, timeline=args.timeline)
-    raise ValueError(f"unknown benchmark {name!r}")
+def register_all(sub) -> None:
+    for info in sorted(pkgutil.iter_modules(__path__), key=lambda m: m.name):
+        mod = importlib.import_module(f"{__name__}.{info.name}")
+        if hasattr(mod, "register"):
+            mod.register(sub)

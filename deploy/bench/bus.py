@@ -28,13 +28,13 @@ import zenoh
 from dacs_bus import keys
 from dacs_bus.codec import Act, Sense, encode
 from dacs_bus.config import BusConfig, router_config
+from dacs_bus.readings import Readings
 from dacs_bus.service import Service
 
 from ..netutil import free_port, stop_peer
 
-READINGS = {"motion": [0.0, 0.0, 0.0], "belly_contact": False, "force": [[1.0, 0.0]] * 4,
-            "force_q": [[1, 0]] * 4, "pos": [[0.01, 0.01]] * 4, "pos_q": [[1, 1]] * 4,
-            "pose": [0.0] * 6, "work": 0.5, "belly_force": 0.0}
+# a full, valid set (a level rejects incomplete readings, and the reject path is cheaper)
+READINGS = Readings(force=((1.0, 0.0),) * 4, force_q=((1, 0),) * 4, pos=((0.01, 0.01),) * 4, work=0.5).to_wire()
 
 RAW_ECHO = r"""
 import sys, json, queue, threading, msgpack, zenoh
@@ -96,6 +96,13 @@ class _Dacs:
                 break
         return (time.perf_counter() - t0) * 1e6
 
+    def rejects(self) -> int:
+        """Messages the level rejected (a valid run has none)."""
+        for rep in self.svc.session.get(keys.health("bench.ctl"), timeout=2.0):
+            if rep.ok:
+                return int(msgpack.unpackb(rep.ok.payload.to_bytes(), raw=False)["rejects_total"])
+        raise RuntimeError("bench.ctl did not answer its health query")
+
     def close(self) -> None:
         self.svc.close()
         self.child.terminate()
@@ -146,6 +153,7 @@ def bench_bus(n: int = 2000, warmup: int = 200) -> dict:
                 if t >= warmup:
                     times[i].append(us)
         raw, dacs = times
+        rejects = pairs[1].rejects()
     finally:
         for p in pairs:
             p.close()
@@ -153,4 +161,13 @@ def bench_bus(n: int = 2000, warmup: int = 200) -> dict:
     d50, d99 = _percentiles(dacs)
     r50, r99 = _percentiles(raw)
     return {"dacs_p50_us": round(d50, 1), "dacs_p99_us": round(d99, 1), "raw_p50_us": round(r50, 1),
-            "raw_p99_us": round(r99, 1), "ratio_p50": round(d50 / r50, 3), "round_trips": n}
+            "raw_p99_us": round(r99, 1), "ratio_p50": round(d50 / r50, 3), "round_trips": n,
+            "level_rejects": rejects}
+
+
+def register(sub) -> None:
+    from . import add_bench
+
+    sp = add_bench(sub, "bus", "bus round trip: dacs services against bare zenoh-python",
+                   lambda a: bench_bus(n=a.n))
+    sp.add_argument("--n", type=int, default=2000, help="round trips")

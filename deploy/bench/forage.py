@@ -182,3 +182,18 @@ def bench_forage(seeds: int = 3, first_seed: int = 1, ticks: int | None = None, 
            if restore else {}),
         "runs": runs,
     }
+
+
+def register(sub) -> None:
+    from . import add_bench
+
+    sp = add_bench(sub, "forage", "the navigation ABM against a random and a hand-written navigator",
+                   lambda a: bench_forage(seeds=a.seeds, first_seed=a.first_seed, ticks=a.ticks,
+                                          pretrain=a.pretrain, restore=a.restore))
+    sp.add_argument("--seeds", type=int, default=3, help="number of seeds")
+    sp.add_argument("--first-seed", type=int, default=1, help="seeds first-seed .. first-seed+seeds-1")
+    sp.add_argument("--ticks", type=int, default=None, help="ticks per run")
+    sp.add_argument("--pretrain", type=int, default=8000,
+                    help="ticks of gait training (paper.toml's intact phase) before foraging")
+    sp.add_argument("--restore", type=int, default=10000,
+                    help="ticks of a last phase with the severe phase's actuators restored (0: none)")

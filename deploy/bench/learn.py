@@ -230,3 +230,27 @@ def bench_learn(seeds: int = 5, ticks: int | None = None, path: Path = PAPER, wo
         plot_curves(out, Path(plot))
         out["plot"] = str(plot)
     return out
+
+
+def _run(a) -> dict:
+    kw = {"path": Path(a.file)} if a.file else {}
+    return bench_learn(seeds=a.seeds, ticks=a.ticks, overrides=a.overrides, all_phases=a.all_phases,
+                       first_seed=a.first_seed, world=a.world, frozen=a.frozen, plot=a.plot, **kw)
+
+
+def register(sub) -> None:
+    from . import add_bench
+
+    sp = add_bench(sub, "learn", "learning sweeps of the main job, in-process, 2 seeds at a time", _run)
+    sp.add_argument("--seeds", type=int, default=5, help="number of seeds")
+    sp.add_argument("--first-seed", type=int, default=1, help="seeds first-seed .. first-seed+seeds-1")
+    sp.add_argument("--ticks", type=int, default=None, help="ticks per run")
+    sp.add_argument("--file", default=None, help="deployment file (default deploy/paper.toml)")
+    sp.add_argument("--world", default=None, help="world file (TOML) instead of the deployment's")
+    sp.add_argument("--set", dest="overrides", action="append", default=[], metavar="LEVEL.KEY=VALUE",
+                    help="override a level parameter (repeatable)")
+    sp.add_argument("--all-phases", action="store_true", help="run every phase, not only the first")
+    sp.add_argument("--frozen", action="store_true",
+                    help="also replay each phase's learned policy frozen, judged the same way")
+    sp.add_argument("--plot", default=None, metavar="FILE.png",
+                    help="draw the seeds' learning curves (median and quartiles per gait) into FILE.png")

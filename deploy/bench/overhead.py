@@ -50,3 +50,13 @@ def bench_overhead(ticks: int | None = None, path: Path = PAPER, seed: int = 1, 
         if timeline:
             out["timeline_us"] = timing.summarize(Path(tmp) / "timing")
     return out
+
+
+def register(sub) -> None:
+    from . import add_bench
+
+    sp = add_bench(sub, "overhead", "the main job over the bus against in one process",
+                   lambda a: bench_overhead(ticks=a.ticks, timeline=a.timeline))
+    sp.add_argument("--ticks", type=int, default=None, help="ticks per run")
+    sp.add_argument("--timeline", action="store_true",
+                    help="also time the bus run's lockstep events (median / p90 per event)")

@@ -250,3 +250,10 @@ def bench_world(ticks: int = 2000, rounds: int = 4) -> dict:
             "bus_physics_us": round(in_bus_us, 1), "bus_rest_us": round(1e6 * spent["bus"] / n - in_bus_us, 1),
             "overhead_vs_rtt": round(overhead_us / rtt_us, 3),
             "rest_vs_rtt": round((1e6 * spent["bus"] / n - in_bus_us) / rtt_us, 3), "ticks": n, "rounds": rounds}
+
+
+def register(sub) -> None:
+    from . import add_bench
+
+    add_bench(sub, "world", "world physics (anchor against Bullet friction) and the bus's share of a tick",
+              lambda a: bench_world())
