@@ -3,6 +3,13 @@
 Every message is a msgpack map ``{"v": SCHEMA_VERSION, "t": <type>, "tick": n,
 ...fields}``.  :func:`decode` never raises anything but :class:`CodecError`,
 whatever bytes it is given, so a service can reject, count and go on.
+
+On the bus every sample also carries a Zenoh encoding that names it
+(:func:`encoding_of`): ``application/msgpack;dacs/<type>/v<SCHEMA_VERSION>``,
+e.g. ``application/msgpack;dacs/sense/v1``, so a stock client knows how to
+decode it; queryable replies are ``dacs/health/v1``, ``dacs/policy/v1`` and
+``dacs/error/v1``. Which type a key carries follows from its topic
+(:func:`encoding_for_key`).
 """
 from __future__ import annotations
 
@@ -14,6 +21,7 @@ from typing import Any, ClassVar
 import msgpack
 
 SCHEMA_VERSION = 1
+MIME = "application/msgpack"
 MAX_PAYLOAD = 1 << 20  # 1 MiB: nothing of ours is larger; refuse before unpacking
 
 
@@ -362,3 +370,38 @@ def decode(data: bytes | bytearray | memoryview, expect: type[Message] | None = 
         raise
     except Exception as e:
         raise CodecError(f"{t}: {e}") from None
+
+
+# --- the encodings that name a payload on the bus (Zenoh ``encoding``: MIME;schema)
+
+#: what each key topic of ``dacs_bus.keys`` carries (queryables: their reply maps)
+TOPIC_SCHEMA = {"sense": "sense", "act": "act", "cmd": "cmd", "report": "report", "fault": "fault",
+                "reset": "reset", "telemetry": "telemetry", "done": "done", "health": "health",
+                "policy": "policy"}
+
+
+def schema_of(type_name: str, version: int = SCHEMA_VERSION) -> str:
+    """The schema naming a dacs payload: ``dacs/<type>/v<version>``."""
+    return f"dacs/{type_name}/v{version}"
+
+
+def encoding_of(type_name: str) -> str:
+    """The Zenoh encoding string of a dacs payload, e.g. ``application/msgpack;dacs/sense/v1``."""
+    return f"{MIME};{schema_of(type_name)}"
+
+
+def encoding_for_key(key: str) -> str | None:
+    """The encoding of what a dacs key carries (by its last chunk), None outside the scheme."""
+    topic = str(key).rpartition("/")[2]
+    t = TOPIC_SCHEMA.get(topic)
+    return None if t is None or not str(key).startswith("dacs/") else encoding_of(t)
+
+
+def parse_encoding(encoding: str) -> tuple[str, str | None, int | None]:
+    """``"application/msgpack;dacs/sense/v1"`` -> (mime, type, version); (mime, None, None)
+    for a schema that is not a dacs one."""
+    mime, _, schema = str(encoding).partition(";")
+    parts = schema.split("/")
+    if len(parts) == 3 and parts[0] == "dacs" and parts[2][:1] == "v" and parts[2][1:].isdigit():
+        return mime, parts[1], int(parts[2][1:])
+    return mime, None, None

@@ -33,7 +33,7 @@ import msgpack
 import zenoh
 
 from . import keys
-from .codec import CodecError, Message, decode, encode
+from .codec import CodecError, Message, decode, encode, encoding_for_key, encoding_of
 from .config import BusConfig
 from .sched import short_slice
 
@@ -207,11 +207,15 @@ class Service:
 
     def publisher(self, key: str, control: bool = True) -> zenoh.Publisher:
         """Control traffic is reliable with BLOCK congestion control (never silently
-        dropped); telemetry uses DROP so a slow monitor cannot stall the lockstep."""
+        dropped); telemetry uses DROP so a slow monitor cannot stall the lockstep.
+        Every sample names its payload: the publisher's encoding is the one of what
+        the key carries (``codec.encoding_for_key``)."""
         pub = self._publishers.get(key)
         if pub is None:
+            enc = encoding_for_key(key)
             pub = self.session.declare_publisher(
                 key,
+                encoding=None if enc is None else zenoh.Encoding(enc),
                 congestion_control=zenoh.CongestionControl.BLOCK if control else zenoh.CongestionControl.DROP,
                 reliability=zenoh.Reliability.RELIABLE,
                 express=control,
@@ -225,15 +229,18 @@ class Service:
 
     def queryable(self, key: str, answer: Callable[[dict], dict]) -> None:
         """Reply msgpack maps; a failing answer replies an error, never zero replies."""
+        enc = encoding_for_key(key)
+        enc = zenoh.Encoding(enc) if enc else zenoh.Encoding("application/msgpack")
+        enc_err = zenoh.Encoding(encoding_of("error"))
 
         def cb(query: zenoh.Query) -> None:
             try:
                 params = dict(query.parameters) if query.parameters is not None else {}
-                query.reply(key, msgpack.packb(answer(params), use_bin_type=True))
+                query.reply(key, msgpack.packb(answer(params), use_bin_type=True), encoding=enc)
             except Exception as e:
                 self.reject(key, f"query failed: {type(e).__name__}: {e}")
                 try:
-                    query.reply_err(msgpack.packb({"error": f"{type(e).__name__}: {e}"}))
+                    query.reply_err(msgpack.packb({"error": f"{type(e).__name__}: {e}"}), encoding=enc_err)
                 except Exception:
                     pass
 
