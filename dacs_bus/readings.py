@@ -109,6 +109,13 @@ class Readings:
     fell: bool = False
     #: falls since the start
     falls_total: int = 0
+    # per food item readings (worlds with food; optional on the wire; for levels that tell
+    # items apart, such as a collective's patches)
+    #: per item of the world file, in its order: (bearing rad, distance m, present) to its
+    #: place (where it lies, or where it was eaten)
+    food_items: tuple[tuple[float, float, bool], ...] = ()
+    #: the items (indices) this robot ate this tick
+    food_eaten_items: tuple[int, ...] = ()
     #: readings this version does not know (a newer world's), passed on as they came
     extra: Mapping[str, Any] = field(default_factory=dict)
 
@@ -159,6 +166,9 @@ class Readings:
         }
         for k in NAVIGATION:
             d[k] = getattr(self, k)
+        if self.food_items or self.food_eaten_items:
+            d["food_items"] = [[b, dist, ok] for b, dist, ok in self.food_items]
+            d["food_eaten_items"] = list(self.food_eaten_items)
         d.update(self.extra)
         return d
 
@@ -279,6 +289,28 @@ def _pose(v: Any, name: str) -> Pose:
     return Pose._make(_numbers(v, 6, name, "[x, y, z, roll, pitch, yaw] (m, rad)"))
 
 
+def _food_items(v: Any, name: str) -> tuple[tuple[float, float, bool], ...]:
+    what = "[[bearing rad, distance m >= 0, present true|false], ...] (one per food item)"
+    if type(v) in (list, tuple):
+        out = []
+        for it in v:
+            if type(it) not in (list, tuple) or len(it) != 3 or type(it[2]) is not bool:
+                break
+            b, d = _numbers(it[:2], 2, name, what)
+            if d < 0:
+                break
+            out.append((b, d, it[2]))
+        else:
+            return tuple(out)
+    raise ReadingsError(f"readings field {name!r}: expected {what}, got {v!r}")
+
+
+def _item_indices(v: Any, name: str) -> tuple[int, ...]:
+    if type(v) in (list, tuple) and all(type(i) is int and i >= 0 for i in v):
+        return tuple(v)
+    raise ReadingsError(f"readings field {name!r}: expected a list of food item indices (integers >= 0), got {v!r}")
+
+
 def _faults(v: Any, name: str) -> tuple[tuple[int, str], ...]:
     what = '[[leg 0..3, "v" | "h"], ...]'
     if type(v) not in (list, tuple):
@@ -314,6 +346,8 @@ _FROM_WIRE = {
     "food_eaten_total": _count,
     "fell": _flag,
     "falls_total": _count,
+    "food_items": _food_items,
+    "food_eaten_items": _item_indices,
 }
 #: what every world sends; the others are optional (their defaults when absent)
 REQUIRED = ("force", "force_q", "pos", "pos_q", "belly_force", "belly_contact", "motion", "pose", "work",

@@ -38,6 +38,7 @@ class FoodState:
         self.pos: list[list[float]] = [list(xy) for xy in spec.items]
         self.present = [True] * len(self.pos)
         self.due = [0] * len(self.pos)       # tick from which an eaten item may come back
+        self.eaten_now: list[list[int]] = []  # per body centre of the last eat(): the items it ate
         self.rng = np.random.default_rng(np.random.SeedSequence([int(seed) & 0xFFFFFFFF, _SEED_SALT]))
         for i, (x, y) in enumerate(self.pos):
             if terrain.height_at(x, y) is None:
@@ -92,18 +93,25 @@ class FoodState:
                     best = (fx - x, fy - y, d)
         return best
 
+    def places(self, x: float, y: float) -> list[tuple[float, float, bool]]:
+        """Per item, in the world file's order: (dx, dy, present) from (x, y) to its place
+        (where it lies, or where it was eaten)."""
+        return [(fx - x, fy - y, ok) for (fx, fy), ok in zip(self.pos, self.present)]
+
     # -- per tick
     def eat(self, centres: list[tuple[float, float]], tick: int) -> list[int]:
         """Items eaten by each body centre (in order) on ``tick``; eaten items are due back
         at ``tick + respawn_delay_ticks``."""
         r = self.spec.radius
         counts = [0] * len(centres)
+        self.eaten_now = [[] for _ in centres]
         for k, (x, y) in enumerate(centres):
             for i, (fx, fy) in enumerate(self.pos):
                 if self.present[i] and math.hypot(fx - x, fy - y) <= r:
                     self.present[i] = False
                     self.due[i] = tick + self.spec.respawn_delay_ticks
                     counts[k] += 1
+                    self.eaten_now[k].append(i)
         if any(counts):
             self.place_markers()
         return counts
