@@ -14,6 +14,8 @@ Scheme (``<robot>`` and ``<level>`` are chunks of ``[A-Za-z0-9_-]``)::
     dacs/_world/<world>/alive       liveliness token of a world service
     dacs/_world/<world>/done        the world finished its run
     dacs/_svc/<service>/health      queryable: a service's health counters
+    dacs/_collective/<name>/alive   liveliness token of a collective level (above several robots)
+    dacs/_collective/<name>/telemetry  its per-tick row
 
 Services that belong to no robot (the world, recorders) use the reserved
 robot chunk ``_world`` / ``_svc``; user robots may not start with ``_``.
@@ -101,6 +103,17 @@ def world_done(world: str) -> str:
     return f"{ROOT}/_world/{check_name('world', world)}/done"
 
 
+def collective(name: str, topic: str) -> str:
+    """A collective level's key (``services.collective``); it commands each robot's
+    drive on that robot's ``cmd`` key."""
+    if topic not in COLLECTIVE_TOPICS:
+        raise KeyError_(f"unknown collective topic {topic!r}; expected one of {COLLECTIVE_TOPICS}")
+    return f"{ROOT}/_collective/{check_name('collective', name)}/{topic}"
+
+
+COLLECTIVE_TOPICS = ("alive", "telemetry")
+
+
 def check_service(name: str) -> str:
     """Service names may also hold '.', as in ``r0.locomotion``."""
     if not isinstance(name, str) or not _SERVICE.match(name):
@@ -129,9 +142,9 @@ def parse(key: str) -> ParsedKey:
     if len(parts) != 4 or parts[0] != ROOT:
         raise KeyError_(f"key {key!r} is not of the form {ROOT}/<robot>/<level>/<topic>")
     _, robot, level, topic = parts
-    if robot in ("_world", "_svc"):
+    if robot in ("_world", "_svc", "_collective"):
         check_service(level)
-        allowed = ("alive", "done") if robot == "_world" else ("health",)
+        allowed = {"_world": ("alive", "done"), "_svc": ("health",), "_collective": COLLECTIVE_TOPICS}[robot]
         if topic not in allowed:
             raise KeyError_(f"key {key!r}: topic {topic!r} not one of {allowed}")
         return ParsedKey(robot, level, topic)
