@@ -67,6 +67,17 @@ class PhaseDecl:
 
 
 @dataclass
+class CollectiveDecl:
+    """``[[collective]]``: a level above several robots, commanding the top level of each
+    (``below``) on its ``cmd`` key (``services.collective``)."""
+    name: str
+    plugin: str
+    robots: list[str]
+    below: str
+    params: dict = field(default_factory=dict)
+
+
+@dataclass
 class Deployment:
     path: Path
     name: str
@@ -89,10 +100,15 @@ class Deployment:
     report: dict
     init_from: str | None = None  # a results folder whose checkpoints every level starts from
     init_phase: int | None = None  # ... its checkpoints at the end of that phase, not the final ones
+    collectives: list = field(default_factory=list)  # [[collective]]: CollectiveDecl, levels above several robots
 
     @property
     def ticks(self) -> int:
         return sum(p.ticks for p in self.phases)
+
+    def above_top(self, robot: str) -> str | None:
+        """The level above a robot's top level: the collective it is under, else None."""
+        return next((c.name for c in self.collectives if robot in c.robots), None)
 
     def level_seed(self, robot: str, level: LevelDecl) -> int:
         """A level's seed: its own if given, else derived from the run seed and its name."""
@@ -316,6 +332,52 @@ def _report(r: _Reader) -> dict:
     return {"kind": kind, **params}
 
 
+def _collectives(top: _Reader, robots: list[RobotDecl]) -> list[CollectiveDecl]:
+    """The [[collective]] tables: each over distinct robots of the deployment, none under two,
+    commanding each robot's top level (``below``), whose commands are its plugin's actions."""
+    out: list[CollectiveDecl] = []
+    under: dict[str, str] = {}
+    by = {r.name: r for r in robots}
+    for cr in top.tables("collective"):
+        name = _name(cr, "name", "collective")
+        plugin = cr.get("plugin", str)
+        rnames = cr.get("robots", list, expected="an array of robot names")
+        below = _name(cr, "below", "level")
+        params = cr.get("params", dict, {})
+        cr.done()
+        if not rnames or len(set(map(str, rnames))) != len(rnames):
+            cr.fail("robots", "a non-empty array of distinct robot names", rnames)
+        for rn in rnames:
+            if rn not in by:
+                cr.fail("robots", f"robots of this deployment ({', '.join(by)})", rn)
+            if rn in under:
+                cr.fail("robots", f"robots under no other collective ({rn!r} is under {under[rn]!r})", rn)
+            top_level = by[rn].levels[-1] if by[rn].levels else None
+            if top_level is None or top_level.name != below:
+                cr.fail("below", f"the top level of robot {rn!r} "
+                                 f"({top_level.name if top_level else 'it has none'!r})", below)
+            under[rn] = name
+        try:
+            cls = load_plugin_class(plugin)
+        except PluginError as e:
+            cr.fail("plugin", f"an installed level plugin ({e})", plugin)
+        try:
+            cls({**params, "robots": list(rnames)}, 0)
+        except (ValueError, TypeError, KeyError) as e:
+            cr.fail("params", f"parameters accepted by plugin {plugin!r}: {e}")
+        for rn in rnames:
+            lv = by[rn].levels[-1]
+            accepts = tuple(load_plugin_class(lv.plugin).commands)
+            if tuple(cls.actions) != accepts:
+                cr.fail("plugin", f"a plugin whose commands are those robot {rn!r}'s {below!r} level "
+                                  f"(plugin {lv.plugin!r}) accepts, {list(accepts)[:3]}...", plugin)
+        out.append(CollectiveDecl(name, plugin, list(rnames), below, params))
+    names = [c.name for c in out]
+    if len(set(names)) != len(names):
+        top.fail("collective", "distinct collective names", names)
+    return out
+
+
 def load_deployment(path: str | Path) -> Deployment:
     path = Path(path)
     try:
@@ -438,6 +500,7 @@ def load_deployment(path: str | Path) -> Deployment:
         top.fail("phases", "at least one phase")
 
     report = _report(top.table("report")) if "report" in top.t else {}
+    collectives = _collectives(top, robots)
     service_names = {world_name} | {f"{r.name}.{lv.name}" for r in robots for lv in r.levels}
     if job not in service_names:
         run.fail("job", f"one of the services {sorted(service_names)}", job)
@@ -446,4 +509,4 @@ def load_deployment(path: str | Path) -> Deployment:
                       out_base=out_base, telemetry_every=telemetry_every, port=port, bus_listen=listen, bus_connect=connect, bus_mode=bus_mode,
                       restart=restart,
                       world_name=world_name, world_file=world_file, world_restart=world_restart,
-                      resend_s=resend_s, phases=phases, robots=robots, report=report)
+                      resend_s=resend_s, phases=phases, robots=robots, report=report, collectives=collectives)

@@ -22,6 +22,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import msgpack
 import zenoh
 
 from dacs_bus import keys
@@ -33,6 +34,7 @@ from .deployment import Deployment, RestartPolicy
 
 log = logging.getLogger("dacs.supervisor")
 STOP_GRACE_S = 3.5  # after the world's 1 s: everything is down within 5 s
+SUPERVISOR = "supervisor"  # its status queryable: keys.health(SUPERVISOR)
 
 
 @dataclass
@@ -46,8 +48,9 @@ class ServicePlan:
     alive_key: str
 
 
-def plan_services(dep: Deployment, out_dir: Path, port: int, log_level: str = "INFO") -> list[ServicePlan]:
-    """The processes of a deployment, in start order."""
+def plan_services(dep: Deployment, out_dir: Path, port: int, log_level: str = "INFO",
+                  record: Path | None = None) -> list[ServicePlan]:
+    """The processes of a deployment, in start order (with ``record``, a recorder first)."""
     bus = BusConfig(mode=dep.bus_mode, connect=[f"tcp/127.0.0.1:{port}"]).to_dict()
     plans: list[ServicePlan] = []
     await_alive = []
@@ -82,7 +85,28 @@ def plan_services(dep: Deployment, out_dir: Path, port: int, log_level: str = "I
                              {"kind": "world", "name": dep.world_name, "bus": bus, "world": world,
                               "log_level": log_level},
                              dep.world_restart or dep.restart, keys.world_alive(dep.world_name)))
+    if record is not None:
+        plans.insert(0, recorder_plan(dep, plans, bus, Path(record), log_level))
     return plans
+
+
+def recorder_plan(dep: Deployment, plans: list[ServicePlan], bus: dict, path: Path, log_level: str) -> ServicePlan:
+    """``dacs up --record``: a recorder started first and stopped last, whose token the
+    world awaits before tick 0, so the file holds the run from its start; it records the
+    deployment and every level's spec (``deploy.recording``). Never restarted: a second
+    one would start the file anew."""
+    from .recording import RecorderSpec, deployment_metadata, recorder_alive
+
+    world = plans[-1].spec["world"]
+    meta, attach = deployment_metadata(dep, [p.spec["level"] for p in plans if p.kind == "level"], world)
+    name = "recorder"
+    alive = recorder_alive(name)
+    world["await_alive"].append(alive)
+    spec = RecorderSpec(path=str(path), name=name, metadata=meta, attachments=attach)
+    return ServicePlan(name, "recorder", "", "recorder",
+                       {"kind": "recorder", "name": name, "bus": bus, "recorder": spec.__dict__,
+                        "log_level": log_level},
+                       RestartPolicy(policy="never"), alive)
 
 
 @dataclass
@@ -95,13 +119,17 @@ class Running:
 
 
 class Supervisor:
+    host: str | None = None  # with on_host: one host's share of a multi-host deployment
+    certs: Path | None = None
+    remote_done: int | None = None  # the status of the world's done, when the job runs on another host
+
     def __init__(self, dep: Deployment, out_dir: Path, port: int | None = None, progress: bool = True,
-                 ready_timeout_s: float = 60.0, log_level: str = "INFO"):
+                 ready_timeout_s: float = 60.0, log_level: str = "INFO", record: Path | None = None):
         self.dep, self.out = dep, Path(out_dir)
         self.port = dep.port if port is None else port
         self.progress = progress
         self.ready_timeout_s = ready_timeout_s
-        self.plans = plan_services(dep, self.out, self.port, log_level)
+        self.plans = plan_services(dep, self.out, self.port, log_level, record=record)
         self.running = {p.name: Running(p) for p in self.plans}
         self.alive: set[str] = set()
         self.stop_requested = threading.Event()
@@ -185,13 +213,13 @@ class Supervisor:
 
     def stop_all(self) -> None:
         """World first, then levels top-down; SIGTERM, then SIGKILL after the grace."""
-        order = [self.running[self.dep.world_name]] + [self.running[p.name] for p in reversed(self.plans)
-                                                        if p.kind != "world"]
+        world = [self.running[n] for n in (self.dep.world_name,) if n in self.running]  # not on every host
+        order = world + [self.running[p.name] for p in reversed(self.plans) if p.kind != "world"]
         for r in order:
             r.next_start = 0.0
             if r.proc is not None and r.proc.poll() is None:
                 r.proc.send_signal(signal.SIGTERM)
-                if r is order[0]:  # let the clock stop before the levels go
+                if world and r is world[0]:  # let the clock stop before the levels go
                     _wait(r.proc, 1.0)
         deadline = time.monotonic() + STOP_GRACE_S
         for r in order:
@@ -200,16 +228,58 @@ class Supervisor:
                 r.proc.kill()
                 r.proc.wait()
 
+    # --- several hosts (deploy/hosts.py) -----------------------------------
+    def on_host(self, host: str, certs: Path) -> "Supervisor":
+        """Run only ``host``'s services of a multi-host deployment, beside a router that
+        links to the other hosts' over mutual TLS with the certificates in ``certs``."""
+        from .hosts import local_plans
+
+        self.host, self.certs = host, Path(certs)
+        self.plans = local_plans(self.dep, self.plans, host)
+        self.running = {p.name: Running(p) for p in self.plans}
+        return self
+
+    def _router_zenoh_config(self) -> zenoh.Config:
+        if self.host is not None:
+            from .hosts import host_router_config
+
+            return host_router_config(self.dep, self.host, self.port, self.certs)
+        return (router_config(self.port, extra_listen=self.dep.bus_listen).to_zenoh()
+                if not self.dep.bus_connect else _router_with_connect(self))
+
+    def _watch_remote_job(self, session: zenoh.Session) -> list:
+        """On a host without the job (the world elsewhere): the run ends with the world's done."""
+        if self.dep.job in self.running:
+            return []
+
+        def on_done(sample: zenoh.Sample) -> None:
+            from dacs_bus.codec import Done
+
+            try:
+                self.remote_done = decode(sample.payload.to_bytes(), Done).status
+            except CodecError as e:
+                log.warning("rejected message on %s: %s", sample.key_expr, e)
+
+        return [session.declare_subscriber(keys.world_done(self.dep.world_name), on_done)]
+
+    def _remote_job_done(self) -> bool:
+        if self.remote_done is None:
+            return False
+        self.job_status = self.remote_done
+        log.info("the world (on another host) is done with status %d", self.remote_done)
+        return True
+
     # --- main -------------------------------------------------------------
     def run(self) -> int:
         def _stop(signum, _frame):
             self.stop_requested.set()
 
         old = {s: signal.signal(s, _stop) for s in (signal.SIGINT, signal.SIGTERM)}
-        router = zenoh.open(router_config(self.port, extra_listen=self.dep.bus_listen).to_zenoh()
-                            if not self.dep.bus_connect else _router_with_connect(self))
+        router = zenoh.open(self._router_zenoh_config())
         decls = [router.liveliness().declare_subscriber(keys.ALL_ALIVE, self._on_alive, history=True),
-                 router.declare_subscriber("dacs/*/*/telemetry", self._on_telemetry)]
+                 router.declare_subscriber("dacs/*/*/telemetry", self._on_telemetry),
+                 self._declare_status(router)]
+        decls += self._watch_remote_job(router)
         t0 = time.monotonic()
         try:
             for p in self.plans:
@@ -225,7 +295,7 @@ class Supervisor:
                 _say(f"dacs: {len(self.plans)} services alive on tcp/127.0.0.1:{self.port} "
                      f"(logs in {self.out / 'logs'}); ready")
                 last = 0.0
-                while not self.stop_requested.is_set() and self._check_children():
+                while not self.stop_requested.is_set() and self._check_children() and not self._remote_job_done():
                     time.sleep(0.05)
                     if self.progress and time.monotonic() - last >= 1.0:
                         last = time.monotonic()
@@ -245,6 +315,46 @@ class Supervisor:
         if self.job_status is None:  # interrupted
             return 130 if self.stop_requested.is_set() else 1
         return self.job_status
+
+    # --- status queryable (dacs top) ----------------------------------------
+    def _declare_status(self, session: zenoh.Session):
+        """Answer ``dacs/_svc/supervisor/health`` with :meth:`status`: what only the
+        supervisor knows (restarts, exit codes, the phases), for ``dacs top``."""
+        key = keys.health(SUPERVISOR)
+
+        def answer(query: zenoh.Query) -> None:
+            try:
+                query.reply(key, msgpack.packb(self.status(), use_bin_type=True))
+            except Exception as e:  # never raise into Zenoh's thread; never zero replies
+                log.warning("status query failed: %s: %s", type(e).__name__, e)
+                query.reply_err(msgpack.packb({"error": f"{type(e).__name__}: {e}"}))
+
+        return session.declare_queryable(key, answer)
+
+    def status(self) -> dict:
+        """The deployment and each service's process state and restarts (any thread)."""
+        with self._lock:
+            alive = set(self.alive)
+        services = []
+        for p in self.plans:
+            r = self.running[p.name]
+            proc = r.proc  # its returncode only: polling (reaping) is the main thread's
+            if proc is not None and proc.returncode is None:
+                state = "running" if p.alive_key in alive else "starting"
+            elif r.next_start:
+                state = "restarting"
+            else:
+                state = "exited" if r.exit_codes else "pending"
+            services.append({"name": p.name, "kind": p.kind, "robot": p.robot, "level": p.level,
+                             "plugin": p.spec.get("level", {}).get("plugin", ""),
+                             "pid": proc.pid if proc is not None else None, "state": state,
+                             "restarts": r.restarts, "max_restarts": p.restart.max_restarts,
+                             "policy": p.restart.policy, "exit_codes": list(r.exit_codes)})
+        return {"name": SUPERVISOR, "pid": os.getpid(), "deployment": self.dep.name, "port": self.port,
+                "out": str(self.out), "ticks": self.dep.ticks, "job": self.dep.job,
+                "telemetry_every": self.dep.telemetry_every,
+                "phases": [{"name": ph.name, "ticks": ph.ticks} for ph in self.dep.phases],
+                "state": "stopping" if self.stop_requested.is_set() else "running", "services": services}
 
     def _print_progress(self, elapsed: float) -> None:
         with self._lock:
