@@ -23,6 +23,8 @@ from dacs_bus.lockstep import faults_at, phase_at
 from dacs_bus.plugin import load_plugin_class
 from dacs_bus.stepper import Learned, LevelStepper, Stepped
 
+from services.collective.runtime import build_collectives, step_inproc
+
 from .deployment import Deployment
 
 
@@ -37,7 +39,7 @@ def build_steppers(dep: Deployment, out: Path | None) -> dict[str, list[LevelSte
             LevelStepper(LevelCore(load_plugin_class(lv.plugin)(lv.params, dep.level_seed(robot.name, lv)),
                                    robot.name, lv.name, out, dep.checkpoint_every,
                                    init_from=dep.init_checkpoint(robot.name, lv.name)),
-                         above=names[i + 1] if i + 1 < len(names) else None, below=names[i - 1] if i else None)
+                         above=names[i + 1] if i + 1 < len(names) else dep.above_top(robot.name), below=names[i - 1] if i else None)
             for i, lv in enumerate(robot.levels)
         ]
     return steppers
@@ -58,6 +60,7 @@ def run_inproc(dep: Deployment, out: Path | None, progress: bool = False, sim=No
         spec = load_world_file(dep.world_file) if dep.world_file else None
         sim = Simulation(spec, robots=tuple(r.name for r in dep.robots), seed=dep.seed)
     steppers = build_steppers(dep, out)
+    collectives = build_collectives(dep, out)  # [[collective]]: levels above several robots
     phase_ticks = [p.ticks for p in dep.phases]
     readings = {r.name: sim.readings(r.name) for r in dep.robots}
     t0, shown = time.monotonic(), 0.0
@@ -66,6 +69,9 @@ def run_inproc(dep: Deployment, out: Path | None, progress: bool = False, sim=No
             for f in faults_at(dep.phases, t):
                 sim.set_fault(f["robot"], f["leg"], f["direction"], f["disabled"])
             phase = phase_at(phase_ticks, t)
+            for c in collectives:  # first: the robots' top levels learn tick t from its cmd(t)
+                for name, cmd in step_inproc(c, t, phase, readings).items():
+                    steppers[name][-1].put(cmd)
             acts = {}
             for robot in dep.robots:
                 levels = steppers[robot.name]  # bottom first
@@ -89,6 +95,8 @@ def run_inproc(dep: Deployment, out: Path | None, progress: bool = False, sim=No
                         sys.stdout.flush()
             readings = sim.step(acts)
     finally:
+        for c in collectives:
+            c.close()
         for levels in steppers.values():
             for st in levels:
                 st.close()

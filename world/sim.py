@@ -74,7 +74,8 @@ import pybullet as p
 
 from . import sensors as S
 from .food import FoodState
-from .foot_friction import AnchorFriction
+from . import anchor_c
+from .foot_friction import ANCHOR_D, ANCHOR_K, AnchorFriction
 from .robot import (ACTIONS, H_EX, H_RT, HOLD, N_LEGS, V_EX, V_RT, QuadrupedParams,
                     build_quadruped, h_joint, v_joint)
 from .terrain import ROBOT_GROUP, TERRAIN_GROUP, Terrain
@@ -201,6 +202,7 @@ class Simulation:
         self._any_substance = bool(self.spec.substances)
         self._no_traction = self.spec.physics.h_fault == "no_traction"
         self._own_friction = any(r.friction is not None for r in self._robots.values())
+        self._anchor_c = self._bind_anchor_c() if self._own_friction else None
         for r in self._robots.values():
             self._update_substance(r)
             self._send_motors(r)
@@ -435,8 +437,11 @@ class Simulation:
         getBasePositionAndOrientation and one applyExternalForce per foot pushed."""
         if not self._own_friction:  # Bullet's friction: nothing to do, every substep
             return
-        c = self.client
         ff, lateral = self.params.foot_friction, self.params.foot_lateral
+        if self._anchor_c is not None:  # the same, in C (world/anchor_c.py)
+            self._anchor_c.substep(self._c_feet, ff, lateral)
+            return
+        c = self.client
         surface, links_of = self._surface_mu, self._foot_links
         for r in self._robots.values():
             fr = r.friction
@@ -487,6 +492,18 @@ class Simulation:
                 fw = out[leg]
                 if fw is not None:
                     p.applyExternalForce(body, link, fw, st[0], p.WORLD_FRAME, physicsClientId=c)
+
+    def _bind_anchor_c(self):
+        """The anchor model in C where it can run here (every robot's feet then keep
+        their state in C); None: the Python model."""
+        if not anchor_c.ENABLED:
+            return None
+        b = anchor_c.bind(self.client, self._surface_friction)
+        if b is not None:
+            for r in self._robots.values():
+                r.friction = anchor_c.feet(r.body, r.feet, ANCHOR_K, ANCHOR_D)
+            self._c_feet = [r.friction for r in self._robots.values()]
+        return b
 
     def _friction_gains(self, r: _Robot) -> None:
         """Per foot, its friction factor (substance) x its traction (faults), for the
@@ -642,7 +659,6 @@ class Simulation:
         readings["food_items"] = [[float(S.wrap_angle(math.atan2(dy, dx) - yaw)), float(math.hypot(dx, dy)), bool(ok)]
                                   for dx, dy, ok in self.food.places(x, y)]
         readings["food_eaten_items"] = [int(i) for i in ate]
-
 
     def food_items(self) -> list[tuple[float, float] | None]:
         """Per food item of the world file: its (x, y) if present, None while eaten."""
