@@ -35,6 +35,10 @@ def build_service(spec: dict):
         from dacs_bus.level_runtime import LevelService, LevelSpec
 
         return LevelService(LevelSpec(**spec["level"]), bus)
+    if spec["kind"] == "recorder":
+        from deploy.recording import RecorderService, RecorderSpec
+
+        return RecorderService(RecorderSpec(**spec["recorder"]), bus)
     raise SystemExit(f"unknown service kind {spec['kind']!r}")
 
 

@@ -31,14 +31,32 @@ def cmd_up(args) -> int:
     from ..supervisor import Supervisor
 
     dep, out = _load(args)
-    sup = Supervisor(dep, out, port=args.port, progress=not args.quiet)
+    record = None if args.record is None else Path(args.record or out / "recording.mcap")
+    sup = Supervisor(dep, out, port=args.port, progress=not args.quiet, record=record)
+    if args.host is not None or dep.hosts:
+        _on_host(sup, dep, args)
     status = sup.run()
-    if status == 0 and dep.report:
+    if status == 0 and dep.report and not dep.hosts:
         from ..reporting import build_report
 
         build_report(dep, out, wall_s=sup.wall_s)
     print(f"dacs: results in {out} (exit {status})", flush=True)
     return status
+
+
+def _on_host(sup, dep, args) -> None:
+    """``--host NAME``: this machine's share of a deployment with [hosts] (deploy/hosts.py);
+    the report needs every host's traces, so none is built here."""
+    from ..certs import CertError, check_host_files
+    from ..hosts import check_host, default_certs_dir
+
+    try:
+        check_host(dep, args.host)
+        certs = Path(args.certs) if args.certs else default_certs_dir(dep)
+        check_host_files(certs, args.host)
+    except (ValueError, CertError) as e:
+        raise DeploymentError(str(e)) from None
+    sup.on_host(args.host, certs)
 
 
 def cmd_run(args) -> int:
@@ -76,6 +94,11 @@ def register(sub) -> None:
     up = sub.add_parser("up", help="start a deployment, every service its own process")
     deploy_opts(up)
     up.add_argument("--port", type=int, help="router port (default: the file's, else 7447)")
+    up.add_argument("--host", metavar="NAME", help="start this host's services of a deployment with [hosts]")
+    up.add_argument("--certs", metavar="DIR", help="with --host: the folder of 'dacs certs' "
+                                                   "(default: certs/<run name>)")
+    up.add_argument("--record", nargs="?", const="", metavar="PATH.mcap",
+                    help="record every bus message to MCAP (default: recording.mcap in the results folder)")
     up.set_defaults(fn=cmd_up)
     run = sub.add_parser("run", help="run a deployment in one process, no bus")
     deploy_opts(run)
