@@ -18,6 +18,8 @@ from dacs_bus import keys
 from dacs_bus.config import DEFAULT_PORT
 from dacs_bus.plugin import PluginError, load_plugin_class
 
+from .hosts import check_host_field, parse_hosts
+
 RESTART_POLICIES = ("never", "on-failure", "always")
 
 
@@ -39,6 +41,7 @@ class LevelDecl:
     params: dict = field(default_factory=dict)
     seed: int | None = None
     restart: RestartPolicy | None = None
+    host: str | None = None  # its own host (deploy/hosts.py), else its robot's
 
 
 @dataclass
@@ -46,6 +49,7 @@ class RobotDecl:
     name: str
     levels: list[LevelDecl]  # bottom first
     external_controller: str | None = None  # lowest level run outside the deployment (user's own)
+    host: str | None = None  # the host its levels run on (deploy/hosts.py)
 
     @property
     def controller(self) -> str:
@@ -100,6 +104,8 @@ class Deployment:
     report: dict
     init_from: str | None = None  # a results folder whose checkpoints every level starts from
     init_phase: int | None = None  # ... its checkpoints at the end of that phase, not the final ones
+    hosts: dict = field(default_factory=dict)  # [hosts]: name -> deploy.hosts.HostDecl (empty: one host)
+    world_host: str | None = None
     collectives: list = field(default_factory=list)  # [[collective]]: CollectiveDecl, levels above several robots
 
     @property
@@ -416,8 +422,10 @@ def load_deployment(path: str | Path) -> Deployment:
     bus.done()
 
     restart = _restart(top.table("restart"))
+    hosts = parse_hosts(top.table("hosts")) if "hosts" in top.t else {}
 
     world = top.table("world")
+    world_host = check_host_field(world, "host", hosts, required=True, what="the world")
     world_name = keys.check_name("world", world.get("name", str, "world"))
     world_file = world.get("file", str, None)
     if world_file is not None:
@@ -444,7 +452,7 @@ def load_deployment(path: str | Path) -> Deployment:
             if src is None:
                 rr.fail("levels_from", f"the name of an earlier robot with levels "
                                        f"({', '.join(r.name for r in robots if r.levels) or 'none yet'})", source)
-            levels = [dataclasses.replace(lv, params=copy.deepcopy(lv.params)) for lv in src.levels]
+            levels = [dataclasses.replace(lv, params=copy.deepcopy(lv.params), host=None) for lv in src.levels]
         for lr in rr.tables("levels"):
             lname = _name(lr, "name", "level")
             if lname == keys.WORLD_LEVEL:
@@ -453,11 +461,12 @@ def load_deployment(path: str | Path) -> Deployment:
             params = lr.get("params", dict, {})
             lseed = lr.get("seed", int, None)
             lrestart = _restart(lr.table("restart")) if "restart" in lr.t else None
+            lhost = check_host_field(lr, "host", hosts, required=False, what="the level")
             lr.done()
             cls = _check_plugin(lr, plugin, params, bottom=not levels)
             if levels:
                 _check_contract(lr, plugin, cls, levels[-1])
-            levels.append(LevelDecl(lname, plugin, params, lseed, lrestart))
+            levels.append(LevelDecl(lname, plugin, params, lseed, lrestart, lhost))
         external = rr.get("external_controller", str, None)
         if external is not None:
             external = _name(rr, "external_controller", "level")
@@ -468,8 +477,10 @@ def load_deployment(path: str | Path) -> Deployment:
         names = [lv.name for lv in levels]
         if len(set(names)) != len(names):
             rr.fail("levels", "distinct level names", names)
+        rhost = check_host_field(rr, "host", hosts, required=any(lv.host is None for lv in levels),
+                                 what="the robot's levels")
         rr.done()
-        robots.append(RobotDecl(rname, levels, external))
+        robots.append(RobotDecl(rname, levels, external, host=rhost))
     rnames = [r.name for r in robots]
     if len(set(rnames)) != len(rnames):
         top.fail("robots", "distinct robot names", rnames)
@@ -509,4 +520,5 @@ def load_deployment(path: str | Path) -> Deployment:
                       out_base=out_base, telemetry_every=telemetry_every, port=port, bus_listen=listen, bus_connect=connect, bus_mode=bus_mode,
                       restart=restart,
                       world_name=world_name, world_file=world_file, world_restart=world_restart,
-                      resend_s=resend_s, phases=phases, robots=robots, report=report, collectives=collectives)
+                      resend_s=resend_s, phases=phases, robots=robots, report=report, collectives=collectives,
+                      hosts=hosts, world_host=world_host)

@@ -1,0 +1,216 @@
+"""Several hosts: where each service runs, and how the hosts' routers link.
+
+A deployment with a ``[hosts]`` table places the world and every level on one
+of its hosts (``host =`` on the world, a robot, or a level; a level's own host
+wins over its robot's). ``dacs up FILE --host NAME`` on a machine starts that
+host's services only, beside a router that serves them on loopback as on one
+host, and links to the other hosts' routers over mutual TLS (``tls/``
+endpoints, certificates from ``dacs certs``, :mod:`deploy.certs`). The
+lockstep is unchanged: the world waits for every level's liveliness token,
+wherever it runs, and the messages cross the routers.
+
+Each host lists the endpoints its router listens on (``listen``: the
+addresses the other hosts reach it at, which also go into its certificate).
+Its router connects to the ``connect`` endpoints it names, by default to the
+``listen`` endpoints of every host declared before it in the file, so the
+hosts' routers form a connected network without any ``connect`` written.
+
+The routers' lease is longer than the 3 s of the services on loopback
+(:data:`HOST_LEASE_MS`): a link between hosts that is cut for less than it
+costs a pause (TCP holds and retransmits what was sent), a longer cut ends the
+link, and the other host's tokens with it (``docs/multi-host.md``).
+
+Pure logic (parsing, placement, the routers' endpoints) and the router's Zenoh
+configuration; no I/O besides checking the certificate files.
+"""
+from __future__ import annotations
+
+import ipaddress
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from dacs_bus import keys
+
+HOST_LEASE_MS = 10_000  # the routers' lease: a cut link between hosts shorter than this only pauses the run
+TLS = "tls/"
+
+
+@dataclass
+class HostDecl:
+    name: str
+    listen: list[str] = field(default_factory=list)  # tls/ADDRESS:PORT the other hosts reach this one at
+    connect: list[str] = field(default_factory=list)  # the other hosts' endpoints this router connects to
+
+
+def endpoint_address(endpoint: str) -> tuple[str, int]:
+    """``tls/ADDRESS:PORT`` (``tls/[v6]:PORT`` for IPv6) -> (ADDRESS, PORT); ValueError if not."""
+    if not endpoint.startswith(TLS):
+        raise ValueError("not a tls/ endpoint")
+    rest = endpoint[len(TLS):].split("#", 1)[0].split("?", 1)[0]
+    if rest.startswith("["):
+        addr, sep, port = rest[1:].partition("]:")
+    else:
+        addr, sep, port = rest.rpartition(":")
+    if not sep or not addr or not port.isdigit() or not 0 < int(port) < 65536:
+        raise ValueError("expected tls/ADDRESS:PORT")
+    try:
+        if ipaddress.ip_address(addr).is_unspecified:
+            raise ValueError(f"{addr} is no address another host can reach (name the host's own address)")
+    except ValueError as e:
+        if "reach" in str(e):
+            raise
+    return addr, int(port)
+
+
+def parse_hosts(r) -> dict[str, HostDecl]:
+    """The ``[hosts]`` table (``r``: the deployment reader of it), in file order."""
+    hosts: dict[str, HostDecl] = {}
+    for name in list(r.t):
+        try:
+            keys.check_name("host", name)
+        except keys.KeyError_ as e:
+            r.fail(name, str(e).split(": ", 1)[-1], name)
+        h = r.table(name)
+        listen = h.get("listen", list, [])
+        connect = h.get("connect", list, None)
+        for k, v in (("listen", listen), ("connect", connect or [])):
+            for i, e in enumerate(v):
+                try:
+                    if not isinstance(e, str):
+                        raise ValueError("not a string")
+                    endpoint_address(e)
+                except ValueError as err:
+                    h.fail(f"{k}[{i}]", f"a TLS endpoint such as 'tls/10.77.0.1:7447' (links between hosts "
+                                        f"are TLS; {err})", e)
+        h.done()
+        if connect is None:  # every host before it in the file
+            connect = [e for earlier in hosts.values() for e in earlier.listen]
+        if not listen and not connect:
+            h.fail("listen", "at least one endpoint in listen or connect (a host without either cannot reach "
+                             "the others)")
+        hosts[name] = HostDecl(name, list(listen), list(connect))
+    if len(hosts) == 1:
+        r.fail(next(iter(hosts)), "at least two hosts (one host needs no [hosts] table)")
+    _check_connected(r, hosts)
+    return hosts
+
+
+def _check_connected(r, hosts: dict[str, HostDecl]) -> None:
+    """Every connect endpoint is some other host's listen endpoint, and the links join all hosts."""
+    owner = {e: h.name for h in hosts.values() for e in h.listen}
+    links: dict[str, set[str]] = {n: set() for n in hosts}
+    for h in hosts.values():
+        for i, e in enumerate(h.connect):
+            other = owner.get(e)
+            if other is None:
+                r.fail(f"{h.name}.connect[{i}]", f"the listen endpoint of another host ({sorted(owner)})", e)
+            if other == h.name:
+                r.fail(f"{h.name}.connect[{i}]", "another host's endpoint, not its own", e)
+            links[h.name].add(other)
+            links[other].add(h.name)
+    seen, todo = set(), [next(iter(hosts))]
+    while todo:
+        n = todo.pop()
+        if n not in seen:
+            seen.add(n)
+            todo += links[n] - seen
+    cut = sorted(set(hosts) - seen)
+    if cut:
+        r.fail(f"{cut[0]}.connect", f"links that join host {cut[0]!r} to the others ({sorted(seen)})")
+
+
+def check_host_field(r, key: str, hosts: dict[str, HostDecl], required: bool, what: str) -> str | None:
+    """A ``host`` field of the world, a robot or a level: one of the hosts, given
+    where the file has ``[hosts]``, absent where it has none."""
+    v = r.get(key, str, None)
+    if v is None:
+        if required and hosts:
+            r.fail(key, f"the host {what} runs on, one of {sorted(hosts)} (the file has a [hosts] table)")
+        return None
+    if not hosts:
+        r.fail(key, "no host field without a [hosts] table declaring the hosts", v)
+    if v not in hosts:
+        r.fail(key, f"one of the hosts {sorted(hosts)}", v)
+    return v
+
+
+def service_hosts(dep) -> dict[str, str]:
+    """Service name -> host, for every service of a deployment with hosts (empty without)."""
+    if not dep.hosts:
+        return {}
+    out = {dep.world_name: dep.world_host}
+    for robot in dep.robots:
+        for lv in robot.levels:
+            out[f"{robot.name}.{lv.name}"] = lv.host or robot.host
+    return out
+
+
+def check_host(dep, host: str | None) -> None:
+    """``--host NAME`` is one of the file's hosts; a file with hosts needs it."""
+    if host is None:
+        if dep.hosts:
+            raise ValueError(f"{dep.path}: the deployment runs on hosts {sorted(dep.hosts)}; expected --host NAME "
+                             f"on each machine")
+        return
+    if not dep.hosts:
+        raise ValueError(f"--host {host}: {dep.path} has no [hosts] table (it runs on one host)")
+    if host not in dep.hosts:
+        raise ValueError(f"--host {host}: expected one of the hosts of {dep.path}: {sorted(dep.hosts)}")
+
+
+def certificate_names(dep) -> dict[str, list[str]]:
+    """Host -> the addresses its certificate names (those of its listen endpoints)."""
+    out = {}
+    for h in dep.hosts.values():
+        names = []
+        for e in h.listen:
+            a = endpoint_address(e)[0]
+            if a not in names:
+                names.append(a)
+        out[h.name] = names
+    return out
+
+
+def default_certs_dir(dep) -> Path:
+    """Where ``dacs certs`` writes and ``dacs up --host`` reads by default: certs/<run name>."""
+    return Path("certs") / dep.name
+
+
+def host_router_config(dep, host: str, port: int, certs_dir: Path, base=None):
+    """The Zenoh config of host ``host``'s router: loopback for its own services and
+    tools (``base``, a :class:`~dacs_bus.config.BusConfig` of mode router; by default
+    :func:`~dacs_bus.config.router_config`), plus the host's TLS endpoints, the
+    connections to the other hosts, mutual TLS with the deployment's certificates,
+    and the routers' longer lease."""
+    from dacs_bus.config import router_config
+
+    from .certs import check_host_files
+
+    files = check_host_files(certs_dir, host)
+    h = dep.hosts[host]
+    bus = base or router_config(port)
+    bus.listen = list(bus.listen) + list(h.listen)
+    bus.connect = list(bus.connect) + list(h.connect)
+    bus.lease_ms = HOST_LEASE_MS
+    cfg = bus.to_zenoh()
+    tls = "transport/link/tls/"
+    cfg.insert_json5(tls + "root_ca_certificate", json.dumps(str(files.ca.resolve())))
+    for k in ("listen_certificate", "connect_certificate"):
+        cfg.insert_json5(tls + k, json.dumps(str(files.cert.resolve())))
+    for k in ("listen_private_key", "connect_private_key"):
+        cfg.insert_json5(tls + k, json.dumps(str(files.key.resolve())))
+    cfg.insert_json5(tls + "enable_mtls", "true")
+    cfg.insert_json5(tls + "verify_name_on_connect", "true")
+    # a router that cannot reach another yet (started first) keeps trying
+    cfg.insert_json5("connect/timeout_ms", json.dumps({"router": -1, "peer": -1, "client": 0}))
+    cfg.insert_json5("connect/exit_on_failure", json.dumps({"router": False, "peer": False, "client": True}))
+    return cfg
+
+
+def local_plans(dep, plans: list, host: str) -> list:
+    """The supervisor's plans (``deploy.supervisor.ServicePlan``) of the services on
+    ``host``, in start order; a service of no robot besides the world (a recorder)
+    runs with the world."""
+    placed = service_hosts(dep)
+    return [p for p in plans if placed.get(p.name, dep.world_host) == host]
