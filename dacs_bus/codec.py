@@ -295,6 +295,18 @@ class Telemetry(Message):
     data: dict
 
 
+@message("share")
+@dataclass(frozen=True)
+class Share(Message):
+    """What ``robot``'s level learned since its last exchange, published at the end of
+    tick ``tick`` (``services.abm.sharing``): segments ``[faults, delta]``, checked by
+    the learner that merges them."""
+
+    SPEC: ClassVar = {"tick": "tick", "robot": "str", "segments": "any"}
+    robot: str
+    segments: list
+
+
 @message("done")
 @dataclass(frozen=True)
 class Done(Message):
@@ -377,7 +389,7 @@ def decode(data: bytes | bytearray | memoryview, expect: type[Message] | None = 
 #: what each key topic of ``dacs_bus.keys`` carries (queryables: their reply maps)
 TOPIC_SCHEMA = {"sense": "sense", "act": "act", "cmd": "cmd", "report": "report", "fault": "fault",
                 "reset": "reset", "telemetry": "telemetry", "done": "done", "health": "health",
-                "policy": "policy"}
+                "policy": "policy", "share": "share"}
 
 
 def schema_of(type_name: str, version: int = SCHEMA_VERSION) -> str:

@@ -7,6 +7,7 @@ Scheme (``<robot>`` and ``<level>`` are chunks of ``[A-Za-z0-9_-]``)::
     dacs/<robot>/<level>/telemetry  per-tick row for monitors and recorders
     dacs/<robot>/<level>/policy     queryable: evaluations and greedy actions
     dacs/<robot>/<level>/alive      liveliness token of the service
+    dacs/<robot>/<level>/share      what the level learned since the last exchange (sharing on)
     dacs/<robot>/world/act          lowest level's actuator action for a tick
     dacs/<robot>/world/sense        the robot's sensors after a tick
     dacs/<robot>/world/fault        inject / clear an actuator fault
@@ -27,7 +28,7 @@ from dataclasses import dataclass
 
 ROOT = "dacs"
 WORLD_LEVEL = "world"
-LEVEL_TOPICS = ("cmd", "report", "telemetry", "policy", "alive")
+LEVEL_TOPICS = ("cmd", "report", "telemetry", "policy", "alive", "share")
 WORLD_TOPICS = ("act", "sense", "fault", "reset")
 _CHUNK = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_\-]*$")
 _SERVICE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.\-]*$")
@@ -77,6 +78,10 @@ def policy(robot: str, level: str) -> str:
 
 def alive(robot: str, level: str) -> str:
     return level_key(robot, level, "alive")
+
+
+def share(robot: str, level: str) -> str:
+    return level_key(robot, level, "share")
 
 
 def act(robot: str) -> str:

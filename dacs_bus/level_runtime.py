@@ -27,6 +27,14 @@ wakes every 50 ms, for the ``report_timeout_s`` wait and for shutdown. Which
 thread steps does not change what is stepped: ticks go strictly in order,
 each with exactly the inputs the lockstep names, so traces stay identical to
 the in-process runner's.
+
+Sharing (``share_every``, ``share_peers``): the level publishes its ``Share``
+on ``dacs/<robot>/<level>/share`` at the end of each exchange tick and steps
+the next tick once it has every peer's. It does not wait for a peer whose
+liveliness token went away (a dead peer: the exchange goes on without it),
+nor, after ``share_timeout_s``, for one that is alive but did not share that
+tick (it restarted after it); a run with no failure waits for every peer, so
+its traces stay the in-process runner's.
 """
 from __future__ import annotations
 
@@ -36,12 +44,12 @@ import time
 from dataclasses import dataclass, field
 
 from . import keys
-from .codec import Cmd, Report, Sense, Telemetry, encode
+from .codec import Cmd, Report, Sense, Share, Telemetry, encode
 from .config import BusConfig
 from .level_core import LevelCore
 from .plugin import LevelPlugin, load_plugin_class
 from .service import Service
-from .stepper import Learned, LevelStepper, Stepped
+from .stepper import REJECTABLE, Learned, LevelStepper, SharePlan, Stepped
 from .timing import mark
 
 log = logging.getLogger("dacs")
@@ -61,6 +69,10 @@ class LevelSpec:
     init_from: str | None = None  # a checkpoint to start from when there is none of its own
     telemetry_every: int = 1  # publish every n-th tick's trace row (the trace file has them all)
     report_timeout_s: float = 2.0
+    share_every: int = 0  # sharing on: ticks between exchanges with the peers
+    share_peers: list = field(default_factory=list)  # the other robots whose same level shares
+    share_timeout_s: float = 5.0  # the longest wait for the share of a live peer
+    start_tick: int = 0  # a robot that joins later: its first tick
 
 
 class LevelService(Service):
@@ -75,7 +87,12 @@ class LevelService(Service):
         self.plugin = plugin
         self.core = LevelCore(plugin, spec.robot, spec.level, spec.out_dir, spec.checkpoint_every,
                               init_from=spec.init_from)
-        self.stepper = LevelStepper(self.core, above=spec.above, below=spec.below, reject_inputs=True)
+        sharing = SharePlan(spec.share_every, tuple(spec.share_peers)) if spec.share_every else None
+        self.stepper = LevelStepper(self.core, above=spec.above, below=spec.below, reject_inputs=True,
+                                    sharing=sharing, start_tick=spec.start_tick)
+        self._peers_seen: set[str] = set()  # peers whose liveliness token we saw
+        self._peers_gone: set[str] = set()  # ... and saw go away (not waited for)
+        self._share_wait_since: float | None = None
         self._lock = threading.Lock()  # plugin state: the stepping thread writes, policy queries read
         self._waiting_since: float | None = None
         lv = spec.level  # the timing events' names (dacs_bus.timing), made once, not per tick
@@ -97,7 +114,57 @@ class LevelService(Service):
         if s.below is not None:
             self.subscribe(keys.report(s.robot, s.below), Report, handler=self._on_message)
         self.queryable(keys.policy(s.robot, s.level), self._policy)
+        if s.share_every:
+            self._open_sharing()
         self.declare_alive(keys.alive(s.robot, s.level))
+
+    def _open_sharing(self) -> None:
+        s = self.spec
+        self.pub_share = self.publisher(keys.share(s.robot, s.level))
+        for peer in s.share_peers:
+            self.subscribe(keys.share(peer, s.level), Share, handler=self._on_share)
+            self.watch_alive(keys.alive(peer, s.level), self._on_peer_alive)
+
+    def _on_share(self, key: str, msg: Share) -> None:
+        with self.lock:
+            if self.stopping.is_set():
+                return
+            try:
+                with self._lock:
+                    self.stepper.put(msg)
+            except REJECTABLE as e:
+                self.reject(key, f"share of tick {msg.tick} from {msg.robot}: {e}")
+            try:
+                while self._try_step():
+                    pass
+            except Exception as e:
+                self.fail(e)
+
+    def _on_peer_alive(self, key: str, alive: bool) -> None:
+        peer = keys.parse(key).robot
+        with self.lock:
+            if alive:
+                self._peers_seen.add(peer)
+                self._peers_gone.discard(peer)
+            elif peer in self._peers_seen:
+                log.warning("%s: peer %s is gone; exchanges go on without it", self.name, peer)
+                self._peers_gone.add(peer)
+
+    def _shares_to_skip(self, missing: list) -> frozenset | None:
+        """The peers whose missing share not to wait for (dead, or overdue), or None to wait."""
+        peers = {slot.partition(":")[2] for slot, _ in missing if slot.startswith("share:")}
+        if not peers:
+            self._share_wait_since = None
+            return frozenset()
+        if peers <= self._peers_gone:
+            return frozenset(peers)
+        now = time.monotonic()
+        self._share_wait_since = self._share_wait_since or now
+        if now - self._share_wait_since < self.spec.share_timeout_s:
+            return None
+        log.warning("%s: no share of tick %d from %s after %.1fs; merging without", self.name, missing[0][1],
+                    ", ".join(sorted(peers)), self.spec.share_timeout_s)
+        return frozenset(peers)
 
     def _policy(self, params: dict) -> dict:
         with self._lock:
@@ -142,6 +209,10 @@ class LevelService(Service):
         if missing is None:
             return False
         without_report = False
+        without_shares = self._shares_to_skip(missing)
+        if without_shares is None:
+            return False
+        missing = [m for m in missing if not m[0].startswith("share:")]
         if missing:
             if any(slot != "report" for slot, _ in missing):
                 return False
@@ -154,9 +225,9 @@ class LevelService(Service):
                         self.spec.below, self.spec.report_timeout_s)
             without_report = True
         with self._lock:
-            ev = st.advance(without_report=without_report)
+            ev = st.advance(without_report=without_report, without_shares=without_shares)
         if isinstance(ev, Stepped):
-            self._waiting_since = None
+            self._waiting_since = self._share_wait_since = None
             if ev.rejected:
                 self.reject(keys.sense(self.spec.robot), ev.rejected)
             else:
@@ -167,6 +238,8 @@ class LevelService(Service):
             return True
         if isinstance(ev, Learned):
             mark(self._ev_learned, ev.tick)
+            if ev.share is not None:
+                self.pub_share.put(encode(ev.share))
             if ev.row and ev.tick % self.spec.telemetry_every == 0:
                 self.pub_tel.put(encode(Telemetry(tick=ev.tick, data=ev.row)))
             return True

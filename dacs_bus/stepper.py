@@ -20,7 +20,19 @@ A :class:`LevelStepper` owns, for one level, everything the lockstep of
   and missed its message), the command in force at t is the one its next cmd
   carries; when it skipped t, we learn t without a judgement; a tick whose
   inputs are invalid (readings, or inputs the plugin refuses) is held when
-  ``reject_inputs`` (the bus), and raises otherwise.
+  ``reject_inputs`` (the bus), and raises otherwise;
+* sharing (:class:`SharePlan`, ``services.abm.sharing``): at the end of every
+  tick t with ``(t + 1) % every == 0`` the level exports what it learned
+  since the last exchange (a ``Share``, in :class:`Learned`), and it steps
+  t+1 only once it has merged the ``Share`` of tick t of every peer (the
+  same level of the other robots), in the peers' sorted order, so a run is
+  the same in one process and over the bus. The runner names the peers to go
+  on without (a dead one); a level that did not share at t (it resumed
+  after t) merges nothing;
+* a robot that joins later (``start_tick``): before that tick its level holds
+  (the bottom's actuators hold, a level above repeats command 0), learns
+  nothing and writes no trace row, but it takes part in the exchanges, so it
+  starts from what the others learned.
 
 It does no I/O and reads no clock. The bus runtime (``level_runtime``) files
 what Zenoh delivers with :meth:`~LevelStepper.put`, calls
@@ -37,7 +49,7 @@ from __future__ import annotations
 import logging
 from dataclasses import dataclass
 
-from .codec import Act, Cmd, Report, Sense
+from .codec import Act, Cmd, Report, Sense, Share
 from .level_core import LevelCore
 from .lockstep import TickInbox
 from .plugin import Judgement, LevelInputs, LevelOutputs
@@ -92,11 +104,26 @@ class Stepped:
 
 @dataclass(frozen=True)
 class Learned:
-    """A tick learned: its trace row (the telemetry) and the judgement it learned from."""
+    """A tick learned: its trace row (the telemetry), the judgement it learned from, and
+    the ``Share`` to send the peers (sharing on, at an exchange tick)."""
 
     tick: int
     row: dict
     judgement: Judgement | None
+    share: Share | None = None
+
+
+@dataclass(frozen=True)
+class SharePlan:
+    """A level that shares: every ``every`` ticks, with ``peers`` (other robots' names)."""
+
+    every: int
+    peers: tuple[str, ...]
+
+    def __post_init__(self) -> None:
+        if self.every < 1:
+            raise ValueError(f"share every: expected an integer >= 1, got {self.every}")
+        object.__setattr__(self, "peers", tuple(sorted(self.peers)))
 
 
 class LevelStepper:
@@ -104,7 +131,7 @@ class LevelStepper:
     levels (None at the top / bottom); the plugin's ``bottom`` must match ``below``."""
 
     def __init__(self, core: LevelCore, above: str | None = None, below: str | None = None,
-                 reject_inputs: bool = False):
+                 reject_inputs: bool = False, sharing: SharePlan | None = None, start_tick: int = 0):
         plugin = core.plugin
         if plugin.bottom != (below is None):
             raise ValueError(f"level {core.level!r}: plugin {type(plugin).__name__} has bottom={plugin.bottom} "
@@ -119,6 +146,18 @@ class LevelStepper:
         self.sent: list[Stepped] = []  # the last two ticks stepped (a neighbour that missed them asks again)
         self._stepped: Stepped | None = None  # stepped, awaiting its judgement
         self._command: tuple[int, int] | None = None  # (tick of the cmd that carried it, command)
+        self.start_tick = int(start_tick)
+        self.sharing = sharing
+        self._own_share: Share | None = None  # exported, awaiting the peers' of its tick
+        self._peer_shares: dict[int, dict[str, Share | None]] = {}  # tick -> peer -> share (None: rejected)
+        if sharing is not None:
+            if not all(callable(getattr(plugin, m, None)) for m in ("share_enable", "share_export",
+                                                                       "share_check", "share_merge")):
+                raise ValueError(f"level {core.level!r}: plugin {type(plugin).__name__} cannot share what it "
+                                 f"learns (it is not an adaptive level)")
+            if self.robot in sharing.peers:
+                raise ValueError(f"level {self.name}: a robot is not its own peer")
+            plugin.share_enable()
 
     @property
     def top(self) -> bool:
@@ -167,16 +206,24 @@ class LevelStepper:
         done = self.inbox.done_tick
         return next((t for t in self.inbox.ticks("sense") if t > done), None)
 
+    def shares_missing(self, without: frozenset | set = frozenset()) -> list[str]:
+        """The peers whose share of our last exchange tick is not in (none pending: []),
+        leaving out ``without``."""
+        if self._own_share is None:
+            return []
+        got = self._peer_shares.get(self._own_share.tick, {})
+        return [p for p in self.sharing.peers if p not in got and p not in without]
+
     def missing(self) -> list[tuple[str, int]] | None:
         """What the next :meth:`advance` waits for: [] when it can go on, None when there is
-        nothing to do (no new sense)."""
+        nothing to do (no new sense). A peer's share is ``("share:<peer>", tick)``."""
         if self._stepped is not None:
             t = self._stepped.tick
             return [] if self._judgement_known(t) else [("cmd", t)]
+        miss = [(f"share:{p}", self._own_share.tick) for p in self.shares_missing()]
         t = self.next_tick()
         if t is None:
-            return None
-        miss = []
+            return miss or None
         if t > 0 and not self.top and self._command_at(t) is None:
             miss.append(("cmd", t - 1))
         if t > 0 and not self.bottom and not self.inbox.has("report", t - 1):
@@ -185,8 +232,12 @@ class LevelStepper:
 
     # --- driven by messages (the bus runtime, the in-process runner)
 
-    def put(self, msg: Sense | Cmd | Report) -> bool:
-        """File an incoming message; False for one of a tick already done (or of no use here)."""
+    def put(self, msg: Sense | Cmd | Report | Share) -> bool:
+        """File an incoming message; False for one of a tick already done (or of no use here).
+        A peer's ``Share`` the plugin finds malformed raises ValueError (the runner rejects
+        it) and counts as received: the merge goes on without it."""
+        if isinstance(msg, Share):
+            return self._put_share(msg)
         if isinstance(msg, Sense):
             return self.inbox.put("sense", msg.tick, msg)
         if isinstance(msg, Cmd):
@@ -195,11 +246,44 @@ class LevelStepper:
             return not self.bottom and self.inbox.put("report", msg.tick, msg)
         raise TypeError(f"{self.name}: no input slot for a {type(msg).__name__}")
 
-    def advance(self, without_report: bool = False) -> Stepped | Learned | None:
+    def _put_share(self, msg: Share) -> bool:
+        if self.sharing is None or msg.robot not in self.sharing.peers:
+            return False
+        if self._own_share is None and msg.tick <= self.inbox.done_tick - self.sharing.every:
+            return False  # an exchange already gone by
+        box = self._peer_shares.setdefault(msg.tick, {})
+        try:
+            self.plugin.share_check(msg.segments)
+        except REJECTABLE:
+            box[msg.robot] = None
+            raise
+        box[msg.robot] = msg
+        return True
+
+    def _merge(self) -> None:
+        own = self._own_share
+        got = self._peer_shares.get(own.tick, {})
+        absent = [p for p in self.sharing.peers if got.get(p) is None]
+        if absent:
+            log.warning("%s: exchange of tick %d without %s", self.name, own.tick, ", ".join(absent))
+        group = sorted([self.robot] + [p for p in self.sharing.peers if got.get(p) is not None])
+        self.plugin.share_merge([own.segments if r == self.robot else got[r].segments for r in group],
+                                group.index(self.robot))
+        self._own_share = None
+        for k in [k for k in self._peer_shares if k <= own.tick]:
+            del self._peer_shares[k]
+
+    def advance(self, without_report: bool = False, without_shares: frozenset | set = frozenset()
+                ) -> Stepped | Learned | None:
         """Learn the tick stepped, or step the next one, if its inputs are in; None when
-        waiting. ``without_report``: step even though the below's report is missing."""
+        waiting. ``without_report``: step even though the below's report is missing;
+        ``without_shares``: peers whose share of the last exchange not to wait for."""
         if self._stepped is not None:
             return self._learn_from_inbox()
+        if self._own_share is not None:
+            if self.shares_missing(without_shares):
+                return None
+            self._merge()
         t = self.next_tick()
         if t is None:
             return None
@@ -243,6 +327,9 @@ class LevelStepper:
         if self._stepped is not None:
             raise RuntimeError(f"{self.name}: tick {sense.tick} stepped before tick {self._stepped.tick} was learned")
         t, phase = sense.tick, sense.phase
+        if t < self.start_tick:  # not joined yet: hold, learn nothing
+            self.core.skip(t, phase)
+            return self._record(t, phase, LevelOutputs(action=list(HOLD) if self.bottom else 0), None)
         what = "invalid readings"
         try:
             readings = readings_of(sense)
@@ -276,7 +363,10 @@ class LevelStepper:
         row = self.core.finish(judgement) if self.core.pending else {}
         self._stepped = None
         self.inbox.finish(st.tick)
-        return Learned(st.tick, row, judgement)
+        share = None
+        if self.sharing is not None and (st.tick + 1) % self.sharing.every == 0:
+            share = self._own_share = Share(tick=st.tick, robot=self.robot, segments=self.plugin.share_export())
+        return Learned(st.tick, row, judgement, share)
 
     def close(self) -> None:
         """Learn a tick still awaiting its judgement without it, then close the level's files."""

@@ -49,6 +49,7 @@ class RobotDecl:
     name: str
     levels: list[LevelDecl]  # bottom first
     external_controller: str | None = None  # lowest level run outside the deployment (user's own)
+    join_phase: int = 0  # its levels start at this phase (before: it holds still, merging what others learn)
     host: str | None = None  # the host its levels run on (deploy/hosts.py)
 
     @property
@@ -82,6 +83,16 @@ class CollectiveDecl:
 
 
 @dataclass
+class SharingDecl:
+    """``[sharing]``: which levels every robot that has them shares, and every how many ticks."""
+    levels: list[str]
+    every: int
+
+
+MAX_SHARE_EVERY = 500  # a share of more ticks' learning could outgrow a bus message (codec.MAX_PAYLOAD)
+
+
+@dataclass
 class Deployment:
     path: Path
     name: str
@@ -104,9 +115,10 @@ class Deployment:
     report: dict
     init_from: str | None = None  # a results folder whose checkpoints every level starts from
     init_phase: int | None = None  # ... its checkpoints at the end of that phase, not the final ones
+    collectives: list = field(default_factory=list)  # [[collective]]: CollectiveDecl, levels above several robots
     hosts: dict = field(default_factory=dict)  # [hosts]: name -> deploy.hosts.HostDecl (empty: one host)
     world_host: str | None = None
-    collectives: list = field(default_factory=list)  # [[collective]]: CollectiveDecl, levels above several robots
+    sharing: SharingDecl | None = None
 
     @property
     def ticks(self) -> int:
@@ -115,6 +127,18 @@ class Deployment:
     def above_top(self, robot: str) -> str | None:
         """The level above a robot's top level: the collective it is under, else None."""
         return next((c.name for c in self.collectives if robot in c.robots), None)
+
+    def share_plan(self, robot: str, level: str) -> tuple[int, list[str]] | None:
+        """(every, the peers: the other robots with a level of that name) if ``level`` shares."""
+        if self.sharing is None or level not in self.sharing.levels:
+            return None
+        peers = [r.name for r in self.robots if r.name != robot and any(lv.name == level for lv in r.levels)]
+        return self.sharing.every, peers
+
+    def start_tick(self, robot: str) -> int:
+        """The first tick of a robot's levels: that of its ``join_phase``."""
+        r = next(x for x in self.robots if x.name == robot)
+        return sum(p.ticks for p in self.phases[:r.join_phase])
 
     def level_seed(self, robot: str, level: LevelDecl) -> int:
         """A level's seed: its own if given, else derived from the run seed and its name."""
@@ -338,6 +362,28 @@ def _report(r: _Reader) -> dict:
     return {"kind": kind, **params}
 
 
+def _sharing(r: _Reader, robots: list[RobotDecl]) -> SharingDecl:
+    """The [sharing] table: levels that at least two robots have, adaptive (their learner
+    exports and merges what it learned), and the exchange period."""
+    levels = r.get("levels", list, expected="an array of level names")
+    if not levels or not all(isinstance(x, str) for x in levels) or len(set(levels)) != len(levels):
+        r.fail("levels", "a non-empty array of distinct level names, e.g. [\"locomotion\"]", levels)
+    for name in levels:
+        have = [(rb, lv) for rb in robots for lv in rb.levels if lv.name == name]
+        if len(have) < 2:
+            r.fail("levels", f"levels that at least two robots have (level {name!r}: "
+                             f"{len(have)} robot{'s' if len(have) != 1 else ''})", levels)
+        for rb, lv in have:
+            if not callable(getattr(load_plugin_class(lv.plugin), "share_export", None)):
+                r.fail("levels", f"adaptive levels, whose learner can share (robot {rb.name!r}'s level "
+                                 f"{name!r} has plugin {lv.plugin!r})", levels)
+    every = r.get("every", int, 50)
+    if not 1 <= every <= MAX_SHARE_EVERY:
+        r.fail("every", f"ticks between exchanges, 1..{MAX_SHARE_EVERY}", every)
+    r.done()
+    return SharingDecl(list(levels), every)
+
+
 def _collectives(top: _Reader, robots: list[RobotDecl]) -> list[CollectiveDecl]:
     """The [[collective]] tables: each over distinct robots of the deployment, none under two,
     commanding each robot's top level (``below``), whose commands are its plugin's actions."""
@@ -477,10 +523,14 @@ def load_deployment(path: str | Path) -> Deployment:
         names = [lv.name for lv in levels]
         if len(set(names)) != len(names):
             rr.fail("levels", "distinct level names", names)
+        join_phase = rr.get("join_phase", int, 0)
+        if join_phase < 0 or (join_phase and external is not None):
+            rr.fail("join_phase", "an integer >= 0 (the phase its levels start at), for a robot with levels",
+                    join_phase)
         rhost = check_host_field(rr, "host", hosts, required=any(lv.host is None for lv in levels),
                                  what="the robot's levels")
         rr.done()
-        robots.append(RobotDecl(rname, levels, external, host=rhost))
+        robots.append(RobotDecl(rname, levels, external, join_phase, host=rhost))
     rnames = [r.name for r in robots]
     if len(set(rnames)) != len(rnames):
         top.fail("robots", "distinct robot names", rnames)
@@ -509,6 +559,10 @@ def load_deployment(path: str | Path) -> Deployment:
         phases.append(PhaseDecl(pname, ticks, faults))
     if not phases:
         top.fail("phases", "at least one phase")
+    for i, r in enumerate(robots):
+        if r.join_phase >= len(phases):
+            top.fail(f"robots[{i}].join_phase", f"a phase index 0..{len(phases) - 1}", r.join_phase)
+    sharing = _sharing(top.table("sharing"), robots) if "sharing" in top.t else None
 
     report = _report(top.table("report")) if "report" in top.t else {}
     collectives = _collectives(top, robots)
@@ -520,5 +574,5 @@ def load_deployment(path: str | Path) -> Deployment:
                       out_base=out_base, telemetry_every=telemetry_every, port=port, bus_listen=listen, bus_connect=connect, bus_mode=bus_mode,
                       restart=restart,
                       world_name=world_name, world_file=world_file, world_restart=world_restart,
-                      resend_s=resend_s, phases=phases, robots=robots, report=report, collectives=collectives,
+                      resend_s=resend_s, phases=phases, robots=robots, report=report, collectives=collectives, sharing=sharing,
                       hosts=hosts, world_host=world_host)

@@ -8,8 +8,9 @@ phase's faults (:func:`~dacs_bus.lockstep.faults_at`, as the world service),
 then per robot its levels step bottom first (each on the command its above
 chose the tick before and on the report of its below of the previous tick),
 the bottom's ``act`` goes to the world, and each level learns from its
-above's ``cmd`` of the tick. So a seed gives the same trace files as
-``dacs up``.
+above's ``cmd`` of the tick; at the end of the tick the levels that share
+(``[sharing]``) hand their ``share`` to their peers, merged before the next
+tick. So a seed gives the same trace files as ``dacs up``.
 """
 from __future__ import annotations
 
@@ -21,7 +22,7 @@ from dacs_bus.codec import Sense
 from dacs_bus.level_core import LevelCore
 from dacs_bus.lockstep import faults_at, phase_at
 from dacs_bus.plugin import load_plugin_class
-from dacs_bus.stepper import Learned, LevelStepper, Stepped
+from dacs_bus.stepper import Learned, LevelStepper, SharePlan, Stepped
 
 from services.collective.runtime import build_collectives, step_inproc
 
@@ -39,10 +40,17 @@ def build_steppers(dep: Deployment, out: Path | None) -> dict[str, list[LevelSte
             LevelStepper(LevelCore(load_plugin_class(lv.plugin)(lv.params, dep.level_seed(robot.name, lv)),
                                    robot.name, lv.name, out, dep.checkpoint_every,
                                    init_from=dep.init_checkpoint(robot.name, lv.name)),
-                         above=names[i + 1] if i + 1 < len(names) else dep.above_top(robot.name), below=names[i - 1] if i else None)
+                         above=names[i + 1] if i + 1 < len(names) else dep.above_top(robot.name), below=names[i - 1] if i else None,
+                         sharing=share_plan(dep, robot.name, lv.name), start_tick=dep.start_tick(robot.name))
             for i, lv in enumerate(robot.levels)
         ]
     return steppers
+
+
+def share_plan(dep: Deployment, robot: str, level: str) -> SharePlan | None:
+    """The stepper's sharing of a level, from the deployment's ``[sharing]``."""
+    plan = dep.share_plan(robot, level)
+    return None if plan is None else SharePlan(plan[0], tuple(plan[1]))
 
 
 def _advance(st: LevelStepper, kind: type, t: int):
@@ -72,7 +80,7 @@ def run_inproc(dep: Deployment, out: Path | None, progress: bool = False, sim=No
             for c in collectives:  # first: the robots' top levels learn tick t from its cmd(t)
                 for name, cmd in step_inproc(c, t, phase, readings).items():
                     steppers[name][-1].put(cmd)
-            acts = {}
+            acts, shares = {}, []
             for robot in dep.robots:
                 levels = steppers[robot.name]  # bottom first
                 sense = Sense(tick=t, robot=robot.name, phase=phase, readings=readings[robot.name])
@@ -86,13 +94,21 @@ def run_inproc(dep: Deployment, out: Path | None, progress: bool = False, sim=No
                     if i + 1 < len(levels):
                         levels[i + 1].put(stepped.report)
                 for i in range(len(levels) - 1, -1, -1):  # top-down, as the judgements go
-                    row = _advance(levels[i], Learned, t).row
+                    learned = _advance(levels[i], Learned, t)
+                    row = learned.row
+                    if learned.share is not None:
+                        shares.append((levels[i].level, learned.share))
                     if progress and i == 0 and row.get("progress") and time.monotonic() - shown > 1.0:
                         shown = time.monotonic()
                         el = shown - t0
                         sys.stdout.write(f"\rtick {t + 1}/{dep.ticks} | {(t + 1) / el:.0f} ticks/s | "
                                          f"{robot.name}: {row['progress']}".ljust(120)[:200])
                         sys.stdout.flush()
+            for level, share in shares:  # the exchange at the end of the tick
+                for name, levels in steppers.items():
+                    for st in levels:
+                        if st.level == level and name != share.robot:
+                            st.put(share)
             readings = sim.step(acts)
     finally:
         for c in collectives:

@@ -55,6 +55,7 @@ from dacs_bus.params import param
 from .classifier import make_classifier
 from .protocol import Outcome, make_learner
 from .reinforcement import ReinforcementWeights
+from .sharing import same_faults
 from .statekeys import key_from_wire, key_to_wire
 
 STATE_FORMAT, STATE_VERSION = "dacs.abm.ABM", 1
@@ -114,6 +115,7 @@ class ABM:
         self.ended: _Open | None = None    # the one that ended at this tick, awaiting the judgement
         self.w: Any = None                 # the state sensed at this tick
         self.faults: list = []
+        self.sealed: list | None = None    # sharing on: [faults, delta] learned under earlier faults
 
     # ---- per tick --------------------------------------------------------
     def classify(self, x: Sequence) -> Any:
@@ -125,6 +127,8 @@ class ABM:
         faults = [list(f) for f in faults]
         if faults == self.faults:
             return False
+        if self.sealed is not None:  # what was learned under the old faults is shared as such
+            self.sealed.append([self.faults, self.learner.export_learned()])
         if self.p.readapt_on_fault and not self.p.frozen:
             self.learner.readapt()
         self.faults = faults
@@ -208,6 +212,46 @@ class ABM:
     def readapt(self) -> None:
         self.learner.readapt()
 
+    # ---- sharing with other robots (services.abm.sharing) ----------------
+    def share_enable(self) -> None:
+        """From now on, log what is learned, per faults reading, for :meth:`share_export`."""
+        self.learner.track_learned()
+        if self.sealed is None:
+            self.sealed = []
+
+    def share_export(self) -> list:
+        """What was learned since the last export, as segments ``[faults, delta]``: one
+        per faults reading it was learned under (a fault in between seals the first)."""
+        segments = self.sealed + [[self.faults, self.learner.export_learned()]]
+        self.sealed = []
+        return segments
+
+    def share_check(self, segments) -> None:
+        """ValueError if ``segments`` (a peer's :meth:`share_export`) is malformed."""
+        if not isinstance(segments, list):
+            raise ValueError("share: expected a list of segments [faults, delta]")
+        for seg in segments:
+            if not (isinstance(seg, list) and len(seg) == 2 and isinstance(seg[0], list)
+                    and all(isinstance(f, list) and len(f) == 2 for f in seg[0])):
+                raise ValueError("share: expected segments [faults, delta], faults a list of [leg, direction]")
+            self.learner.check_learned(seg[1])
+
+    def share_merge(self, exports: list, own: int) -> None:
+        """Merge the exports of one exchange, one per robot in the run's fixed order
+        (``own``: this ABM's index). Only segments learned under this ABM's faults
+        reading are taken in: a robot with other failed actuators learns other limping
+        gaits, and theirs would only pull these evaluations off; what it learned before
+        its faults changed is in its table already (shared history)."""
+        def mine(segments) -> list:
+            rows = []
+            for seg in segments:
+                if not (isinstance(seg, list) and len(seg) == 2 and isinstance(seg[0], list)):
+                    raise ValueError("share: expected segments [faults, delta]")
+                if same_faults(seg[0], self.faults):
+                    rows.extend(seg[1])
+            return rows
+        self.learner.merge_learned([mine(e) for e in exports], own)
+
     # ---- introspection and persistence -----------------------------------
     def policy(self, commands: Sequence[str], state: Any = None,
                label: Callable[[int], Any] = int) -> dict:
@@ -229,8 +273,11 @@ class ABM:
         def tr(o: _Open | None):
             return None if o is None else [o.tick, key_to_wire(o.s), o.u, o.command, o.ticks, o.r_e, o.r_s,
                                            list(o.r_g), list(o.performed), list(o.phi), list(o.phi_end), o.below_steps]
-        return {"format": STATE_FORMAT, "version": STATE_VERSION, "learner": self.learner.state_dict(),
-                "classifier": self.classifier.state_dict(), "open": tr(self.open), "faults": self.faults}
+        d = {"format": STATE_FORMAT, "version": STATE_VERSION, "learner": self.learner.state_dict(),
+             "classifier": self.classifier.state_dict(), "open": tr(self.open), "faults": self.faults}
+        if self.sealed is not None:
+            d["sealed"] = self.sealed
+        return d
 
     def load_state_dict(self, state: dict) -> None:
         if state.get("format") != STATE_FORMAT or state.get("version") != STATE_VERSION:
@@ -245,4 +292,6 @@ class ABM:
             phi=[float(x) for x in o[9]], phi_end=[float(x) for x in o[10]], below_steps=int(o[11]))
         self.ended = None
         self.faults = [list(f) for f in state.get("faults", [])]
+        if "sealed" in state:
+            self.sealed = list(state["sealed"])
         self.learner.forget_allowed()

@@ -59,7 +59,8 @@ import numpy as np
 from dacs_bus.params import param, to_plain
 
 from .exploration import make_exploration
-from .learner import TDParams, rng_state_from_wire, rng_state_to_wire, check_saved
+from .learner import TDParams, check_saved, load_since, rng_state_from_wire, rng_state_to_wire
+from .sharing import LearnedSince, delta_from_wire, delta_to_wire, group_rows, pool_row
 from .statekeys import Key, find_row, key_from_wire, key_to_wire, norm_key
 
 if TYPE_CHECKING:
@@ -145,6 +146,7 @@ class HybridLearner:
         self.rng = np.random.Generator(np.random.PCG64(self.seed))
         self._tables: dict[Key, _Rows] = {}
         self.real_updates = 0
+        self._since: LearnedSince | None = None  # updates since the last export (sharing on)
 
     def config(self) -> dict:
         return to_plain(self.params)
@@ -235,6 +237,8 @@ class HybridLearner:
         if count:
             t.visits[r] += 1
         self.real_updates += 1
+        if self._since is not None:
+            self._since.note(c, s, u, count)
 
     def update(self, s: Key, u: int, w: Key, outcomes: Sequence[Outcome], commanded: Key | None = None) -> None:
         """One real transition ``s --u--> w`` judged for each command of ``outcomes``
@@ -261,6 +265,48 @@ class HybridLearner:
     def forget_allowed(self) -> None:
         """Forget cached ``allowed_fn`` results (call when the function changed)."""
         self._allowed_cache.clear()
+
+    # ---- sharing (services.abm.sharing) -------------------------------
+    def track_learned(self) -> None:
+        """Log every update from now on, for :meth:`export_learned`."""
+        if self._since is None:
+            self._since = LearnedSince()
+
+    def export_learned(self) -> list:
+        """What was learned since the last export (wire form: the joint entries updated,
+        their counts, and the state's factored prior as its per-state part), and a fresh log."""
+        rows = self._since.take() if self._since is not None else []
+        for d in rows:
+            t = self._tables[d.command]
+            r = t.index[d.state]
+            d.values = {u: float(t.qj[r, u]) for u in d.counts}
+            d.extra = [float(x) for x in t.qf[r].ravel()]
+        return delta_to_wire(rows)
+
+    def check_learned(self, rows: list) -> None:
+        """ValueError if ``rows`` is not a delta this learner can merge."""
+        delta_from_wire(rows, self.n_actions, N_LEGS * N_OPTIONS)
+
+    def merge_learned(self, exports: list, own: int) -> None:
+        """Merge the group's exports of one exchange (:func:`~services.abm.sharing.pool_row`),
+        one per robot in the run's fixed order, ``own`` the index of this learner's: the
+        joint entries averaged by their updates, whose counts ``k_su`` (the step sizes) and
+        the states' exploration indices grow by the peers' updates; the factored prior
+        averaged by the state's updates. ValueError on a malformed delta, before anything
+        changed."""
+        n_f = N_LEGS * N_OPTIONS
+        deltas = [delta_from_wire(e, self.n_actions, n_f) for e in exports]
+        for c, s, ds in group_rows(deltas, own):
+            p = pool_row(ds)
+            t = self._table(norm_key(c))
+            r = t.row(norm_key(s))
+            for u, q in p.values.items():
+                t.qj[r, u] = q
+            for u, k in p.added_counts.items():
+                t.kj[r, u] += k
+            t.visits[r] += p.added_visits
+            if p.extra is not None:
+                t.qf[r] = np.asarray(p.extra).reshape(N_LEGS, N_OPTIONS)
 
     # ---- introspection -------------------------------------------------
     def commands(self) -> list:
@@ -313,10 +359,13 @@ class HybridLearner:
                            "qf": t.qf[:n].astype("<f8").tobytes(),
                            "visits": t.visits[:n].astype("<i8").tobytes(),
                            "inc": t.inc[:n].astype("<i8").tobytes()})
-        return {"format": STATE_FORMAT, "version": STATE_VERSION, "config": self.config(),
-                "n_actions": self.n_actions, "seed": self.seed,
-                "rng": rng_state_to_wire(self.rng.bit_generator.state), "tables": tables,
-                "stats": {"real_updates": self.real_updates}}
+        d = {"format": STATE_FORMAT, "version": STATE_VERSION, "config": self.config(),
+             "n_actions": self.n_actions, "seed": self.seed,
+             "rng": rng_state_to_wire(self.rng.bit_generator.state), "tables": tables,
+             "stats": {"real_updates": self.real_updates}}
+        if self._since is not None:
+            d["since"] = self._since.state_dict()
+        return d
 
     def load_state_dict(self, d: Mapping[str, Any], strict: bool = True) -> None:
         """Restore :meth:`state_dict` output. With ``strict`` the saved config and seed
@@ -352,6 +401,7 @@ class HybridLearner:
         self._tables, self.rng = tables, rng
         self.real_updates = int(d["stats"]["real_updates"])
         self._allowed_cache.clear()
+        load_since(self, d)
 
 
 __all__ = ["HybridLearner", "HybridParams"]

@@ -40,6 +40,7 @@ import numpy as np
 from dacs_bus.params import _check, param, to_plain
 
 from .exploration import STRATEGIES, make_exploration
+from .sharing import LearnedSince, delta_from_wire, delta_to_wire, group_rows, pool_row
 from .statekeys import Key, find_row, key_from_wire, key_to_wire, norm_key
 
 if TYPE_CHECKING:
@@ -152,6 +153,15 @@ def check_saved(d: Mapping[str, Any], fmt: str, version: int, config: dict, n_ac
                 f"{k} (saved {saved.get(k)!r}, here {mine.get(k)!r})" for k in diff))
 
 
+def load_since(learner, d: Mapping[str, Any]) -> None:
+    """Restore a learner's log of updates since the last export, if it was saved."""
+    if "since" in d:
+        learner._since = LearnedSince()
+        learner._since.load_state_dict(d["since"])
+    elif learner._since is not None:
+        learner._since = LearnedSince()
+
+
 class TDLearner:
     """Per-command action-dependent evaluations ``Q^c[s,u]`` learned by TD (Eqs. 3-9).
 
@@ -178,6 +188,7 @@ class TDLearner:
         self.rng = np.random.Generator(np.random.PCG64(self.seed))
         self._tables: dict[Key, _Table] = {}
         self.real_updates = 0
+        self._since: LearnedSince | None = None  # updates since the last export (sharing on)
 
     # ---- configuration -------------------------------------------------
     def config(self) -> dict:
@@ -249,6 +260,8 @@ class TDLearner:
         q[u] += self.eta * e                                          # Eqs. 7-8
         t.visits[r] += 1
         self.real_updates += 1
+        if self._since is not None:
+            self._since.note(c, s, u, True)
 
     def update(self, s: Key, u: int, w: Key, outcomes: Sequence[Outcome], commanded: Key | None = None) -> None:
         """One real transition ``s --u--> w`` judged for each command of ``outcomes``
@@ -266,6 +279,38 @@ class TDLearner:
         (The paper's eta is fixed: there is no step-size schedule to restart.)"""
         for t in self._tables.values():
             t.visits[:] = 0
+
+    # ---- sharing (services.abm.sharing) -------------------------------
+    def track_learned(self) -> None:
+        """Log every update from now on, for :meth:`export_learned`."""
+        if self._since is None:
+            self._since = LearnedSince()
+
+    def export_learned(self) -> list:
+        """What was learned since the last export (wire form), and a fresh log."""
+        rows = self._since.take() if self._since is not None else []
+        for d in rows:
+            t = self._tables[d.command]
+            q = t.q[t.index[d.state]]
+            d.values = {u: float(q[u]) for u in d.counts}
+        return delta_to_wire(rows)
+
+    def check_learned(self, rows: list) -> None:
+        """ValueError if ``rows`` is not a delta this learner can merge."""
+        delta_from_wire(rows, self.n_actions, 0)
+
+    def merge_learned(self, exports: list, own: int) -> None:
+        """Merge the group's exports of one exchange (:func:`~services.abm.sharing.pool_row`),
+        one per robot in the run's fixed order, ``own`` the index of this learner's.
+        ValueError on a malformed delta, before anything changed."""
+        deltas = [delta_from_wire(e, self.n_actions, 0) for e in exports]
+        for c, s, ds in group_rows(deltas, own):
+            p = pool_row(ds)
+            t = self._table(norm_key(c))
+            r = t.row(norm_key(s))
+            for u, q in p.values.items():
+                t.q[r, u] = q
+            t.visits[r] += p.added_visits
 
     # ---- introspection -------------------------------------------------
     def commands(self) -> list:
@@ -325,13 +370,16 @@ class TDLearner:
                 "q": t.q[:n].astype("<f8").tobytes(),
                 "visits": t.visits[:n].astype("<i8").tobytes(),
             })
-        return {
+        d = {
             "format": STATE_FORMAT, "version": STATE_VERSION,
             "config": self.config(), "n_actions": self.n_actions, "seed": self.seed,
             "rng": rng_state_to_wire(self.rng.bit_generator.state),
             "tables": tables,
             "stats": {"real_updates": self.real_updates},
         }
+        if self._since is not None:
+            d["since"] = self._since.state_dict()
+        return d
 
     def load_state_dict(self, d: Mapping[str, Any], strict: bool = True) -> None:
         """Restore :meth:`state_dict` output. With ``strict`` the saved config and seed
@@ -360,6 +408,7 @@ class TDLearner:
         self._tables, self.rng = tables, rng
         self.real_updates = int(d["stats"]["real_updates"])
         self._allowed_cache.clear()
+        load_since(self, d)
 
     @classmethod
     def from_state_dict(cls, d: Mapping[str, Any],

@@ -154,6 +154,22 @@ class AdaptiveLevel(LevelPlugin):
         self._down = [tuple(x) for x in state.get("down", [])]
         self.on_faults()
 
+    # ---- sharing with the other robots' same level (dacs_bus.stepper) --------
+    def share_enable(self) -> None:
+        self.abm.share_enable()
+
+    def share_export(self) -> list:
+        """What this level learned since the last exchange (msgpack-able)."""
+        return self.abm.share_export()
+
+    def share_check(self, segments) -> None:
+        """ValueError if a peer's export is malformed."""
+        self.abm.share_check(segments)
+
+    def share_merge(self, exports: list, own: int) -> None:
+        """Merge one exchange's exports, one per robot in the run's order (``own``: ours)."""
+        self.abm.share_merge(exports, own)
+
     def policy(self, query: dict) -> dict:
         cmds = self.commands if "command" not in query else (self.commands[int(query["command"])],)
         state = None

@@ -90,6 +90,28 @@ class Learner(Protocol):
         """The states with a row in ``Q^c``, in order of first visit."""
         ...
 
+    def track_learned(self) -> None:
+        """Start logging what is learned, for :meth:`export_learned` (sharing on;
+        off by default, so a learner that shares nothing does no extra work)."""
+        ...
+
+    def export_learned(self) -> list:
+        """What was learned since the last export, as plain data: per (command, state)
+        updated, each updated action's evaluation and update count, and the growth of the
+        state's visits (:mod:`services.abm.sharing`); the log starts afresh."""
+        ...
+
+    def check_learned(self, rows: list) -> None:
+        """ValueError if ``rows`` (a peer's export) is not a delta this learner can merge."""
+        ...
+
+    def merge_learned(self, exports: list, own: int) -> None:
+        """Merge a group's exports of one exchange into the tables, each pair averaged
+        by its updates and the visit counts summed without counting anything twice
+        (:func:`services.abm.sharing.pool_row`): one export per robot in an order fixed
+        for the run, ``own`` the index of this learner's."""
+        ...
+
     def state_dict(self) -> dict:
         """Everything learned, the parameters and the RNG state, as msgpack-able
         plain data; restoring it continues exactly."""
