@@ -39,6 +39,10 @@ def build_service(spec: dict):
         from deploy.recording import RecorderService, RecorderSpec
 
         return RecorderService(RecorderSpec(**spec["recorder"]), bus)
+    if spec["kind"] == "collective":
+        from services.collective.runtime import CollectiveService, CollectiveSpec
+
+        return CollectiveService(CollectiveSpec(**spec["collective"]), bus)
     raise SystemExit(f"unknown service kind {spec['kind']!r}")
 
 

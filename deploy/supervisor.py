@@ -61,7 +61,7 @@ def plan_services(dep: Deployment, out_dir: Path, port: int, log_level: str = "I
             spec = {
                 "robot": robot.name, "level": lv.name, "plugin": lv.plugin, "params": lv.params,
                 "seed": dep.level_seed(robot.name, lv),
-                "above": names[i + 1] if i + 1 < len(names) else None,
+                "above": names[i + 1] if i + 1 < len(names) else dep.above_top(robot.name),
                 "below": names[i - 1] if i > 0 else None,
                 "out_dir": str(out_dir), "checkpoint_every": dep.checkpoint_every,
                 "telemetry_every": dep.telemetry_every,
@@ -74,6 +74,7 @@ def plan_services(dep: Deployment, out_dir: Path, port: int, log_level: str = "I
                                      {"kind": "level", "name": name, "bus": bus, "level": spec,
                                       "log_level": log_level},
                                      lv.restart or dep.restart, alive))
+    plans += collective_plans(dep, bus, out_dir, log_level, await_alive)
     world = {
         "name": dep.world_name, "robots": [r.name for r in dep.robots],
         "controllers": {r.name: r.controller for r in dep.robots},
@@ -88,6 +89,41 @@ def plan_services(dep: Deployment, out_dir: Path, port: int, log_level: str = "I
     if record is not None:
         plans.insert(0, recorder_plan(dep, plans, bus, Path(record), log_level))
     return plans
+
+
+def collective_plans(dep: Deployment, bus: dict, out_dir: Path, log_level: str,
+                     await_alive: list) -> list[ServicePlan]:
+    """A process per ``[[collective]]`` level (``services.collective.runtime``), started
+    after the robots' levels; the world awaits its token before tick 0."""
+    from services.collective.runtime import ROBOT_CHUNK, collective_seed, service_name
+
+    plans = []
+    for c in dep.collectives:
+        name, alive = service_name(c.name), keys.collective(c.name, "alive")
+        spec = {"name": c.name, "plugin": c.plugin, "robots": list(c.robots), "below": c.below,
+                "levels": {r.name: [lv.name for lv in r.levels] for r in dep.robots if r.name in c.robots},
+                "params": c.params, "seed": collective_seed(dep.seed, c.name), "out_dir": str(out_dir),
+                "checkpoint_every": dep.checkpoint_every, "telemetry_every": dep.telemetry_every}
+        await_alive.append(alive)
+        plans.append(ServicePlan(name, "collective", ROBOT_CHUNK, c.name,
+                                 {"kind": "collective", "name": name, "bus": bus, "collective": spec,
+                                  "log_level": log_level}, dep.restart, alive))
+    try:  # the run's ACL, where the security module is present: what a collective may put
+        from . import security
+    except ImportError:
+        return plans
+    security.GRANTS.setdefault("collective", _collective_grant)
+    return plans
+
+
+def _collective_grant(plan: ServicePlan):
+    """A collective's grant: the cmd of each of its robots' drives, its telemetry, its token."""
+    from .security import Grant, service_cn
+
+    c = plan.spec["collective"]
+    return Grant(service_cn(plan.name), put=[keys.cmd(r, c["below"]) for r in c["robots"]]
+                 + [keys.collective(c["name"], "telemetry")],
+                 tokens=[plan.alive_key], queryables=[keys.health(plan.name)])
 
 
 def recorder_plan(dep: Deployment, plans: list[ServicePlan], bus: dict, path: Path, log_level: str) -> ServicePlan:

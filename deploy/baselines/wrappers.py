@@ -52,6 +52,7 @@ class StepCostMonitor(gym.Wrapper):
         self.budget, self.report, self.report_every = int(budget), report, int(report_every)
         self.costs = StepCosts()
         self.ticks = 0        # ticks counted (at most budget)
+        self.cost = 0.0       # the sum of their costs
         self.stepped = 0      # ticks stepped in all
         self.episodes = 0
 
@@ -65,6 +66,7 @@ class StepCostMonitor(gym.Wrapper):
         self.stepped += 1
         if self.ticks < self.budget:
             self.ticks += 1
+            self.cost += float(info["cost"])
             self.costs.feed(self.ticks, info["cost"], info["performed"])
             if self.report and (self.ticks % self.report_every == 0 or self.ticks == self.budget):
                 self.report(self)

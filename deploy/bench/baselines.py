@@ -120,6 +120,7 @@ def run_baseline(algo: str, ticks: int, seed: int, target: float | None, progres
     final = c.final()
     return {"ticks_to_within_10pct": c.ticks_to_within(target), "best_cost": _r(best), "best_cost_at_tick": best_tick,
             "final_cost": _r(final), "steps": len(c.costs), "converged_at_tick": c.converged_at(),
+            "mean_cost_per_tick": _r(mon.cost / mon.ticks) if mon.ticks else None,
             "ticks_run": mon.stepped, "episodes": mon.episodes,
             "ticks_per_s": round(mon.stepped / (time.monotonic() - t0), 1)}
 
@@ -128,7 +129,7 @@ def _r(x: float | None) -> float | None:
     return None if x is None else round(x, 3)
 
 
-def bench_baselines(ticks: int = 30_000, seed: int = 1, algos: tuple[str, ...] = ALGOS,
+def bench_baselines(ticks: int = 20_000, seed: int = 1, algos: tuple[str, ...] = ALGOS,
                     progress: bool = True) -> dict:
     import stable_baselines3
     import torch
@@ -138,13 +139,15 @@ def bench_baselines(ticks: int = 30_000, seed: int = 1, algos: tuple[str, ...] =
     _log(f"ABM: {PAPER.name}'s intact phase, forward only, {ticks} ticks, seed {seed}")
     abm = run_abm(ticks, seed, progress)
     _log(f"ABM: converged at tick {abm['ticks_to_converge']}, cost per step {abm['cost']} ({abm['steps']} steps)")
+    # the baselines' target: the ABM's converged cost (none if it did not converge within the budget)
+    target = abm["cost"] if abm["ticks_to_converge"] is not None else None
     out = {"command": COMMAND, "seed": seed, "budget_ticks": ticks, "window_steps": 20, "tolerance": 0.1,
-           "abm_ticks_to_converge": abm["ticks_to_converge"], "abm_cost": abm["cost"], "abm": abm,
+           "abm_ticks_to_converge": abm["ticks_to_converge"], "abm_cost": target, "abm": abm,
            "hyperparameters": "stable-baselines3 defaults, MlpPolicy",
            "versions": {"stable_baselines3": stable_baselines3.__version__, "torch": torch.__version__}}
     for algo in algos:
         _log(f"{algo.upper()}: {ticks} ticks, seed {seed}")
-        r = run_baseline(algo, ticks, seed, abm["cost"], progress)
+        r = run_baseline(algo, ticks, seed, target, progress)
         a, b = r["ticks_to_within_10pct"], abm["ticks_to_converge"]
         out.update({f"{algo}_ticks_to_within_10pct": a, f"{algo}_best_cost": r["best_cost"], algo: r,
                     f"{algo}_vs_abm_ticks_ratio": round(a / b, 2) if a is not None and b else None})
@@ -166,5 +169,5 @@ def register(sub) -> None:
 
     sp = add_bench(sub, "baselines", "Stable-Baselines3 PPO and DQN against the locomotion ABM on the forward gait "
                                      f"(needs {EXTRA})", _run)
-    sp.add_argument("--ticks", type=int, default=30_000, help="the budget of ticks of each learner (default 30,000)")
+    sp.add_argument("--ticks", type=int, default=20_000, help="the budget of ticks of each learner and of the ABM (default 20,000)")
     sp.add_argument("--seed", type=int, default=1, help="the seed of the world, the ABM and the baselines")

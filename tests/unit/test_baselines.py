@@ -89,6 +89,7 @@ def test_monitor_counts_up_to_the_budget_and_reports():
         env.step(np.zeros(4, dtype=np.int64))
     assert env.ticks == 5 and env.stepped == 8 and env.episodes == 1
     assert env.costs.ticks == [2, 4] and env.costs.costs == [3.0, 3.0]
+    assert env.cost == 1 + 2 + 1 + 2 + 1     # the counted ticks' costs
     assert seen == [2, 4, 5]                 # every 2 ticks, and at the budget
 
 
