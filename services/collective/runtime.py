@@ -35,6 +35,11 @@ log = logging.getLogger("dacs")
 ROBOT_CHUNK = "_collective"  # the reserved robot chunk of its keys and files
 
 
+def service_name(name: str) -> str:
+    """The process's name (logs, health): ``collective.<name>``."""
+    return f"collective.{keys.check_name('collective', name)}"
+
+
 @dataclass(frozen=True)
 class TeamStepped:
     tick: int
@@ -144,7 +149,7 @@ class CollectiveService(Service):
     """A collective level on the bus (see the module docstring)."""
 
     def __init__(self, spec: CollectiveSpec, bus: BusConfig):
-        super().__init__(f"{ROBOT_CHUNK}.{spec.name}", bus, robot=ROBOT_CHUNK, level=spec.name)
+        super().__init__(service_name(spec.name), bus, robot=ROBOT_CHUNK, level=spec.name)
         self.spec = spec
         self.stepper = build_collective(spec, spec.out_dir, spec.checkpoint_every, spec.seed, reject_inputs=True)
         self.seen: dict[str, set] = {r: set() for r in spec.robots}  # level alive keys seen
