@@ -1,8 +1,8 @@
 """``dacs bench collective_food``: the collective foraging level against the same robots alone.
 
-Per seed: the locomotion ABM first learns its gaits under the gait drive
-(``deploy/paper.toml``'s intact phase, ``--pretrain`` ticks), and both robots start from
-that locomotion (``--init``); then ``deploy/collective_forage.toml`` runs twice in one
+Per seed: both robots' locomotion ABMs first learn their gaits under the gait drive
+(``deploy/collective.toml``'s intact phase, ``--pretrain`` ticks), and start from them
+(``--init``); then ``deploy/collective_forage.toml`` runs twice in one
 process, same world, seed and robots: *with* its ``[[collective]]`` level, and *without*
 it (each robot's hunger drive then seeks the nearest food, as a robot alone). Both have
 the file's phases: intact, then crippled (r0 loses two actuators).
@@ -17,7 +17,6 @@ held at the end of the intact phase, and in the crippled phase r1's meals at the
 from __future__ import annotations
 
 import csv
-import shutil
 import statistics
 import sys
 import tempfile
@@ -76,19 +75,20 @@ def takeover(fig: dict, items: list[int], taker: str = "r1") -> dict:
 
 
 def _pretrain(args) -> str:
+    """Both robots learn their gaits side by side under the gait drive (``deploy/collective.toml``'s
+    intact phase, r0 and r1 with the seeds they have in the forage runs)."""
     seed, ticks, out_root = args
     from ..inproc import run_inproc
 
-    dep = load_deployment(HERE / "paper.toml")
+    dep = load_deployment(HERE / "collective.toml")
     dep.phases = dep.phases[:1]
     dep = dep.with_overrides(seed=seed, ticks=ticks)
+    names = [r.name for r in load_deployment(FILE).robots]
+    if [r.name for r in dep.robots] != names:
+        raise ValueError(f"{HERE / 'collective.toml'}: robots {[r.name for r in dep.robots]}, expected {names}")
     out = Path(out_root) / f"seed{seed}-gaits"
     run_inproc(dep, out)
-    init = Path(out_root) / f"seed{seed}-init" / "checkpoints"  # the same gaits for every robot
-    init.mkdir(parents=True, exist_ok=True)
-    for r in load_deployment(FILE).robots:
-        shutil.copy(out / "checkpoints" / "r0.locomotion.ckpt", init / f"{r.name}.locomotion.ckpt")
-    return str(init.parent)
+    return str(out)
 
 
 def _forage(args) -> dict:
@@ -162,6 +162,6 @@ def register(sub) -> None:
     sp.add_argument("--first-seed", type=int, default=1, help="seeds first-seed .. first-seed+seeds-1")
     sp.add_argument("--ticks", type=int, default=None, help="ticks per run (the file's phases scaled)")
     sp.add_argument("--pretrain", type=int, default=8000,
-                    help="ticks of gait training (paper.toml's intact phase) before foraging (0: from scratch)")
+                    help="ticks of gait training (collective.toml's intact phase) before foraging (0: from scratch)")
     sp.add_argument("--workers", type=int, default=2, help="runs at once")
     sp.add_argument("--keep", metavar="DIR", default=None, help="keep every run's results in DIR")
