@@ -34,7 +34,7 @@ import zenoh
 
 from . import keys
 from .codec import CodecError, Message, decode, encode, encoding_for_key, encoding_of
-from .config import BusConfig
+from .config import BusConfig, join_error
 from .sched import short_slice
 
 log = logging.getLogger("dacs")
@@ -107,7 +107,10 @@ class Service:
     # --- lifecycle -------------------------------------------------------
     def open(self) -> None:
         short_slice()  # threads started from here on inherit it
-        self.session = zenoh.open(self.bus.to_zenoh())
+        try:
+            self.session = zenoh.open(self.bus.to_zenoh())
+        except Exception as e:  # a clear reason, not Zenoh's bare "unable to connect"
+            raise ConnectionError(f"{self.name}: could not join the bus: {join_error(self.bus, e)}") from None
         self.queryable(keys.health(self.name), lambda _params: self.health_report())
 
     def close(self) -> None:
@@ -142,6 +145,9 @@ class Service:
         try:
             self.open()
             status = int(self.main() or 0)
+        except ConnectionError as e:
+            log.error("%s", e)
+            status = 1
         except Exception:
             log.exception("%s: failed", self.name)
             status = 1
@@ -275,13 +281,24 @@ class Service:
             return None
 
 
-def open_client(connect: str | None = None, timeout: float = 3.0) -> zenoh.Session:
+def open_client(connect: str | None = None, timeout: float = 3.0, credentials=None, role: str = "tool") -> zenoh.Session:
     """A tool's session (``dacs ps``, tests): a *client* of the router, so it sees
     every token and queryable through the router at once (a peer would first
-    have to link to every other peer); returns once the router is reached."""
+    have to link to every other peer); returns once the router is reached.
+
+    Credentials as :func:`deploy.security.find_credential` finds them: ``credentials``
+    (a file), ``$DACS_CREDENTIALS``, or the ``role`` credential of this user's run on
+    that port: "tool" (reads), "drive" (may drive, when the run made one) or an
+    external controller's, "<robot>.<level>"."""
+    from deploy.security import client_bus  # the run's credentials are the deployment's business
+
     from .config import default_endpoint
 
-    s = zenoh.open(BusConfig(mode="client", connect=[connect or default_endpoint()]).to_zenoh())
+    bus = client_bus(connect or default_endpoint(), credentials, role, timeout)
+    try:
+        s = zenoh.open(bus.to_zenoh())
+    except Exception as e:
+        raise ConnectionError(join_error(bus, e)) from None
     deadline = time.monotonic() + timeout
     while not list(s.info.routers_zid()):
         if time.monotonic() > deadline:

@@ -52,7 +52,24 @@ def main(argv: list[str] | None = None) -> int:
     _die_with_parent()
     logging.basicConfig(level=spec.get("log_level", "INFO"),
                         format=f"%(asctime)s {spec['name']} %(levelname)s %(message)s")
+    if not _credential_ok(spec):
+        return 2
     return build_service(spec).run()
+
+
+def _credential_ok(spec: dict) -> bool:
+    """A secured run's service checks its credential before joining, so a missing,
+    unreadable or foreign one stops it with the file and the reason (deploy/security.py)."""
+    if not spec.get("credential"):
+        return True
+    from deploy.security import CredentialError, check_credential, load_credential
+
+    try:
+        check_credential(load_credential(spec["credential"]))
+        return True
+    except CredentialError as e:
+        logging.getLogger("dacs").error("%s: cannot join the bus: %s", spec["name"], e)
+        return False
 
 
 if __name__ == "__main__":

@@ -160,7 +160,8 @@ class Supervisor:
     remote_done: int | None = None  # the status of the world's done, when the job runs on another host
 
     def __init__(self, dep: Deployment, out_dir: Path, port: int | None = None, progress: bool = True,
-                 ready_timeout_s: float = 60.0, log_level: str = "INFO", record: Path | None = None):
+                 ready_timeout_s: float = 60.0, log_level: str = "INFO", record: Path | None = None,
+                 secure: bool = True, drive: bool = False):
         self.dep, self.out = dep, Path(out_dir)
         self.port = dep.port if port is None else port
         self.progress = progress
@@ -173,6 +174,8 @@ class Supervisor:
         self._lock = threading.Lock()
         self.job_status: int | None = None
         self.failed: str | None = None
+        self.secure, self.drive = secure, drive  # mutual TLS and the run's ACL (deploy/security.py)
+        self.creds = None
 
     # --- processes --------------------------------------------------------
     def _spawn(self, r: Running) -> None:
@@ -281,7 +284,7 @@ class Supervisor:
 
             return host_router_config(self.dep, self.host, self.port, self.certs)
         return (router_config(self.port, extra_listen=self.dep.bus_listen).to_zenoh()
-                if not self.dep.bus_connect else _router_with_connect(self))
+                if not self.dep.bus_connect and self.creds is None else _router_with_connect(self))
 
     def _watch_remote_job(self, session: zenoh.Session) -> list:
         """On a host without the job (the world elsewhere): the run ends with the world's done."""
@@ -305,12 +308,24 @@ class Supervisor:
         log.info("the world (on another host) is done with status %d", self.remote_done)
         return True
 
+    # --- security (deploy/security.py) --------------------------------------
+    def _secure(self) -> None:
+        """Make this run's credentials and ACL in ``<out>/security`` and hand each service
+        its own; register the tool credential for tools on this port."""
+        if not self.secure or getattr(self, "host", None) is not None or self.creds is not None:
+            return
+        from .security import SECURITY_DIR, external_controllers, register_run, secure_plans
+
+        self.creds = secure_plans(self.dep, self.plans, self.out / SECURITY_DIR, drive=self.drive)
+        register_run(self.port, self.creds, self.out, external_controllers(self.dep))
+
     # --- main -------------------------------------------------------------
     def run(self) -> int:
         def _stop(signum, _frame):
             self.stop_requested.set()
 
         old = {s: signal.signal(s, _stop) for s in (signal.SIGINT, signal.SIGTERM)}
+        self._secure()
         router = zenoh.open(self._router_zenoh_config())
         decls = [router.liveliness().declare_subscriber(keys.ALL_ALIVE, self._on_alive, history=True),
                  router.declare_subscriber("dacs/*/*/telemetry", self._on_telemetry),
@@ -324,11 +339,12 @@ class Supervisor:
                 if not self._wait_alive(r):
                     if self.stop_requested.is_set():
                         break
-                    self.failed = f"{p.name} did not become alive (see {self.out / 'logs' / (p.name + '.log')})"
+                    self.failed = f"{p.name} did not become alive (see {self.out / 'logs' / (p.name + '.log')})" \
+                                  + _last_error(self.out / 'logs' / (p.name + '.log'))
                     log.error(self.failed)
                     break
             else:
-                _say(f"dacs: {len(self.plans)} services alive on tcp/127.0.0.1:{self.port} "
+                _say(f"dacs: {len(self.plans)} services alive on {'tls' if self.creds else 'tcp'}/127.0.0.1:{self.port} "
                      f"(logs in {self.out / 'logs'}); ready")
                 last = 0.0
                 while not self.stop_requested.is_set() and self._check_children() and not self._remote_job_done():
@@ -341,6 +357,10 @@ class Supervisor:
             for d in decls:
                 d.undeclare()
             router.close()
+            if self.creds is not None:
+                from .security import unregister_run
+
+                unregister_run(self.port)
             for s, h in old.items():
                 signal.signal(s, h)
             if self.progress:
@@ -419,7 +439,20 @@ class Supervisor:
 def _router_with_connect(sup: Supervisor) -> zenoh.Config:
     cfg = router_config(sup.port, extra_listen=sup.dep.bus_listen)
     cfg.connect = list(sup.dep.bus_connect)
+    if sup.creds is not None:
+        from .security import router_bus
+
+        cfg = router_bus(cfg, sup.creds)
     return cfg.to_zenoh()
+
+
+def _last_error(log_file: Path) -> str:
+    """': <the last ERROR line of a service's log>', or '' (why it did not start)."""
+    try:
+        lines = [ln for ln in log_file.read_text(errors="replace").splitlines() if " ERROR " in ln]
+    except OSError:
+        return ""
+    return f": {lines[-1].split(' ERROR ', 1)[1]}" if lines else ""
 
 
 def _wait(proc: subprocess.Popen, timeout: float) -> bool:

@@ -7,10 +7,11 @@ import sys
 
 def _session(connect: str | None):
     from dacs_bus.service import open_client
+    from deploy.security import CredentialError
 
     try:
         return open_client(connect)
-    except ConnectionError as e:
+    except (ConnectionError, CredentialError) as e:
         raise SystemExit(f"dacs: {e}") from None
 
 
@@ -110,8 +111,21 @@ def cmd_policy(args) -> int:
     return 1
 
 
+def _credentials_file(path: str) -> str:
+    """``--credentials FILE``: every tool's session takes it as $DACS_CREDENTIALS."""
+    import os
+
+    from deploy.security import ENV_CREDENTIALS
+
+    os.environ[ENV_CREDENTIALS] = path
+    return path
+
+
 def connect_opts(sp) -> None:
     sp.add_argument("--connect", help="Zenoh endpoint (default tcp/127.0.0.1:7447 or $DACS_CONNECT)")
+    sp.add_argument("--credentials", metavar="FILE", type=_credentials_file,
+                    help="credential file (default $DACS_CREDENTIALS, else the tool credential of "
+                         "your 'dacs up' on that port: <run folder>/security/tool.json)")
     sp.add_argument("--json", action="store_true")
 
 

@@ -32,7 +32,7 @@ def cmd_up(args) -> int:
 
     dep, out = _load(args)
     record = None if args.record is None else Path(args.record or out / "recording.mcap")
-    sup = Supervisor(dep, out, port=args.port, progress=not args.quiet, record=record)
+    sup = Supervisor(dep, out, port=args.port, progress=not args.quiet, record=record, drive=args.drive)
     if args.host is not None or dep.hosts:
         _on_host(sup, dep, args)
     status = sup.run()
@@ -94,6 +94,9 @@ def register(sub) -> None:
     up = sub.add_parser("up", help="start a deployment, every service its own process")
     deploy_opts(up)
     up.add_argument("--port", type=int, help="router port (default: the file's, else 7447)")
+    up.add_argument("--drive", action="store_true",
+                    help="also make a credential that may drive every robot (security/drive.json: "
+                         "external controllers, tests); tools get one that only reads")
     up.add_argument("--host", metavar="NAME", help="start this host's services of a deployment with [hosts]")
     up.add_argument("--certs", metavar="DIR", help="with --host: the folder of 'dacs certs' "
                                                    "(default: certs/<run name>)")

@@ -56,7 +56,7 @@ class BusWorld:
         self._rlog = RateLimitedLog(log)
         self._q: queue.SimpleQueue = queue.SimpleQueue()
         self.tick: int | None = None  # the tick whose act the world waits for
-        self.session = open_client(connect)  # ConnectionError when no router answers
+        self.session = open_client(connect, role=f"{robot}.{controller}")  # its external controller credential
         try:
             self._declared = [
                 self.session.declare_subscriber(keys.sense(robot), self._on_sense),

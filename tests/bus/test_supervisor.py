@@ -27,7 +27,7 @@ def health(endpoint: str, name: str) -> dict:
 
 
 def test_lifecycle_restart_rejects_and_clean_stop(up_factory):
-    up = up_factory(LOCKSTEP, "--ticks", "10000000")
+    up = up_factory(LOCKSTEP, "--ticks", "10000000", "--drive")  # a credential that may put anywhere
     wait_for(lambda: "ready" in up.output(), 60, what="supervisor ready")
     svcs = wait_for(lambda: (lambda b: b if SERVICES <= set(b) else None)(up.by_name()), 20, what="ps lists all")
     for name in SERVICES:
@@ -59,7 +59,7 @@ def test_lifecycle_restart_rejects_and_clean_stop(up_factory):
         return all(hs[name]["rejects"].get(k, 0) >= before[name].get(k, 0) + len(bad)
                    for name, ks in listened.items() for k in ks)
 
-    with open_client(up.endpoint) as s:
+    with open_client(up.endpoint, role="drive") as s:
         def send_and_check() -> bool:  # again until every service counted them (routes take a moment)
             for ks in listened.values():
                 for k in ks:

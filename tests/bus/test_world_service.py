@@ -23,7 +23,7 @@ class Controller:
     """This test process as r1's controller, on the real bus."""
 
     def __init__(self, endpoint: str):
-        self.s = open_client(endpoint)
+        self.s = open_client(endpoint, role="drive")  # r1's controller, and faults
         self.q: queue.SimpleQueue = queue.SimpleQueue()
         self.sub = self.s.declare_subscriber(keys.sense("r1"), lambda smp: self.q.put(smp.payload.to_bytes()))
         self.sub0 = self.s.declare_subscriber(keys.sense("r0"), lambda smp: self.last0.append(smp.payload.to_bytes()))
@@ -82,7 +82,7 @@ def health(s, name):
 
 
 def test_lockstep_invalid_action_fault_and_dead_controller(up_factory):
-    up = up_factory(HERE / "deployments" / "two_robots.toml")
+    up = up_factory(HERE / "deployments" / "two_robots.toml", "--drive")
     wait_for(lambda: "ready" in up.output(), 60, what="ready")
     c = Controller(up.endpoint)
     try:
