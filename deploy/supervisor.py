@@ -26,7 +26,7 @@ import msgpack
 import zenoh
 
 from dacs_bus import keys
-from dacs_bus.codec import CodecError, Telemetry, decode
+from dacs_bus.codec import CodecError, Telemetry, decode, encoding_of
 from dacs_bus.config import BusConfig, router_config
 from dacs_bus.lockstep import phase_at
 
@@ -377,13 +377,14 @@ class Supervisor:
         """Answer ``dacs/_svc/supervisor/health`` with :meth:`status`: what only the
         supervisor knows (restarts, exit codes, the phases), for ``dacs top``."""
         key = keys.health(SUPERVISOR)
+        enc, enc_err = zenoh.Encoding(encoding_of("health")), zenoh.Encoding(encoding_of("error"))
 
         def answer(query: zenoh.Query) -> None:
             try:
-                query.reply(key, msgpack.packb(self.status(), use_bin_type=True))
+                query.reply(key, msgpack.packb(self.status(), use_bin_type=True), encoding=enc)
             except Exception as e:  # never raise into Zenoh's thread; never zero replies
                 log.warning("status query failed: %s: %s", type(e).__name__, e)
-                query.reply_err(msgpack.packb({"error": f"{type(e).__name__}: {e}"}))
+                query.reply_err(msgpack.packb({"error": f"{type(e).__name__}: {e}"}), encoding=enc_err)
 
         return session.declare_queryable(key, answer)
 
