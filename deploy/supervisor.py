@@ -66,6 +66,7 @@ def plan_services(dep: Deployment, out_dir: Path, port: int, log_level: str = "I
                 "out_dir": str(out_dir), "checkpoint_every": dep.checkpoint_every,
                 "telemetry_every": dep.telemetry_every,
                 "init_from": None if init is None else str(init),
+                **collective_spec(dep, robot.name, lv.name),
             }
             name = f"{robot.name}.{lv.name}"
             alive = keys.alive(robot.name, lv.name)
@@ -143,6 +144,18 @@ def recorder_plan(dep: Deployment, plans: list[ServicePlan], bus: dict, path: Pa
                        {"kind": "recorder", "name": name, "bus": bus, "recorder": spec.__dict__,
                         "log_level": log_level},
                        RestartPolicy(policy="never"), alive)
+
+
+def collective_spec(dep: Deployment, robot: str, level: str) -> dict:
+    """A level's sharing (``[sharing]``) and first tick (``join_phase``) for its LevelSpec;
+    {} for a level that neither shares nor joins late (its spec as before)."""
+    out = {}
+    plan = dep.share_plan(robot, level)
+    if plan is not None:
+        out.update(share_every=plan[0], share_peers=plan[1])
+    if dep.start_tick(robot):
+        out["start_tick"] = dep.start_tick(robot)
+    return out
 
 
 @dataclass
