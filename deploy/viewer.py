@@ -1,0 +1,143 @@
+"""What ``dacs view`` logs to Rerun (https://rerun.io), from the bus's messages.
+
+The geometry is pure (:func:`quaternion`, :func:`feet`, :func:`nearest_food`);
+:class:`RerunLog` turns a robot's ``sense`` readings and a level's telemetry
+into Rerun entities on the ``tick`` timeline (the world's tick), through a
+``rerun.RecordingStream`` it is given (``deploy/commands/view.py`` opens it,
+spawns the viewer or saves an ``.rrd``). Entities:
+
+* ``world/<robot>``: the body's pose (Transform3D: position, and the
+  orientation from roll, pitch, yaw); under it ``body`` (a box of the body's
+  size, static) and ``feet`` (the four feet, placed from the actuator
+  positions in the body frame, in the legs' colours);
+* ``world/<robot>/path``: the body's track over the last :data:`PATH_POINTS`
+  ticks (every :data:`PATH_EVERY` ticks);
+* ``world/food/<robot>``: the food item nearest to the robot, as its smell
+  places it (bearing and distance), in worlds with food;
+* ``log/<robot>``: a line when the robot's failed actuators change, falls or
+  eats;
+* ``curves/<robot>/<level>/cost/<command>``: the mean cost of the command's
+  last 20 performed steps (the level's ``progress``), each time it changes:
+  the learning curves;
+* ``curves/<robot>/<level>/<counter>``: each ``*_total`` counter of a level's
+  telemetry (meals, falls).
+"""
+from __future__ import annotations
+
+import math
+from collections import deque
+
+from dacs_bus.readings import Readings
+
+from .top import parse_progress
+
+PATH_EVERY = 10  # ticks between the path's updates
+PATH_POINTS = 2000  # ticks of track shown
+# the quadruped's geometry (world.robot.QuadrupedParams' defaults; not imported: pybullet)
+BODY_HALF = (0.20, 0.12, 0.02)
+HIP = (0.14, 0.08)
+V_STROKE = 0.04
+CLEARANCE = 0.035
+FOOT_HALF = (0.035, 0.035, 0.01)
+LEG_SIGNS = ((1, -1), (1, 1), (-1, 1), (-1, -1))  # leg0 front right, leg1 front left, leg2 rear left, leg3 rear right
+LEG_COLOURS = ((217, 51, 51), (51, 166, 51), (51, 89, 230), (230, 191, 26))  # as world.robot draws them
+
+
+def quaternion(roll: float, pitch: float, yaw: float) -> tuple[float, float, float, float]:
+    """(x, y, z, w) of R = Rz(yaw) Ry(pitch) Rx(roll), PyBullet's Euler convention."""
+    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
+    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
+    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
+    return (sr * cp * cy - cr * sp * sy, cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy,
+            cr * cp * cy + sr * sp * sy)
+
+
+def feet(pos) -> list[tuple[float, float, float]]:
+    """The feet's centres in the body frame from the actuator positions (l_v, l_h) per
+    leg (m from stroke centre; l_v > 0 extended, l_h > 0 forward): at full extension the
+    belly is ``CLEARANCE`` above the feet's soles (world/robot.py)."""
+    out = []
+    for (sx, sy), (lv, lh) in zip(LEG_SIGNS, pos):
+        z = -BODY_HALF[2] - CLEARANCE + FOOT_HALF[2] + (V_STROKE / 2 - float(lv))
+        out.append((sx * HIP[0] + float(lh), sy * HIP[1], z))
+    return out
+
+
+def nearest_food(x: float, y: float, yaw: float, bearing: float, distance: float):
+    """World (x, y) of the food item the robot smells (None: no food present)."""
+    if distance < 0:
+        return None
+    return (x + distance * math.cos(yaw + bearing), y + distance * math.sin(yaw + bearing))
+
+
+class RerunLog:
+    """Logs one bus's robots and levels to a Rerun recording ``rec`` (``rr``: the module)."""
+
+    def __init__(self, rr, rec):
+        self.rr, self.rec = rr, rec
+        self.robots: dict[str, dict] = {}
+        self.means: dict[tuple, float] = {}
+        rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+
+    def _robot(self, robot: str) -> dict:
+        st = self.robots.get(robot)
+        if st is None:
+            rr = self.rr
+            self.rec.log(f"world/{robot}/body", rr.Boxes3D(half_sizes=[BODY_HALF], colors=[(140, 140, 150)],
+                                                           fill_mode="solid"), static=True)
+            st = self.robots[robot] = {"path": deque(maxlen=PATH_POINTS // PATH_EVERY), "faults": None,
+                                       "eaten": None, "falls": None, "food": False}
+        return st
+
+    def sense(self, robot: str, tick: int, readings: dict) -> None:
+        """A robot's readings after ``tick`` (a ``sense`` message's map); raises
+        ``ReadingsError`` for invalid ones."""
+        s = Readings.from_wire(readings)
+        rr, rec = self.rr, self.rec
+        st = self._robot(robot)
+        p = s.pose
+        rec.set_time("tick", sequence=tick)
+        rec.log(f"world/{robot}", rr.Transform3D(translation=(p.x, p.y, p.z),
+                                                 quaternion=quaternion(p.roll, p.pitch, p.yaw)))
+        rec.log(f"world/{robot}/feet", rr.Boxes3D(centers=feet(s.pos), half_sizes=[FOOT_HALF] * 4,
+                                                  colors=LEG_COLOURS, fill_mode="solid"))
+        if tick % PATH_EVERY == 0:
+            st["path"].append((p.x, p.y, 0.005))
+            if len(st["path"]) > 1:
+                rec.log(f"world/paths/{robot}", rr.LineStrips3D([list(st["path"])], radii=0.004,
+                                                                 colors=[(120, 120, 120)]))
+        food = nearest_food(p.x, p.y, p.yaw, s.food_bearing, s.food_distance)
+        if food is not None:
+            rec.log(f"world/food/{robot}", rr.Points3D([(food[0], food[1], 0.02)], radii=0.04,
+                                                       colors=[(60, 200, 60)]))
+        elif st["food"]:  # eaten, none present: gone from the view
+            rec.log(f"world/food/{robot}", rr.Clear(recursive=False))
+        st["food"] = food is not None
+        faults = sorted((int(leg), str(d)) for leg, d in s.faults)
+        if faults != st["faults"]:
+            text = "no failed actuator" if not faults else \
+                "failed: " + ", ".join(f"leg{leg} {'vertical' if d == 'v' else 'horizontal'}" for leg, d in faults)
+            if st["faults"] is not None or faults:
+                rec.log(f"log/{robot}", rr.TextLog(text, level="WARN" if faults else "INFO"))
+            st["faults"] = faults
+        for key, n, what in (("eaten", s.food_eaten_total, "ate"), ("falls", s.falls_total, "fell")):
+            if st[key] is not None and n > st[key]:
+                rec.log(f"log/{robot}", rr.TextLog(f"{what} ({key} {n})", level="INFO"))
+            st[key] = n
+
+    def telemetry(self, robot: str, level: str, tick: int, data: dict, names=None) -> None:
+        """A level's telemetry row; ``names``: its commands' names (None: the progress line's)."""
+        rr, rec = self.rr, self.rec
+        rec.set_time("tick", sequence=tick)
+        prog = data.get("progress")
+        if isinstance(prog, str) and prog:
+            pairs = parse_progress(prog)
+            for i, (short, v) in enumerate(pairs):
+                name = names[i] if names and len(names) == len(pairs) else short
+                k = (robot, level, name)
+                if v is not None and self.means.get(k) != v:
+                    self.means[k] = v
+                    rec.log(f"curves/{robot}/{level}/cost/{name}", rr.Scalars(v))
+        for k, v in data.items():
+            if k.endswith("_total") and isinstance(v, (int, float)) and not isinstance(v, bool):
+                rec.log(f"curves/{robot}/{level}/{k}", rr.Scalars(float(v)))
