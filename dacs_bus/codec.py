@@ -392,6 +392,11 @@ TOPIC_SCHEMA = {"sense": "sense", "act": "act", "cmd": "cmd", "report": "report"
                 "policy": "policy", "share": "share"}
 
 
+def message_class(type_name: str) -> type[Message] | None:
+    """The registered message dataclass of a type name (None for an unknown one)."""
+    return _REGISTRY.get(type_name)
+
+
 def schema_of(type_name: str, version: int = SCHEMA_VERSION) -> str:
     """The schema naming a dacs payload: ``dacs/<type>/v<version>``."""
     return f"dacs/{type_name}/v{version}"

@@ -24,6 +24,7 @@ scan), and what is lost is the open chunk: at most ``flush_s`` of traffic.
 """
 from __future__ import annotations
 
+import dataclasses
 import json
 import logging
 import queue
@@ -66,14 +67,13 @@ _JSON_TYPES = {
 
 def json_schema(type_name: str) -> dict:
     """The JSON Schema of a dacs message type's map, from its codec field specs."""
-    cls = codec._REGISTRY[type_name]
+    cls = codec.message_class(type_name)
     props = {"v": {"const": codec.SCHEMA_VERSION}, "t": {"const": type_name}}
     required = ["v", "t"]
-    plan, _ = codec._plan(cls)
-    for name, _check, req in plan:
-        props[name] = _JSON_TYPES[cls.SPEC[name]]
-        if req:
-            required.append(name)
+    for f in dataclasses.fields(cls):
+        props[f.name] = _JSON_TYPES[cls.SPEC[f.name]]
+        if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
+            required.append(f.name)
     return {"title": codec.schema_of(type_name), "type": "object", "properties": props, "required": required,
             "additionalProperties": False}
 
@@ -99,8 +99,8 @@ class RecordingWriter:
         self.messages = 0
         self.json_rejects = 0  # telemetry that did not decode (the msgpack copy is kept)
 
-    def _schema(self, type_name: str | None, version: int | None, json_form: bool = False) -> int:
-        if type_name not in codec._REGISTRY or version != codec.SCHEMA_VERSION:
+    def _schema(self, type_name: str | None, version: int | None) -> int:
+        if type_name is None or codec.message_class(type_name) is None or version != codec.SCHEMA_VERSION:
             return 0
         name = codec.schema_of(type_name, version)
         sid = self._schemas.get(name)

@@ -118,6 +118,11 @@ def _build_stepper(spec: dict, scan: Scan, tmp: str):
     from dacs_bus.plugin import load_plugin_class
     from dacs_bus.stepper import LevelStepper
 
+    for k, what in (("share_every", "shares what it learns with other robots"),
+                    ("start_tick", "joins the run late")):
+        if spec.get(k):
+            raise ReplayError(f"level {spec['robot']}/{spec['level']} {what} ({k}); level replay does not "
+                              f"cover that yet")
     init = None
     if spec.get("init_attachment"):
         data = scan.attachments.get(spec["init_attachment"])
