@@ -13,7 +13,8 @@ spawns the viewer or saves an ``.rrd``). Entities:
 * ``world/<robot>/path``: the body's track over the last :data:`PATH_POINTS`
   ticks (every :data:`PATH_EVERY` ticks);
 * ``world/food/<robot>``: the food item nearest to the robot, as its smell
-  places it (bearing and distance), in worlds with food;
+  places it (bearing and distance), in worlds with food; ``world/food/items``:
+  every present item, where the world reports them (``food_items``);
 * ``log/<robot>``: a line when the robot's failed actuators change, falls or
   eats;
 * ``curves/<robot>/<level>/cost/<command>``: the mean cost of the command's
@@ -70,6 +71,18 @@ def nearest_food(x: float, y: float, yaw: float, bearing: float, distance: float
     return (x + distance * math.cos(yaw + bearing), y + distance * math.sin(yaw + bearing))
 
 
+def food_items(x: float, y: float, yaw: float, items) -> list[tuple[float, float]]:
+    """World (x, y) of the present food items, from the readings' ``food_items``
+    ((bearing, distance, present) per item)."""
+    return [nearest_food(x, y, yaw, bearing, dist) for bearing, dist, present in items if present]
+
+
+def _same_places(a, b, tol: float = 0.005) -> bool:
+    """The same items within ``tol`` m (each robot's readings place them, rounded differently)."""
+    return b is not None and len(a) == len(b) and all(abs(p[0] - q[0]) <= tol and abs(p[1] - q[1]) <= tol
+                                                      for p, q in zip(a, b))
+
+
 class RerunLog:
     """Logs one bus's robots and levels to a Rerun recording ``rec`` (``rr``: the module)."""
 
@@ -77,6 +90,7 @@ class RerunLog:
         self.rr, self.rec = rr, rec
         self.robots: dict[str, dict] = {}
         self.means: dict[tuple, float] = {}
+        self.items: list | None = None  # the food items last logged
         rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
 
     def _robot(self, robot: str) -> dict:
@@ -113,6 +127,11 @@ class RerunLog:
         elif st["food"]:  # eaten, none present: gone from the view
             rec.log(f"world/food/{robot}", rr.Clear(recursive=False))
         st["food"] = food is not None
+        items = food_items(p.x, p.y, p.yaw, s.food_items) if s.food_items else None
+        if items is not None and not _same_places(items, self.items):
+            self.items = items
+            rec.log("world/food/items", rr.Points3D([(x, y, 0.02) for x, y in items] or [], radii=0.03,
+                                                    colors=[(40, 140, 40)]))
         faults = sorted((int(leg), str(d)) for leg, d in s.faults)
         if faults != st["faults"]:
             text = "no failed actuator" if not faults else \

@@ -87,6 +87,7 @@ def cmd_top(args) -> int:
 
     from dacs_bus.service import open_client
 
+    from ..security import CredentialError
     from ..top import TopModel, render
 
     if args.frames is not None and args.frames < 1:
@@ -101,6 +102,8 @@ def cmd_top(args) -> int:
     except (ConnectionError, zenoh.ZError) as e:  # no router there
         raise SystemExit(f"dacs: top: no Zenoh router reachable at {args.connect or 'the default endpoint'}: "
                          f"{e}") from None
+    except CredentialError as e:
+        raise SystemExit(f"dacs: top: {e}") from None
     with session as s:
         sampler = BusSampler(s)
         try:

@@ -71,14 +71,17 @@ def cmd_view(args) -> int:
     from dacs_bus.codec import CodecError, Sense, Telemetry, decode
     from dacs_bus.service import open_client
 
+    from ..security import CredentialError
     from ..viewer import RerunLog
     from .top import command_names
 
     try:
-        session = open_client(args.connect)
+        session = open_client(args.connect, credentials=args.credentials)
     except (ConnectionError, zenoh.ZError) as e:
         raise SystemExit(f"dacs: view: no Zenoh router reachable at {args.connect or 'the default endpoint'}: "
                          f"{e}") from None
+    except CredentialError as e:
+        raise SystemExit(f"dacs: view: {e}") from None
     rec = rr.RecordingStream("dacs", recording_id=None)
     if args.spawn and args.save:
         rec.spawn(connect=False)
@@ -169,6 +172,9 @@ def _plugins(session) -> dict[tuple[str, str], str]:
 def register(sub) -> None:
     view = sub.add_parser("view", help="show the running deployment in the Rerun viewer, or save it as .rrd")
     view.add_argument("--connect", help="Zenoh endpoint (default tcp/127.0.0.1:7447 or $DACS_CONNECT)")
+    view.add_argument("--credentials", metavar="FILE",
+                      help="credential file (default $DACS_CREDENTIALS, else the tool credential of your "
+                           "'dacs up' on that port)")
     view.add_argument("--spawn", action="store_true", help="open the Rerun viewer (needs a display)")
     view.add_argument("--save", metavar="PATH.rrd", help="write the recording to this file (headless)")
     view.set_defaults(fn=cmd_view)
