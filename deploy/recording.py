@@ -336,7 +336,9 @@ class RecorderService(Service):
             self._sub = None
         if self.rec is not None:
             n = self.rec.close()
-            log.info("%s: %d messages in %s", self.name, n, self.spec.path)
+            cpu = time.process_time()
+            log.info("%s: %d messages in %s; %.2f s of CPU in all (%.0f us a message)", self.name, n,
+                     self.spec.path, cpu, 1e6 * cpu / max(n, 1))
             self.rec = None
 
 
