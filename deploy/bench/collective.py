@@ -1,0 +1,243 @@
+"""``dacs bench collective``: what sharing buys a collective of robots, and what N robots cost.
+
+Every run is ``deploy/paper.toml``'s intact phase (``--ticks``, default its 8,000) in one
+process, over seeds, 2 runs at a time; a robot's figure is the tick (from its phase's
+start) at which all four of its gaits had converged (``deploy.analysis``; None if one did
+not), and a figure over robots and seeds is their median, a None ranking after every tick
+(``bench learn``'s ``median_ticks``):
+
+* ``alone_ticks_to_converge`` (K = "2", "4"): robots r0..rK-1 each alone in its world,
+  learning from scratch, with the seeds they have in a collective (a level's seed comes
+  from the run seed and its robot's name);
+* ``shared_ticks_to_converge`` (K = "2", "4"): K robots in one world sharing their
+  locomotion ABM every ``every`` ticks (``[sharing]``, ``deploy/collective_shared.toml``);
+  ``sharing_speedup_4`` = alone / shared with 4 (target >= 2);
+* ``shared_rotated_ticks_to_converge`` (K = "4"): the same, but robot i's gait drive starts
+  its cycle at gait i (``order`` rotated), so that at every tick each gait is walked by
+  one robot; ``sharing_speedup_4_rotated`` = alone / that. Why: the drive gives each gait
+  200 ticks in turn, and a gait's evaluations are learned mostly while it is commanded;
+  with one schedule for all, sharing multiplies the samples per gait period but not the
+  periods (docs/collective.md);
+* ``newcomer_ticks_to_converge``: r3 joins (``join_phase = 1``) after r0..r2 have learned
+  and shared for ``--before`` ticks, having merged every exchange while it held still;
+  its figure counts from its join. ``scratch_ticks_to_converge``: the alone robots' (K = 4);
+  ``newcomer_vs_scratch`` = newcomer / scratch (target <= 0.25);
+* ``collective_food_rate_ratio``: ``deploy/bench/collective_food.py``'s
+  ``food_rate_ratio`` over the same seeds (the collective level above the drives;
+  ``--skip-food``: null);
+* ``scale``: 1, 2, 4 and 8 robots sharing in one world, ``--scale-ticks`` ticks each:
+  microseconds per robot-tick over the bus (``dacs up``: the world service's lockstep
+  clock, start-up excluded, and the physics' part of it) and in one process (``dacs run``),
+  and of the world's physics alone (the scripted trot, ``bench world``'s measure);
+  ``*_cost_ratio_8_vs_1`` = the cost per robot-tick at 8 / at 1.
+"""
+from __future__ import annotations
+
+import copy
+import dataclasses
+import json
+import statistics
+import sys
+import tempfile
+import time
+from concurrent.futures import ProcessPoolExecutor
+from multiprocessing import get_context
+from pathlib import Path
+
+from ..deployment import PhaseDecl, SharingDecl, load_deployment
+from .learn import PAPER, median_ticks
+
+ROOT = Path(__file__).resolve().parents[2]
+KS = (2, 4)
+SCALE_NS = (1, 2, 4, 8)
+
+
+def collective(k: int, seed: int, ticks: int | None, every: int | None, rotated: bool = False,
+               join: int | None = None):
+    """paper.toml's robot r0 as robots r0..rk-1 in one world, its intact phase; sharing every
+    ``every`` ticks (None: none); ``rotated``: robot i's drive starts at gait i; ``join``:
+    the last robot joins after that many ticks (a phase of its own before)."""
+    from services.levels.gait_drive import MODES
+
+    dep = load_deployment(PAPER).with_overrides(seed=seed)
+    intact = dep.phases[0]
+    base = dep.robots[0]
+    robots = []
+    for i in range(k):
+        levels = [dataclasses.replace(lv, params=copy.deepcopy(lv.params)) for lv in base.levels]
+        if rotated:
+            drive = next(lv for lv in levels if lv.plugin == "gait")
+            drive.params["order"] = list(MODES[i % 4:] + MODES[:i % 4])
+        robots.append(dataclasses.replace(base, name=f"r{i}", levels=levels))
+    dep.robots = robots
+    dep.phases = [PhaseDecl(intact.name, ticks or intact.ticks, [])]
+    if join is not None:
+        dep.phases = [PhaseDecl("before", join, []), PhaseDecl("joined", ticks or intact.ticks, [])]
+        robots[-1].join_phase = 1
+    dep.sharing = SharingDecl(["locomotion"], every) if every else None
+    dep.report = {}
+    return dep
+
+
+def alone(robot: str, seed: int, ticks: int | None):
+    """paper.toml's robot as ``robot`` alone in its world (its level seeds as in a collective)."""
+    dep = collective(1, seed, ticks, None)
+    dep.robots[0].name = robot
+    return dep
+
+
+def _converged(dep, out: Path) -> dict:
+    """Per robot: the tick its four gaits had converged, in its last phase (from its start)."""
+    from ..analysis import analyse
+
+    res = {}
+    for r in dep.robots:
+        dest = out / r.name
+        dest.mkdir(parents=True, exist_ok=True)
+        s = analyse(dep, out, robot=r.name, dest=dest)
+        res[r.name] = s["phases"][dep.phases[-1].name]["converged_all_at_tick"]
+    return res
+
+
+def _job(args) -> dict:
+    kind, seed, ticks, every, extra = args
+    from ..inproc import run_inproc
+
+    if kind == "alone":
+        dep = alone(extra, seed, ticks)
+    elif kind == "newcomer":
+        dep = collective(4, seed, ticks, every, join=extra)
+    else:
+        dep = collective(extra, seed, ticks, every, rotated=kind == "rotated")
+    t0 = time.monotonic()
+    with tempfile.TemporaryDirectory() as tmp:
+        run_inproc(dep, Path(tmp))
+        conv = _converged(dep, Path(tmp))
+    return {"kind": kind, "seed": seed, "k": len(dep.robots), "extra": extra, "converged": conv,
+            "wall_s": round(time.monotonic() - t0, 1)}
+
+
+def _median(xs: list) -> float | None:
+    return median_ticks(xs) if xs else None
+
+
+def _ratio(a, b) -> float | None:
+    return round(a / b, 3) if a is not None and b else None
+
+
+# ---- scale -------------------------------------------------------------------
+
+def _scale(ticks: int, every: int) -> dict:
+    from ..inproc import run_inproc
+    from ..netutil import free_port
+    from ..supervisor import Supervisor
+    from .world import _physics
+
+    out = {"ticks": ticks, "bus_us_per_robot_tick": {}, "bus_physics_us_per_robot_tick": {},
+           "inproc_us_per_robot_tick": {}, "physics_us_per_robot_tick": {}}
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        for n in SCALE_NS:
+            dep = collective(n, 1, ticks, every if n > 1 else None)
+            sup = Supervisor(dep, tmp / f"bus{n}", port=free_port(), progress=False)
+            stats = tmp / f"bus{n}" / "world_stats.json"
+            if sup.run() != 0 or not stats.exists():
+                raise RuntimeError(f"bench collective: {n} robots over the bus failed (logs in {tmp / f'bus{n}'})")
+            st = json.loads(stats.read_text())
+            out["bus_us_per_robot_tick"][str(n)] = round(1e6 * st["lockstep_wall_s"] / (n * st["ticks"]), 1)
+            out["bus_physics_us_per_robot_tick"][str(n)] = round(1e6 * st["physics_s"] / (n * st["ticks"]), 1)
+            t = run_inproc(dep, tmp / f"inproc{n}")["wall_s"]
+            out["inproc_us_per_robot_tick"][str(n)] = round(1e6 * t / (n * ticks), 1)
+            out["physics_us_per_robot_tick"][str(n)] = round(1e6 / _physics(n, ticks), 1)
+            print(f"bench collective: scale {n} robots: {out['bus_us_per_robot_tick'][str(n)]} us per robot-tick "
+                  f"over the bus, {out['inproc_us_per_robot_tick'][str(n)]} in one process, "
+                  f"{out['physics_us_per_robot_tick'][str(n)]} physics alone", file=sys.stderr, flush=True)
+    for key in ("bus_us_per_robot_tick", "inproc_us_per_robot_tick", "physics_us_per_robot_tick"):
+        v = out[key]
+        out[key.replace("us_per_robot_tick", "cost_ratio_8_vs_1")] = _ratio(v["8"], v["1"])
+    return out
+
+
+# ---- the bench -----------------------------------------------------------------
+
+def bench_collective(seeds: int = 3, first_seed: int = 1, ticks: int | None = None, every: int = 50,
+                     before: int = 2000, workers: int = 2, skip_food: bool = False, scale_ticks: int = 200) -> dict:
+    seed_list = list(range(first_seed, first_seed + seeds))
+    jobs = []
+    for s in seed_list:  # seed by seed: each seed's figures are complete before the next starts
+        jobs.append(("shared", s, ticks, every, 4))
+        jobs += [("alone", s, ticks, None, f"r{i}") for i in range(max(KS))]
+        jobs.append(("newcomer", s, ticks, every, before))
+        jobs.append(("shared", s, ticks, every, 2))
+        jobs.append(("rotated", s, ticks, every, 4))
+    runs = []
+    with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")) as ex:
+        for r in ex.map(_job, jobs):
+            runs.append(r)
+            print(f"bench collective: {r['kind']} k={r['k']} seed {r['seed']}: all four converged at "
+                  f"{r['converged']} ({r['wall_s']} s) [{len(runs)}/{len(jobs)}]", file=sys.stderr, flush=True)
+
+    def ticks_of(kind, k=None, robots=None):
+        out = []
+        for r in runs:
+            if r["kind"] == kind and (k is None or r["extra"] == k or kind == "alone"):
+                out += [v for name, v in r["converged"].items() if robots is None or name in robots]
+        return out
+
+    alone = {str(k): ticks_of("alone", robots={f"r{i}" for i in range(k)}) for k in KS}
+    shared = {str(k): ticks_of("shared", k) for k in KS}
+    rotated = {"4": ticks_of("rotated", 4)}
+    newcomer = [r["converged"]["r3"] for r in runs if r["kind"] == "newcomer"]
+    peers = [v for r in runs if r["kind"] == "newcomer" for n, v in r["converged"].items() if n != "r3"]
+    res = {
+        "alone_ticks_to_converge": {k: _median(v) for k, v in alone.items()},
+        "shared_ticks_to_converge": {k: _median(v) for k, v in shared.items()},
+        "shared_rotated_ticks_to_converge": {k: _median(v) for k, v in rotated.items()},
+        "newcomer_ticks_to_converge": _median(newcomer),
+        "scratch_ticks_to_converge": _median(alone["4"]),
+    }
+    res["sharing_speedup_2"] = _ratio(res["alone_ticks_to_converge"]["2"], res["shared_ticks_to_converge"]["2"])
+    res["sharing_speedup_4"] = _ratio(res["alone_ticks_to_converge"]["4"], res["shared_ticks_to_converge"]["4"])
+    res["sharing_speedup_4_rotated"] = _ratio(res["alone_ticks_to_converge"]["4"],
+                                              res["shared_rotated_ticks_to_converge"]["4"])
+    res["newcomer_vs_scratch"] = _ratio(res["newcomer_ticks_to_converge"], res["scratch_ticks_to_converge"])
+    res["per_robot"] = {"alone": alone, "shared": shared, "shared_rotated": rotated, "newcomer": newcomer,
+                        "newcomer_peers": peers}
+    res["converged"] = {"alone": f"{sum(x is not None for x in alone['4'])}/{len(alone['4'])}",
+                        **{f"shared_{k}": f"{sum(x is not None for x in v)}/{len(v)}" for k, v in shared.items()},
+                        "shared_rotated_4": f"{sum(x is not None for x in rotated['4'])}/{len(rotated['4'])}",
+                        "newcomer": f"{sum(x is not None for x in newcomer)}/{len(newcomer)}"}
+    res["collective_food_rate_ratio"] = None
+    if not skip_food:
+        try:
+            from .collective_food import food_rate_ratio
+        except ImportError:
+            res["collective_food"] = "deploy/bench/collective_food.py is not installed"
+        else:
+            food = food_rate_ratio(seeds, first_seed)
+            res["collective_food_rate_ratio"] = food.get("collective_food_rate_ratio")
+            res["collective_food"] = food
+    res["scale"] = _scale(scale_ticks, every) if scale_ticks else None
+    res.update({"seeds": seed_list, "ticks": ticks or load_deployment(PAPER).phases[0].ticks, "every": every,
+                "before": before, "wall_s_runs": [[r["kind"], r["k"], r["seed"], r["wall_s"]] for r in runs]})
+    return res
+
+
+def _run(a) -> dict:
+    return bench_collective(seeds=a.seeds, first_seed=a.first_seed, ticks=a.ticks, every=a.every, before=a.before,
+                            skip_food=a.skip_food, scale_ticks=a.scale_ticks)
+
+
+def register(sub) -> None:
+    from . import add_bench
+
+    sp = add_bench(sub, "collective", "robots sharing what they learn: ticks to converge alone and shared, "
+                                      "a newcomer against from scratch, the cost of 1-8 robots", _run)
+    sp.add_argument("--seeds", type=int, default=3, help="number of seeds")
+    sp.add_argument("--first-seed", type=int, default=1, help="seeds first-seed .. first-seed+seeds-1")
+    sp.add_argument("--ticks", type=int, default=None, help="ticks of the learning phase (default paper.toml's)")
+    sp.add_argument("--every", type=int, default=50, help="ticks between exchanges")
+    sp.add_argument("--before", type=int, default=2000, help="ticks the others learn before the newcomer joins")
+    sp.add_argument("--scale-ticks", type=int, default=200, help="ticks of each scale run (0: no scale runs)")
+    sp.add_argument("--skip-food", action="store_true",
+                    help="leave out the food figure (dacs bench collective_food measures it alone)")
