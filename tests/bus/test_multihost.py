@@ -1,0 +1,228 @@
+"""The collective on two hosts, each a Linux network namespace with its own loopback,
+joined through a bridge (tests/bus/netns.py): deploy/two_hosts.toml, the world and r0 on
+host a, r1 on host b, the routers linked by mutual TLS on the file's addresses.
+
+Default run: the traces across the two hosts, through a cut of host b's link shorter
+than the routers' lease, are byte-identical to one host's (``dacs run`` of
+deploy/collective.toml, which test_collective shows equal to its ``dacs up``), and the
+world is seen to pause while the link is down; a client without the deployment's
+certificates gets nothing. Slow: a cut longer than the lease, and the loss and restart
+of host b's supervisor.
+"""
+from __future__ import annotations
+
+import csv
+import json
+import os
+import signal
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from deploy.hosts import HOST_LEASE_MS
+from deploy.netutil import free_port
+
+from .conftest import wait_for
+from .netns import DACS, Network, unavailable
+
+REASON = unavailable()
+pytestmark = [pytest.mark.bus, pytest.mark.skipif(REASON is not None, reason=f"network namespaces: {REASON}")]
+
+ROOT = Path(__file__).resolve().parents[2]
+TWO_HOSTS = ROOT / "deploy" / "two_hosts.toml"
+COLLECTIVE = ROOT / "deploy" / "collective.toml"
+ADDRESSES = {"a": "10.77.0.1", "b": "10.77.0.2"}  # those of deploy/two_hosts.toml
+ON = {"a": ("r0.gait", "r0.locomotion"), "b": ("r1.gait", "r1.locomotion")}
+TICKS = 600
+
+
+@pytest.fixture(scope="module")
+def net():
+    with Network(ADDRESSES) as n:
+        yield n
+
+
+@pytest.fixture(scope="module")
+def certs(net, tmp_path_factory):
+    from deploy.certs import make_certs
+    from deploy.deployment import load_deployment
+    from deploy.hosts import certificate_names
+
+    folder = tmp_path_factory.mktemp("certs") / "two_hosts"  # as `dacs certs deploy/two_hosts.toml` makes it
+    make_certs(folder, certificate_names(load_deployment(TWO_HOSTS)))
+    return folder
+
+
+class Host:
+    """``dacs up deploy/two_hosts.toml --host NAME`` in the host's namespace."""
+
+    def __init__(self, net: Network, name: str, certs: Path, out: Path, *extra, ticks: int = TICKS):
+        self.net, self.name, self.out = net, name, out
+        self.port = free_port()
+        self.log = out.parent / f"{out.name}.supervisor.log"
+        self.proc = net.popen(name, DACS + ["up", TWO_HOSTS, "--host", name, "--certs", certs, "--out", out,
+                                            "--port", self.port, "--ticks", ticks, "--quiet", *extra], self.log)
+
+    def follow_clock(self) -> "Host":
+        """Follow the world's clock from a client on this host's loopback (its sense of r0)."""
+        self.clock = self.out.parent / f"{self.out.name}.ticks"
+        self.net.popen(self.name, [sys.executable, "-m", "tests.bus.netns", "ticks", f"tcp/127.0.0.1:{self.port}",
+                                   "dacs/r0/world/sense"], self.clock)
+        return self
+
+    def world_tick(self) -> int | None:
+        """The world's latest tick (its sense of r0), None before the first."""
+        lines = self.clock.read_text().split() if self.clock.exists() else []
+        return int(lines[-1]) if lines else None
+
+    def wait(self, timeout: float) -> int:
+        code = self.proc.wait(timeout=timeout)
+        return code
+
+    def output(self) -> str:
+        return self.log.read_text()[-3000:]
+
+
+def baseline(tmp_path: Path, ticks: int = TICKS):
+    """``dacs run`` of the one-host collective, started in the background."""
+    out = tmp_path / "one_host"
+    import subprocess
+
+    p = subprocess.Popen(DACS + ["run", str(COLLECTIVE), "--ticks", str(ticks), "--out", str(out), "--quiet"],
+                         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    return p, out
+
+
+def trace(path: Path) -> bytes:
+    return path.read_bytes()
+
+
+def ticks_of(path: Path) -> list[int]:
+    with open(path) as f:
+        return [int(row["tick"]) for row in csv.DictReader(f)]
+
+
+def peek(net: Network, host: str, *files, seconds: float = 1.5):
+    """Start a client on ``host`` that joins host a's TLS endpoint with these files (CA,
+    certificate, key; None: without) and counts what it receives; ``.result()`` waits."""
+    import subprocess
+
+    p = subprocess.Popen(net.argv(host, [sys.executable, "-m", "tests.bus.netns", "peek",
+                                         f"tls/{ADDRESSES['a']}:7447", *[f or "-" for f in files], seconds]),
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
+    net.procs.append(p)
+
+    def result() -> dict:
+        out, err = p.communicate(timeout=60)
+        assert p.returncode == 0, err[-2000:]
+        return json.loads(out.strip().splitlines()[-1])
+
+    p.result = result
+    return p
+
+
+def test_two_hosts_through_a_short_cut_equal_one_host(net, certs, tmp_path):
+    base, base_out = baseline(tmp_path)
+    b = Host(net, "b", certs, tmp_path / "b")
+    a = Host(net, "a", certs, tmp_path / "a").follow_clock()
+    from deploy.certs import make_certs
+
+    foreign = make_certs(tmp_path / "foreign", {"b": [ADDRESSES["b"]]})[0].parent
+    wait_for(lambda: a.world_tick() is not None, timeout=120, every=0.2, what="the run's first tick")
+    # while it runs: a client of host a's TLS endpoint without the deployment's certificates
+    # gets nothing; with host b's (the control) it sees the run's messages
+    probes = [peek(net, "b", foreign / "ca.pem", foreign / "b.pem", foreign / "b.key"),  # another CA's
+              peek(net, "b", certs / "ca.pem", None, None),  # no client certificate
+              peek(net, "b", certs / "ca.pem", certs / "b.pem", certs / "b.key")]  # the control
+    wrong_ca, no_cert, control = [p.result() for p in probes]
+    assert wrong_ca["samples"] == 0 and not wrong_ca["joined"], wrong_ca
+    assert no_cert["samples"] == 0 and not no_cert["joined"], no_cert
+    assert control["samples"] > 0 and control["joined"], control
+    wait_for(lambda: (a.world_tick() or 0) >= TICKS // 4, timeout=120, every=0.2, what="a quarter of the run")
+
+    # cut host b off for a few seconds (less than the routers' lease): the clock stops, then goes on
+    t_cut = time.monotonic()
+    net.cut("b")
+    try:
+        held = [a.world_tick()]
+        wait_for(lambda: held.append(a.world_tick()) or (time.monotonic() - t_cut >= 2.5 and held[-1] == held[-2]),
+                 timeout=HOST_LEASE_MS / 1000 - 4, every=0.2, what="the world paused while b is cut off")
+    finally:
+        net.mend("b")
+    cut_s = time.monotonic() - t_cut
+    assert cut_s < HOST_LEASE_MS / 1000 - 2
+    assert held[-1] is not None and held[-1] < TICKS - 100, held  # it paused mid-run, not at the end
+
+    assert a.wait(timeout=120) == 0, a.output()
+    assert b.wait(timeout=30) == 0, b.output()  # b ends with the world's done
+    stats = json.loads((tmp_path / "a" / "world_stats.json").read_text())
+    assert stats["ticks"] == TICKS and stats["finished"] and stats["rejects"] == 0
+    assert base.wait(timeout=240) == 0, base.stderr.read()[-2000:]
+    for host, names in ON.items():
+        for name in names:
+            got = tmp_path / host / "trace" / f"{name}.csv"
+            assert ticks_of(got) == list(range(TICKS)), f"{name}: a tick lost or doubled"
+            assert trace(got) == trace(base_out / "trace" / f"{name}.csv"), f"trace {name} differs from one host's"
+    assert not (tmp_path / "b" / "trace" / "r0.gait.csv").exists()  # each host ran only its own services
+
+
+@pytest.mark.slow
+def test_a_cut_longer_than_the_lease_holds_the_far_robot_still(net, certs, tmp_path):
+    """Past the lease the routers drop the link and b's tokens: r1's controller counts as
+    dead, r1 holds still while r0 goes on, and when the link is back r1's levels go on from
+    the world's tick (the ticks in between are not in r1's trace; none is doubled)."""
+    ticks = 1200
+    base, base_out = baseline(tmp_path, ticks)
+    b = Host(net, "b", certs, tmp_path / "b", ticks=ticks)
+    a = Host(net, "a", certs, tmp_path / "a", ticks=ticks).follow_clock()
+    wait_for(lambda: (a.world_tick() or 0) >= ticks // 5, timeout=120, every=0.3, what="a fifth of the run")
+    net.cut("b")
+    try:
+        t0 = a.world_tick()
+        # past the lease the world goes on without r1
+        wait_for(lambda: (a.world_tick() or 0) > t0 + 50, timeout=HOST_LEASE_MS / 1000 + 20, every=0.5,
+                 what="the world going on without host b")
+    finally:
+        net.mend("b")
+    assert a.wait(timeout=300) == 0, a.output()
+    assert b.wait(timeout=60) == 0, b.output()
+    assert base.wait(timeout=300) == 0
+    for name in ON["a"]:  # r0 never waited for r1: its run is the uninterrupted one
+        assert trace(tmp_path / "a" / "trace" / f"{name}.csv") == trace(base_out / "trace" / f"{name}.csv")
+    for name in ON["b"]:
+        t = ticks_of(tmp_path / "b" / "trace" / f"{name}.csv")
+        assert t == sorted(set(t)) and t[-1] == ticks - 1, f"{name}: a tick doubled or the end missing"
+        assert len(t) < ticks - 50, f"{name}: no ticks missed across a cut longer than the lease"
+
+
+@pytest.mark.slow
+def test_host_b_lost_then_restarted_from_its_checkpoints(net, certs, tmp_path):
+    """Kill host b's supervisor: its levels stop (writing their checkpoints), r1 holds still,
+    r0 goes on. Start it again with --init: r1's levels start from those checkpoints at the
+    world's tick, and the run ends on both hosts."""
+    ticks = 1500
+    base, base_out = baseline(tmp_path, ticks)
+    b = Host(net, "b", certs, tmp_path / "b", ticks=ticks)
+    a = Host(net, "a", certs, tmp_path / "a", ticks=ticks).follow_clock()
+    wait_for(lambda: (a.world_tick() or 0) >= 600, timeout=150, every=0.3, what="tick 600")
+    os.kill(b.proc.pid, signal.SIGKILL)  # the supervisor only; its services follow (PR_SET_PDEATHSIG)
+    b.proc.wait()
+    ckpt = tmp_path / "b" / "checkpoints" / "r1.locomotion.ckpt"
+    wait_for(lambda: not net.pids("b"), timeout=20, what="host b's services gone")
+    lost_at = a.world_tick()
+    wait_for(lambda: (a.world_tick() or 0) > lost_at + 100, timeout=60, what="r0 going on while r1 holds still")
+    assert ckpt.is_file()
+    b2 = Host(net, "b", certs, tmp_path / "b2", "--init", tmp_path / "b", ticks=ticks)
+    assert a.wait(timeout=300) == 0, a.output()
+    assert b2.wait(timeout=60) == 0, b2.output()
+    assert base.wait(timeout=300) == 0
+    for name in ON["a"]:
+        assert trace(tmp_path / "a" / "trace" / f"{name}.csv") == trace(base_out / "trace" / f"{name}.csv")
+    first = ticks_of(tmp_path / "b" / "trace" / "r1.locomotion.csv")
+    second = ticks_of(tmp_path / "b2" / "trace" / "r1.locomotion.csv")
+    assert first == list(range(len(first))) and second[-1] == ticks - 1
+    assert second[0] > lost_at + 100 and second == sorted(set(second))
+    log = (tmp_path / "b2" / "logs" / "r1.locomotion.log").read_text()
+    assert "starts from the learned state in" in log and str(tmp_path / "b" / "checkpoints") in log
