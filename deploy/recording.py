@@ -27,6 +27,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import logging
+import os
 import queue
 import threading
 import time
@@ -282,6 +283,21 @@ def recorder_alive(name: str) -> str:
     return f"{keys.ROOT}/_svc/{keys.check_service(name)}/alive"
 
 
+def background_priority(nice: int = 10) -> None:
+    """Let the lockstep go first: this process (and the threads it starts from here on,
+    Zenoh's too) runs SCHED_BATCH at ``nice``, so on a busy machine the recorder's
+    wake-ups wait for the lockstep's, not the other way round (``short_slice`` leaves
+    batch threads alone); its queue absorbs the delay. Best effort."""
+    try:
+        os.sched_setscheduler(0, os.SCHED_BATCH, os.sched_param(0))
+    except (AttributeError, OSError):
+        pass
+    try:
+        os.nice(nice)
+    except OSError:
+        pass
+
+
 @dataclass
 class RecorderSpec:
     path: str
@@ -290,6 +306,7 @@ class RecorderSpec:
     metadata: dict = field(default_factory=dict)  # name -> {str: str}
     attachments: dict = field(default_factory=dict)  # attachment name -> a file to copy in
     flush_s: float = FLUSH_S
+    nice: int = 10
 
 
 def start_recording(session, spec: RecorderSpec):
@@ -315,6 +332,7 @@ class RecorderService(Service):
     token is in the world's ``await_alive``) until it is stopped, last of all."""
 
     def __init__(self, spec: RecorderSpec, bus):
+        background_priority(spec.nice)  # before any thread starts: they all inherit it
         super().__init__(spec.name, bus, level="recorder")
         self.spec = spec
         self.rec: Recorder | None = None

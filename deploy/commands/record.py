@@ -8,8 +8,10 @@ import threading
 
 
 def cmd_record(args) -> int:
-    from ..recording import RecorderSpec, start_recording
+    from ..recording import RecorderSpec, background_priority, start_recording
     from .tools import _session
+
+    background_priority()
 
     stop = threading.Event()
     for s in (signal.SIGINT, signal.SIGTERM):
