@@ -10,9 +10,10 @@ the file's phases: intact, then crippled (r0 loses two actuators).
 Figures, from the hunger drives' and the collective's traces: meals per 1,000 ticks of
 the collective (both robots) per phase and over the run; ``collective_food_rate_ratio``
 is with / without over all seeds' meals of the whole run. The take-over: the patches r0
-held at the end of the intact phase, and in the crippled phase r1's meals at their items
-(``takeover_meals``) and the ticks from the fault to the first of them
-(``takeover_first_meal_ticks``), with and without the level.
+held at the end of the intact phase, the ticks from the fault until another robot held
+them (``handover_ticks``: the level's ``patience_ticks`` while r0 still eats there), and in
+the crippled phase r1's meals at their items (``takeover_meals``) and the ticks from the
+fault to the first of them (``takeover_first_meal_ticks``), with and without the level.
 """
 from __future__ import annotations
 
@@ -50,20 +51,22 @@ def run_figures(out: Path, dep, patches: list[list[int]]) -> dict:
     for p in dep.phases:
         bounds.append((p.name, start, start + p.ticks))
         start += p.ticks
-    held = None
+    held, handed = None, None
     team = out / "trace" / "_collective.forage.csv"
-    if team.exists():  # r0's patches at the end of the intact phase
+    if team.exists():  # r0's patches at the end of the intact phase, and when they went to another
         rows = _rows(team)
         last = next(r for r in reversed(rows) if int(r["tick"]) < bounds[0][2])
         holders = [int(h) for h in last["holders"].split()]
         held = [p for p, h in enumerate(holders) if h == robots.index(CRIPPLED)]
+        handed = next((int(r["tick"]) - bounds[1][1] for r in rows if int(r["tick"]) >= bounds[1][1]
+                       and any(int(r["holders"].split()[p]) != robots.index(CRIPPLED) for p in held)), None)
     phases = {}
     for name, lo, hi in bounds:
         n = {r: sum(1 for t, _ in meals[r] if lo <= t < hi) for r in robots}
         phases[name] = {"ticks": hi - lo, "meals": sum(n.values()), "meals_by_robot": n,
                         "food_per_1000": round(1000.0 * sum(n.values()) / (hi - lo), 3)}
     return {"phases": phases, "meals": sum(len(m) for m in meals.values()), "ticks": start,
-            "r0_patches": held, "meals_at": {r: [(t, items) for t, items in m] for r, m in meals.items()},
+            "r0_patches": held, "handover_ticks": handed, "meals_at": {r: [(t, items) for t, items in m] for r, m in meals.items()},
             "bounds": bounds}
 
 
@@ -72,6 +75,13 @@ def takeover(fig: dict, items: list[int], taker: str = "r1") -> dict:
     _, lo, hi = fig["bounds"][1]
     ticks = [t for t, ate in fig["meals_at"][taker] if lo <= t < hi and set(ate) & set(items)]
     return {"takeover_meals": len(ticks), "takeover_first_meal_ticks": (ticks[0] - lo) if ticks else None}
+
+
+def _fresh(out: Path) -> Path:
+    """A run's folder, which must not hold an earlier run (its checkpoints would resume it)."""
+    if out.exists() and any(out.iterdir()):
+        raise ValueError(f"--keep: {out} holds an earlier run; expected a new or empty folder")
+    return out
 
 
 def _pretrain(args) -> str:
@@ -86,7 +96,7 @@ def _pretrain(args) -> str:
     names = [r.name for r in load_deployment(FILE).robots]
     if [r.name for r in dep.robots] != names:
         raise ValueError(f"{HERE / 'collective.toml'}: robots {[r.name for r in dep.robots]}, expected {names}")
-    out = Path(out_root) / f"seed{seed}-gaits"
+    out = _fresh(Path(out_root) / f"seed{seed}-gaits")
     run_inproc(dep, out)
     return str(out)
 
@@ -100,7 +110,7 @@ def _forage(args) -> dict:
     if not with_level:
         dep.collectives = []
     dep = dep.with_overrides(seed=seed, ticks=ticks, init_from=init)
-    out = Path(out_root) / f"seed{seed}-{'with' if with_level else 'without'}"
+    out = _fresh(Path(out_root) / f"seed{seed}-{'with' if with_level else 'without'}")
     run_inproc(dep, out)
     return {"seed": seed, "with": with_level, "patches": patches, **run_figures(out, dep, patches)}
 
@@ -128,6 +138,7 @@ def food_rate_ratio(seeds: int, first_seed: int = 1, ticks: int | None = None, p
         wo = next(r for r in results if r["seed"] == s and not r["with"])
         items = [i for p in (w["r0_patches"] or []) for i in w["patches"][p]]
         runs.append({"seed": s, "ticks": w["ticks"], "r0_patches": w["r0_patches"], "r0_items": items,
+                     "handover_ticks": w["handover_ticks"],
                      "with": {"meals": w["meals"], "phases": w["phases"], **takeover(w, items)},
                      "without": {"meals": wo["meals"], "phases": wo["phases"], **takeover(wo, items)}})
     names = list(runs[0]["with"]["phases"])
@@ -144,6 +155,7 @@ def food_rate_ratio(seeds: int, first_seed: int = 1, ticks: int | None = None, p
         "with_food_per_1000": round(1000.0 * tot("with") / ticks_all, 3),
         "without_food_per_1000": round(1000.0 * tot("without") / ticks_all, 3),
         "phase_ratio": {ph: ratio(tot("with", ph), tot("without", ph)) for ph in names},
+        "handover_ticks": med([r["handover_ticks"] for r in runs]),
         "takeover_meals": {"with": sum(r["with"]["takeover_meals"] for r in runs),
                            "without": sum(r["without"]["takeover_meals"] for r in runs)},
         "takeover_first_meal_ticks": {"with": med([r["with"]["takeover_first_meal_ticks"] for r in runs]),

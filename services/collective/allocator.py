@@ -2,15 +2,17 @@
 
 A *patch* is a group of food items (indices into the world file's ``[food] items``). A
 robot is *able* while its processes are alive and its faults reading is empty; only able
-robots hold patches. This is a fixed allocator in the spirit of Parker's ALLIANCE (1998):
+robots get patches. This is a fixed allocator in the spirit of Parker's ALLIANCE (1998):
 a patch whose holder fails is taken over by a teammate, and a robot keeps what it holds
-while nothing changes (no reshuffle, no oscillation). ALLIANCE's impatience and
-acquiescence are continuous motivations; here the failure signals are explicit (the
-faults reading, the liveliness of the robot's processes), so the take-over is immediate.
+while nothing changes (no reshuffle, no oscillation). ALLIANCE's teammates grow impatient
+with a task that makes no progress, and its holder acquiesces; here a dead robot's patches
+are freed at once, and a crippled robot (``keeps``, decided by the level: see
+:class:`~.level.CollectiveForaging`'s ``patience_ticks``) keeps its patches while it still
+eats there, and gets no new ones.
 
 :func:`allocate` (each tick):
 
-1. patches held by a robot that is no longer able are freed;
+1. patches held by a robot that is neither able nor in ``keeps`` are freed;
 2. each free patch, in index order, goes to the able robot holding the fewest patches,
    the nearest one among those (distance to the patch's nearest item place), the first
    in the robots' order among equals: at the start this spreads the robots over the
@@ -33,16 +35,18 @@ def patch_distance(items: Sequence[Item], patch: Sequence[int]) -> float:
 
 
 def allocate(robots: Sequence[str], able: dict[str, bool], items: dict[str, Sequence[Item]],
-             patches: Sequence[Sequence[int]], held: Sequence[str | None]) -> list[str | None]:
-    """The holder of each patch (None: nobody able), from the holders before (see the
-    module docstring). ``items[r]``: robot r's readings of the food items."""
+             patches: Sequence[Sequence[int]], held: Sequence[str | None],
+             keeps: frozenset = frozenset()) -> list[str | None]:
+    """The holder of each patch (None: nobody), from the holders before (see the module
+    docstring). ``items[r]``: robot r's readings of the food items; ``keeps``: robots that
+    are not able but keep what they hold."""
     order = {r: i for i, r in enumerate(robots)}
     ok = [r for r in robots if able.get(r, False)]
-    out = [h if h in order and able.get(h, False) else None for h in held]
+    out = [h if h in order and (able.get(h, False) or h in keeps) else None for h in held]
     if len(out) != len(patches):
         raise ValueError(f"{len(out)} holders for {len(patches)} patches")
     if not ok:
-        return [None] * len(patches)
+        return out
     dist = {r: [patch_distance(items[r], p) for p in patches] for r in ok}
     count = {r: out.count(r) for r in ok}
     for p, h in enumerate(out):

@@ -25,11 +25,21 @@ def rows(path: Path) -> list[dict]:
         return list(csv.DictReader(f))
 
 
+def impatient(tmp_path: Path) -> Path:
+    """The shipped deployment with a crippled robot's patch handed over at once."""
+    text = FILE.read_text()
+    assert text.count("params = { patches = [[0, 1], [2, 3]] }") == 1
+    f = tmp_path / "collective_forage.toml"
+    f.write_text(text.replace("params = { patches = [[0, 1], [2, 3]] }",
+                              "params = { patches = [[0, 1], [2, 3]], patience_ticks = 0 }"))
+    return f
+
+
 def test_collective_short_over_bus_equals_in_process(up_factory, tmp_path):
-    a = tmp_path / "inproc"
-    r = dacs("run", FILE, "--ticks", TICKS, "--out", a, "--quiet", timeout=300)
+    a, file = tmp_path / "inproc", impatient(tmp_path)
+    r = dacs("run", file, "--ticks", TICKS, "--out", a, "--quiet", timeout=300)
     assert r.returncode == 0, r.stderr[-2000:]
-    up = up_factory(FILE, "--ticks", TICKS, name="bus")
+    up = up_factory(file, "--ticks", TICKS, name="bus")
     assert up.proc.wait(timeout=300) == 0, up.output()[-3000:]
     traces = sorted(p.name for p in (a / "trace").iterdir())
     assert traces == ["_collective.forage.csv"] + [f"r{i}.{lv}.csv" for i in (0, 1)

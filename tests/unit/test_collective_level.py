@@ -131,7 +131,7 @@ def team(tick, robots, faults=None, items=None):
 
 
 def test_the_level_commands_each_robot_and_hands_over_a_crippled_robots_patch():
-    lvl = CollectiveForaging({"robots": ["r0", "r1"], "patches": [[0, 1], [2, 3]]}, seed=0)
+    lvl = CollectiveForaging({"robots": ["r0", "r1"], "patches": [[0, 1], [2, 3]], "patience_ticks": 0}, seed=0)
     st = CollectiveStepper(team_core(lvl), ["r0", "r1"])
     for s in team(0, ["r0", "r1"]).values():
         st.put(s)
@@ -149,9 +149,26 @@ def test_the_level_commands_each_robot_and_hands_over_a_crippled_robots_patch():
     assert ev.row["holders"] == [0, 0] and ev.row["r1.able"] is False
     assert lvl.holdings() == {"r0": [0, 1], "r1": []}
     state = lvl.state_dict()
-    again = CollectiveForaging({"robots": ["r0", "r1"], "patches": [[0, 1], [2, 3]]}, seed=0)
+    again = CollectiveForaging({"robots": ["r0", "r1"], "patches": [[0, 1], [2, 3]], "patience_ticks": 0}, seed=0)
     again.load_state_dict(state)
     assert again.holdings() == lvl.holdings()
+
+
+def test_a_crippled_robot_keeps_its_patch_while_it_eats_there_then_hands_it_over():
+    lvl = CollectiveForaging({"robots": ["r0", "r1"], "patches": [[0, 1], [2, 3]], "patience_ticks": 10}, seed=0)
+    hurt = ((0, "h"),)
+
+    def tick(t, ate=()):
+        s = {r: Readings(faults=hurt if r == "r0" and t > 0 else (), food_items=items_at(WEST, PLACES),
+                         food_eaten_items=ate if r == "r0" else ()) for r in ("r0", "r1")}
+        return lvl.step(LevelInputs(tick=t, phase=0, sense=TeamSense(s))).telemetry["holders"]
+
+    assert tick(0) == [0, 1]
+    assert all(tick(t) == [0, 1] for t in range(1, 10))  # crippled at tick 1: 10 ticks of patience
+    assert tick(10, ate=(1,)) == [0, 1]  # a meal at its patch: 10 more
+    assert all(tick(t) == [0, 1] for t in range(11, 20))
+    assert tick(20, ate=(2,)) == [1, 1]  # a meal elsewhere does not count: r1 takes over
+    assert tick(21) == [1, 1]
 
 
 def test_the_stepper_waits_for_every_robots_sense_and_rejects_bad_inputs():
