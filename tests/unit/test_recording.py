@@ -3,11 +3,13 @@ from __future__ import annotations
 
 import io
 import json
+from pathlib import Path
 
 import pytest
 from mcap.reader import make_reader
 
 from dacs_bus import keys
+from dacs_bus.checkpoint import save_checkpoint
 from dacs_bus.codec import Act, Report, Sense, Telemetry, decode, encode, encoding_for_key
 from dacs_bus.level_core import LevelCore
 from dacs_bus.readings import Motion, Readings
@@ -28,12 +30,18 @@ def _readings(t: int) -> dict:
                     motion=Motion(forward=0.001 * (t % 7), yaw=0.0)).to_wire()
 
 
-def record_chain(path, ticks: int, tamper: tuple[str, int] | None = None, chunk_size: int = 1 << 20) -> int:
+def record_chain(path, ticks: int, tamper: tuple[str, int] | None = None, chunk_size: int = 1 << 20,
+                 init: Path | None = None) -> int:
     """A two-level chain stepped as ``dacs run`` steps it, every message written to a
-    recording as the recorder writes bus samples; ``tamper``: change one (key, tick)."""
+    recording as the recorder writes bus samples; ``tamper``: change one (key, tick);
+    ``init``: ctl starts from that checkpoint, attached as ``dacs up --record`` does."""
     w = RecordingWriter(path, chunk_size=chunk_size)
-    w.metadata(META_DEPLOYMENT, {"name": "chain", "levels": json.dumps(LEVELS), "world": "{}"})
-    ctl = LevelStepper(LevelCore(ScriptedController({}, 3), "r0", "ctl", None, 0), above="top")
+    levels = json.loads(json.dumps(LEVELS))
+    if init is not None:
+        levels[0]["init_attachment"] = "init/r0.ctl.ckpt"
+        w.attach("init/r0.ctl.ckpt", init.read_bytes())
+    w.metadata(META_DEPLOYMENT, {"name": "chain", "levels": json.dumps(levels), "world": "{}"})
+    ctl = LevelStepper(LevelCore(ScriptedController({}, 3), "r0", "ctl", None, 0, init_from=init), above="top")
     top = LevelStepper(LevelCore(FixedCommander({"command": 2}, 4), "r0", "top", None, 0), below="ctl")
     t_ns = 1_000_000_000
 
@@ -173,3 +181,17 @@ def test_recorder_thread_flushes_chunks_while_running(tmp_path):
     list(read_messages(p, scan))
     assert scan.complete
     assert decode(next(read_messages(p)).data, Report).cost == -1.0
+
+
+def test_a_level_started_from_a_checkpoint_replays_from_the_attached_one(tmp_path):
+    ck = tmp_path / "r0.ctl.ckpt"
+    save_checkpoint(ck, {"plugin": {"n": 3}, "tick": 99, "phase": 0}, {"robot": "r0", "level": "ctl"})
+    p = tmp_path / "init.mcap"
+    record_chain(p, 30, init=ck)
+    ck.unlink()  # the file is all replay needs
+    assert replay_level(p, "r0", "ctl").identical
+    fresh = tmp_path / "fresh.mcap"
+    record_chain(fresh, 30)
+    # the same inputs from a fresh start: the script is three steps behind
+    assert [m.data for m in read_messages(p) if m.key.endswith("/act")] != \
+        [m.data for m in read_messages(fresh) if m.key.endswith("/act")]
