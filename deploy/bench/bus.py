@@ -12,6 +12,13 @@ Both pairs are up at once and their round trips alternate (raw, dacs, dacs,
 raw, ...), so the two samples see the same load: on a shared 2-core machine
 the load changes within seconds, and two back-to-back phases gave ratios from
 0.6 to 5 for the same code.
+
+The cost of security (``deploy/security.py``), in the same alternation: *tls*,
+the dacs pair on mutual-TLS links (its own router, no ACL); *auth*, as ``dacs up``
+runs: mutual TLS and the run's ACL in every session (peers linking directly);
+*routed*, the alternative of confining at the router alone: mutual TLS, both
+services clients of a router that applies the ACL. Ratios against the plain dacs
+pair: ``tls_vs_plain_p50``, ``auth_vs_plain_p50``, ``routed_vs_plain_p50``.
 """
 from __future__ import annotations
 
@@ -20,6 +27,7 @@ import queue
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import msgpack
 import numpy as np
@@ -57,6 +65,17 @@ tok.undeclare(); sub.undeclare(); pub.undeclare(); s.close()
 """
 
 
+# a router in a process of its own (as the supervisor's is), until its stdin closes
+ROUTER = r"""
+import json, sys, zenoh
+from dacs_bus.config import BusConfig
+s = zenoh.open(BusConfig.from_dict(json.loads(sys.argv[1])).to_zenoh())
+print("up", flush=True)
+sys.stdin.read()
+s.close()
+"""
+
+
 def _percentiles(us: list[float]) -> tuple[float, float]:
     a = np.asarray(us)
     return float(np.percentile(a, 50)), float(np.percentile(a, 99))
@@ -72,14 +91,25 @@ def _wait_token(session: zenoh.Session, key: str, timeout: float = 30.0) -> None
 
 
 class _Dacs:
-    """This process as a world-like Service; the other a LevelService (scripted)."""
+    """This process as a world-like Service; the other a LevelService (scripted).
+    With ``creds`` (:func:`_bench_credentials`), both join as a secured run's services:
+    ``acl`` (their sessions apply the run's ACL), ``mode`` ("client": through the router)."""
 
-    def __init__(self, port: int):
-        bus = BusConfig(mode="peer", connect=[f"tcp/127.0.0.1:{port}"])
-        spec = {"kind": "level", "name": "bench.ctl", "bus": bus.to_dict(), "log_level": "WARNING",
-                "level": {"robot": "bench", "level": "ctl", "plugin": "scripted", "params": {}, "seed": 0}}
+    def __init__(self, port: int, creds=None, acl: bool = True, mode: str = "peer"):
+        bus = BusConfig(mode=mode, connect=[f"tcp/127.0.0.1:{port}"])
+        child_bus, own_bus, credential = bus, bus, None
+        if creds is not None:
+            from .. import security
+
+            acl_file = creds.acl_file if acl and mode == "peer" else None
+            credential = str(creds.service("bench.ctl"))
+            child_bus = security.secure_bus(bus, security.load_credential(credential), acl_file)
+            own_bus = security.secure_bus(bus, security.load_credential(creds.service("bench.world")), acl_file)
+        spec = {"kind": "level", "name": "bench.ctl", "bus": child_bus.to_dict(), "log_level": "WARNING",
+                "level": {"robot": "bench", "level": "ctl", "plugin": "scripted", "params": {}, "seed": 0},
+                "credential": credential}
         self.child = subprocess.Popen([sys.executable, "-m", "deploy.launch", json.dumps(spec)])
-        self.svc = Service("bench.world", bus)
+        self.svc = Service("bench.world", own_bus)
         self.svc.open()
         self.svc.subscribe(keys.act("bench"), Act)
         self.pub = self.svc.publisher(keys.sense("bench"))
@@ -137,37 +167,92 @@ class _Raw:
         stop_peer(self.s, self.child, self.pub, self.sub)
 
 
-def bench_bus(n: int = 2000, warmup: int = 200) -> dict:
-    port = free_port()
-    router = zenoh.open(router_config(port).to_zenoh())
-    pairs = []
-    try:
-        pairs = [_Raw(port), _Dacs(port)]
-        for p in pairs:
-            p.ready()
-        times: tuple[list, list] = ([], [])
-        for t in range(n + warmup):
-            order = (0, 1) if t % 2 == 0 else (1, 0)  # neither always goes first
-            for i in order:
-                us = pairs[i].round_trip(t)
-                if t >= warmup:
-                    times[i].append(us)
-        raw, dacs = times
-        rejects = pairs[1].rejects()
-    finally:
-        for p in pairs:
-            p.close()
-        router.close()
-    d50, d99 = _percentiles(dacs)
-    r50, r99 = _percentiles(raw)
-    return {"dacs_p50_us": round(d50, 1), "dacs_p99_us": round(d99, 1), "raw_p50_us": round(r50, 1),
-            "raw_p99_us": round(r99, 1), "ratio_p50": round(d50 / r50, 3), "round_trips": n,
-            "level_rejects": rejects}
+def _bench_credentials(folder):
+    """A secured run of the bench's two services (deploy/security.py): bench.world puts
+    sense, bench.ctl (the bottom level of robot "bench") puts act."""
+    from types import SimpleNamespace
+
+    from .. import security
+
+    plans = [SimpleNamespace(name="bench.ctl", kind="level", alive_key=keys.alive("bench", "ctl"),
+                             spec={"level": {"robot": "bench", "level": "ctl", "below": None}}),
+             SimpleNamespace(name="bench.world", kind="world", alive_key=keys.world_alive("benchworld"),
+                             spec={"world": {"name": "benchworld", "robots": ["bench"]}})]
+    return security.make_credentials(folder, security.grants(plans, ["bench"]))
+
+
+def _open_routers(creds) -> tuple[list, list, dict]:
+    """Four routers: plain, mutual TLS, mutual TLS with the ACL, and the same in a process
+    of its own (the routed pair crosses it, as a supervisor's); (sessions, processes, ports)."""
+    import dataclasses
+
+    from .. import security
+
+    ports = {k: free_port() for k in ("plain", "tls", "acl", "routed")}
+    tls = dataclasses.replace(security.secure_bus(router_config(ports["tls"]), creds.router, None),
+                              connect_timeout_ms=None)
+    confs = [router_config(ports["plain"]), tls, security.router_bus(router_config(ports["acl"]), creds)]
+    proc = subprocess.Popen([sys.executable, "-c", ROUTER,
+                             json.dumps(security.router_bus(router_config(ports["routed"]), creds).to_dict())],
+                            stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    if proc.stdout.readline().strip() != "up":
+        raise RuntimeError("the benchmark's routed router did not start")
+    return [zenoh.open(c.to_zenoh()) for c in confs], [proc], ports
+
+
+def bench_bus(n: int = 2000, warmup: int = 200, secure: bool = True) -> dict:
+    import tempfile
+
+    names = ["raw", "dacs"] + (["tls", "auth", "routed"] if secure else [])
+    with tempfile.TemporaryDirectory() as tmp:
+        creds = _bench_credentials(Path(tmp) / "security") if secure else None
+        procs = []
+        if secure:
+            routers, procs, ports = _open_routers(creds)
+        else:
+            ports = {"plain": free_port()}
+            routers = [zenoh.open(router_config(ports["plain"]).to_zenoh())]
+        pairs = []
+        try:
+            pairs = [_Raw(ports["plain"]), _Dacs(ports["plain"])]
+            if secure:
+                pairs += [_Dacs(ports["tls"], creds, acl=False), _Dacs(ports["acl"], creds),
+                          _Dacs(ports["routed"], creds, mode="client")]
+            for p in pairs:
+                p.ready()
+            times: list[list] = [[] for _ in pairs]
+            for t in range(n + warmup):
+                k = t % len(pairs)  # none always goes first
+                for i in list(range(k, len(pairs))) + list(range(k)):
+                    us = pairs[i].round_trip(t)
+                    if t >= warmup:
+                        times[i].append(us)
+            rejects = {name: p.rejects() for name, p in zip(names, pairs) if isinstance(p, _Dacs)}
+        finally:
+            for p in pairs:
+                p.close()
+            for r in routers:
+                r.close()
+            for proc in procs:
+                proc.stdin.close()
+                proc.wait(timeout=10)
+    pct = {name: _percentiles(ts) for name, ts in zip(names, times)}
+    (d50, d99), (r50, r99) = pct["dacs"], pct["raw"]
+    out = {"dacs_p50_us": round(d50, 1), "dacs_p99_us": round(d99, 1), "raw_p50_us": round(r50, 1),
+           "raw_p99_us": round(r99, 1), "ratio_p50": round(d50 / r50, 3), "round_trips": n,
+           "level_rejects": rejects.pop("dacs")}
+    for name in names[2:]:
+        p50, p99 = pct[name]
+        out.update({f"{name}_p50_us": round(p50, 1), f"{name}_p99_us": round(p99, 1),
+                    f"{name}_vs_plain_p50": round(p50 / d50, 3), f"{name}_level_rejects": rejects[name]})
+    return out
 
 
 def register(sub) -> None:
     from . import add_bench
 
-    sp = add_bench(sub, "bus", "bus round trip: dacs services against bare zenoh-python",
-                   lambda a: bench_bus(n=a.n))
+    sp = add_bench(sub, "bus", "bus round trip: dacs services against bare zenoh-python, and secured",
+                   lambda a: bench_bus(n=a.n, secure=not a.no_security))
     sp.add_argument("--n", type=int, default=2000, help="round trips")
+    sp.add_argument("--no-security", action="store_true",
+                    help="only raw against dacs (skip the mutual-TLS and ACL pairs)")
