@@ -120,6 +120,10 @@ class WorldService(Service):
             (self.alive_keys.add if alive else self.alive_keys.discard)(key)
             for r in self.spec.robots:
                 if key == self.controller_key(r):
+                    if self.acts is not None and alive != (r in self.alive_controllers):  # mid-run
+                        log.warning("%s: tick %d: %s's controller %s; %s", self.name, self.tick, r,
+                                    "is back" if alive else "is gone (its token ended)",
+                                    "it acts again" if alive else "the robot holds still")
                     (self.alive_controllers.add if alive else self.alive_controllers.discard)(r)
             if not alive and not self.stopping.is_set():
                 try:
