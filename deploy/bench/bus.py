@@ -248,11 +248,50 @@ def bench_bus(n: int = 2000, warmup: int = 200, secure: bool = True) -> dict:
     return out
 
 
+def bench_lockstep(ticks: int, repeat: int = 2, seed: int = 1) -> dict:
+    """The paper deployment's lockstep through the supervisor, secured (as ``dacs up``)
+    and plain, alternating ``repeat`` runs of each: median ticks/s (the world's own
+    timing, start-up excluded) and whether the traces are the same."""
+    import tempfile
+
+    from ..deployment import load_deployment
+    from ..supervisor import Supervisor
+
+    dep = load_deployment(Path(__file__).resolve().parents[1] / "paper.toml").with_overrides(seed=seed, ticks=ticks)
+    rates: dict[str, list] = {"secure": [], "plain": []}
+    traces: dict[str, dict] = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for i in range(repeat):
+            for kind in ("secure", "plain") if i % 2 == 0 else ("plain", "secure"):
+                out = Path(tmp) / f"{kind}{i}"
+                if Supervisor(dep, out, port=free_port(), progress=False, secure=kind == "secure").run() != 0:
+                    raise RuntimeError(f"the {kind} run failed; see {out / 'logs'}")
+                rates[kind].append(json.loads((out / "world_stats.json").read_text())["ticks_per_s"])
+                trace = {f.name: f.read_bytes() for f in sorted((out / "trace").iterdir())}
+                traces.setdefault(kind, trace)
+                if trace != traces[kind]:
+                    raise RuntimeError(f"two {kind} runs of the same seed wrote different traces")
+    sec, plain = float(np.median(rates["secure"])), float(np.median(rates["plain"]))
+    return {"lockstep_ticks": ticks, "lockstep_runs_each": repeat, "lockstep_secure_ticks_per_s": round(sec, 1),
+            "lockstep_plain_ticks_per_s": round(plain, 1), "lockstep_secure_vs_plain": round(sec / plain, 3),
+            "lockstep_identical_trace": traces["secure"] == traces["plain"]}
+
+
+def _run(a) -> dict:
+    out = bench_bus(n=a.n, secure=not a.no_security)
+    if a.lockstep:
+        out.update(bench_lockstep(a.lockstep, repeat=a.repeat))
+    return out
+
+
 def register(sub) -> None:
     from . import add_bench
 
     sp = add_bench(sub, "bus", "bus round trip: dacs services against bare zenoh-python, and secured",
-                   lambda a: bench_bus(n=a.n, secure=not a.no_security))
+                   _run)
     sp.add_argument("--n", type=int, default=2000, help="round trips")
     sp.add_argument("--no-security", action="store_true",
                     help="only raw against dacs (skip the mutual-TLS and ACL pairs)")
+    sp.add_argument("--lockstep", type=int, default=0, metavar="TICKS",
+                    help="also run the paper deployment TICKS ticks secured and plain (alternating)")
+    sp.add_argument("--repeat", type=int, default=2, help="with --lockstep: runs of each")
