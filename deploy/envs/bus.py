@@ -22,9 +22,11 @@ tick already seen is skipped).
 """
 from __future__ import annotations
 
+import atexit
 import logging
 import queue
 import time
+import weakref
 
 import zenoh
 
@@ -36,6 +38,14 @@ from dacs_bus.service import RateLimitedLog, open_client
 log = logging.getLogger("dacs")
 HOLD = [0, 0, 0, 0]
 ALL_DONE = f"{keys.ROOT}/_world/*/done"
+_OPEN: "weakref.WeakSet[BusWorld]" = weakref.WeakSet()
+
+
+@atexit.register
+def _close_all() -> None:
+    """Close the sessions the user left open: the world then holds the robot."""
+    for w in list(_OPEN):
+        w.close()
 
 
 class WorldGone(RuntimeError):
@@ -59,8 +69,11 @@ class BusWorld:
         self.session = open_client(connect, role=f"{robot}.{controller}")  # its external controller credential
         try:
             self._declared = [
-                self.session.declare_subscriber(keys.sense(robot), self._on_sense),
-                self.session.declare_subscriber(ALL_DONE, self._on_done),
+                # called in Zenoh's own thread (indirect=False): no Python thread that would
+                # hold the interpreter's exit while a session stays open
+                self.session.declare_subscriber(keys.sense(robot), zenoh.handlers.Callback(self._on_sense,
+                                                                                          indirect=False)),
+                self.session.declare_subscriber(ALL_DONE, zenoh.handlers.Callback(self._on_done, indirect=False)),
             ]
             self._act = self._publisher(keys.act(robot))
             self._reset = self._publisher(keys.reset(robot))
@@ -70,6 +83,7 @@ class BusWorld:
         except BaseException:
             self.session.close()
             raise
+        _OPEN.add(self)
 
     def _publisher(self, key: str):
         return self.session.declare_publisher(key, congestion_control=zenoh.CongestionControl.BLOCK,
@@ -145,13 +159,16 @@ class BusWorld:
         return {self.robot: self._readings(self._expect_next())}
 
     def close(self) -> None:
+        _OPEN.discard(self)
         for d in reversed(self._declared):
             try:
                 d.undeclare()
             except Exception:
                 pass
         self._declared.clear()
-        try:
-            self.session.close()
-        except Exception:
-            pass
+        if self.session is not None:
+            try:
+                self.session.close()
+            except Exception:
+                pass
+            self.session = None

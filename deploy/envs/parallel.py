@@ -41,7 +41,7 @@ class LocomotionParallelEnv(ParallelEnv):
         self.obs_kind = obs
         self.max_cycles = max_cycles
         self.render_mode = render_mode
-        dep, _ = T.load_task(deployment if deployment is not None else COLLECTIVE)
+        dep = T.deployment_file(deployment if deployment is not None else COLLECTIVE)
         external = [r.name for r in dep.robots if not r.levels]
         if external:
             raise ValueError(f"{dep.path}: robots {external} have an external controller; expected every "

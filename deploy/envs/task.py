@@ -120,14 +120,19 @@ class Task:
         return Episode(self, command)
 
 
-def load_task(deployment: str | Path | None = None, robot: str | None = None) -> tuple[Deployment, Task]:
-    """A deployment file (default ``deploy/paper.toml``; a relative path that does not
-    exist from here is looked up in the repository) and its robot's task."""
+def deployment_file(deployment: str | Path | None = None) -> Deployment:
+    """A deployment file (default ``deploy/paper.toml``); a relative path that does not
+    exist from here is looked up in the repository."""
     path = Path(deployment) if deployment is not None else PAPER
     if not path.exists() and not path.is_absolute():
         alt = Path(__file__).resolve().parents[2] / path
         path = alt if alt.exists() else path
-    dep = load_deployment(path)
+    return load_deployment(path)
+
+
+def load_task(deployment: str | Path | None = None, robot: str | None = None) -> tuple[Deployment, Task]:
+    """A deployment file (:func:`deployment_file`) and its robot's task."""
+    dep = deployment_file(deployment)
     return dep, Task.from_robot(task_robot(dep, robot))
 
 
