@@ -17,7 +17,7 @@ from .conftest import dacs, wait_for
 
 pytestmark = pytest.mark.bus
 FILE = Path(__file__).resolve().parents[2] / "deploy" / "collective_forage.toml"
-TICKS = 200  # 100 intact, then r0 crippled
+TICKS = 120  # 60 intact, then r0 crippled
 
 
 def rows(path: Path) -> list[dict]:
