@@ -23,7 +23,7 @@ Where each figure comes from:
   ``services.abm.costs`` (its "converged at" needs the whole phase's steps,
   which only the trace file has). The level's own fields (work, food
   distance, meals...) are shown as they came; a ``*_total`` counter also as
-  its rate per 1,000 ticks over the ticks seen.
+  its rate per 1,000 ticks of the run.
 """
 from __future__ import annotations
 
@@ -39,6 +39,8 @@ from dacs_bus.lockstep import phase_at
 #: progress line: shown as the command and the cost table, not among the level's own figures
 BASE_FIELDS = frozenset({"command", "state", "action", "judged", "r_e", "r_g", "r_s", "r_t", "performed",
                          "progress"})
+#: a bottom level's action, one per leg: world.robot.ACTIONS (paper Eqs. 11-12; not imported: pybullet)
+LEG_ACTIONS = ("hold", "v_ex", "v_rt", "h_ex", "h_rt")
 STEADY_WINDOW = 20  # changes of the 20-step mean
 STEADY_TOL = 0.1  # relative band, as services.abm.costs.converged_at
 
@@ -124,7 +126,6 @@ class LevelTrack:
         self.phase: int | None = None
         self.costs: list[CostTrack] = []
         self.cost_names: list[str] = []
-        self.first: dict[str, tuple[int, float]] = {}  # *_total counter -> (tick, value) first seen
 
     def feed(self, tick: int, data: dict, phase: int | None) -> None:
         if self.tick is not None and tick < self.tick:  # out of order: keep the newer row
@@ -141,21 +142,17 @@ class LevelTrack:
             self.cost_names = [n for n, _ in pairs]
             for track, (_, v) in zip(self.costs, pairs):
                 track.add(v)
-        for k, v in data.items():
-            if k.endswith("_total") and isinstance(v, (int, float)) and not isinstance(v, bool):
-                self.first.setdefault(k, (tick, float(v)))
 
     def figures(self) -> dict[str, Any]:
-        """The level's own fields of its last row, and each counter's rate per 1,000 ticks."""
+        """The level's own fields of its last row, and each ``*_total`` counter's rate per
+        1,000 ticks of the run (the world's counters, counted from tick 0)."""
         out = {}
         for k, v in self.row.items():
             if k in BASE_FIELDS or v == "" or isinstance(v, (list, dict)):
                 continue
             out[k] = v
-            if k in self.first and self.tick is not None:
-                t0, v0 = self.first[k]
-                if self.tick > t0:
-                    out[f"{k}_per_1k"] = round(1000.0 * (float(v) - v0) / (self.tick - t0), 2)
+            if k.endswith("_total") and isinstance(v, (int, float)) and not isinstance(v, bool) and self.tick:
+                out[f"{k}_per_1k"] = round(1000.0 * v / (self.tick + 1), 2)  # counted from tick 0
         return out
 
 
@@ -181,12 +178,12 @@ class Frame:
 class TopModel:
     """Feed it a :class:`Sample` per frame; :meth:`frame` is what to show.
 
-    ``names``: for a plugin name, the names of the commands in a level's trace
-    row (``command`` and the progress line's order): its ``commands``, or at
-    the top its ``actions``; None when unknown (indices are shown)."""
+    ``names``: for a plugin name, (the names of the ``command`` in a level's
+    trace row, which are also the progress line's, of its ``action``), each
+    None when unknown (indices are shown)."""
 
     def __init__(self, names=None):
-        self._names = names or (lambda plugin: None)
+        self._names = names or (lambda plugin: (None, None))
         self.rates: dict[str, TickRate] = {}
         self.levels: dict[tuple[str, str], LevelTrack] = {}
         self.last: Sample | None = None
@@ -243,15 +240,22 @@ class TopModel:
                      ticks_per_s=world["ticks_per_s"] if world else None, services=services, levels=levels)
 
     def _level(self, tr: LevelTrack, plugin: str | None) -> dict:
-        names = self._names(plugin) if plugin else None
-        cmd = tr.row.get("command")
-        if isinstance(cmd, int) and not isinstance(cmd, bool) and names and 0 <= cmd < len(names):
-            cmd = names[cmd]
+        names, actions = self._names(plugin) if plugin else (None, None)
         full = list(names) if names and len(names) == len(tr.costs) else tr.cost_names
         costs = [{"command": n, "cost": None if t.latest is None else round(t.latest, 2), "changes": t.changes,
                   "steady": t.steady} for n, t in zip(full, tr.costs)]
         return {"name": f"{tr.robot}.{tr.level}", "robot": tr.robot, "level": tr.level, "plugin": plugin,
-                "tick": tr.tick, "command": cmd, "costs": costs, "figures": tr.figures()}
+                "tick": tr.tick, "command": _named(tr.row.get("command"), names),
+                "action": _named(tr.row.get("action"), actions), "costs": costs, "figures": tr.figures()}
+
+
+def _named(i: Any, names: tuple | None) -> Any:
+    """An index as its name where there is one; a bottom level's list, one per leg, as leg actions."""
+    if isinstance(i, int) and not isinstance(i, bool) and names and 0 <= i < len(names):
+        return names[i]
+    if isinstance(i, list) and all(type(a) is int and 0 <= a < len(LEG_ACTIONS) for a in i):
+        return [LEG_ACTIONS[a] for a in i]
+    return i
 
 
 def service_of(key: str) -> tuple[str | None, str, str]:
@@ -317,7 +321,7 @@ def render(f: Frame):
                     _fmt(s["rejects"]), _uptime(s["uptime_s"]))
 
     lv = Table(title="levels", box=box.SIMPLE_HEAD, title_justify="left", pad_edge=False)
-    for col in ("LEVEL", "TICK", "COMMAND", "FIGURES"):
+    for col in ("LEVEL", "TICK", "COMMAND", "ACTION", "FIGURES"):
         lv.add_column(col, no_wrap=col != "FIGURES")
     learn = Table(title="learning: cost per step (mean of the last 20 steps)", box=box.SIMPLE_HEAD,
                   title_justify="left", pad_edge=False)
@@ -326,7 +330,9 @@ def render(f: Frame):
         learn.add_column(col, justify=just, no_wrap=True)
     for x in f.levels:
         figs = "  ".join(f"{k} {_fmt(v)}" for k, v in x["figures"].items())
-        lv.add_row(x["name"], _fmt(x["tick"]), _fmt(x["command"]), figs)
+        act = x["action"]
+        lv.add_row(x["name"], _fmt(x["tick"]), _fmt(x["command"]),
+                   " ".join(map(str, act)) if isinstance(act, list) else _fmt(act), figs)
         for c in x["costs"]:
             learn.add_row(x["name"], c["command"], _fmt(c["cost"]), str(c["changes"]),
                           Text("steady", style="green") if c["steady"] else

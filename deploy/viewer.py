@@ -21,18 +21,24 @@ spawns the viewer or saves an ``.rrd``). Entities:
   last 20 performed steps (the level's ``progress``), each time it changes:
   the learning curves;
 * ``curves/<robot>/<level>/<counter>``: each ``*_total`` counter of a level's
-  telemetry (meals, falls).
+  telemetry (meals, falls), when it changes.
 """
 from __future__ import annotations
 
 import math
+import time
 from collections import deque
+from typing import Any
+
+import numpy as np
 
 from dacs_bus.readings import Readings
 
 from .top import parse_progress
 
-PATH_EVERY = 10  # ticks between the path's updates
+BATCH_TICKS = 64  # ticks of poses sent at a time (and whatever is buffered after FLUSH_S)
+FLUSH_S = 0.2  # the longest a tick waits in the buffer: the view lags the run by at most this
+PATH_EVERY = 20  # ticks between the path's updates
 PATH_POINTS = 2000  # ticks of track shown
 # the quadruped's geometry (world.robot.QuadrupedParams' defaults; not imported: pybullet)
 BODY_HALF = (0.20, 0.12, 0.02)
@@ -84,23 +90,33 @@ def _same_places(a, b, tol: float = 0.005) -> bool:
 
 
 class RerunLog:
-    """Logs one bus's robots and levels to a Rerun recording ``rec`` (``rr``: the module)."""
+    """Logs one bus's robots and levels to a Rerun recording ``rec`` (``rr``: the module).
 
-    def __init__(self, rr, rec):
-        self.rr, self.rec = rr, rec
+    A tick's pose and feet are buffered and sent as columns (``send_columns``),
+    :data:`BATCH_TICKS` ticks at a time or at :meth:`flush`: one ``rec.log`` of
+    an archetype costs 0.1-0.3 ms of Python, which at 160 ticks/s would take a
+    good part of a core from the lockstep it watches. Everything else is logged
+    when it changes."""
+
+    def __init__(self, rr, rec, clock=time.monotonic):
+        self.rr, self.rec, self.clock = rr, rec, clock
         self.robots: dict[str, dict] = {}
-        self.means: dict[tuple, float] = {}
+        self.last: dict[tuple, Any] = {}  # per curve, the value last logged
         self.items: list | None = None  # the food items last logged
+        self.pending_since: float | None = None  # when the oldest buffered tick came
         rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
 
     def _robot(self, robot: str) -> dict:
         st = self.robots.get(robot)
         if st is None:
-            rr = self.rr
-            self.rec.log(f"world/{robot}/body", rr.Boxes3D(half_sizes=[BODY_HALF], colors=[(140, 140, 150)],
-                                                           fill_mode="solid"), static=True)
+            rr, rec = self.rr, self.rec
+            rec.log(f"world/{robot}/body", rr.Boxes3D(half_sizes=[BODY_HALF], colors=[(140, 140, 150)],
+                                                      fill_mode="solid"), static=True)
+            rec.log(f"world/{robot}/feet", rr.Boxes3D.from_fields(half_sizes=[FOOT_HALF] * 4, colors=LEG_COLOURS,
+                                                                  fill_mode="solid"), static=True)
             st = self.robots[robot] = {"path": deque(maxlen=PATH_POINTS // PATH_EVERY), "faults": None,
-                                       "eaten": None, "falls": None, "food": False}
+                                       "eaten": None, "falls": None, "food": None,
+                                       "ticks": [], "translation": [], "quaternion": [], "feet": []}
         return st
 
     def sense(self, robot: str, tick: int, readings: dict) -> None:
@@ -110,23 +126,29 @@ class RerunLog:
         rr, rec = self.rr, self.rec
         st = self._robot(robot)
         p = s.pose
+        st["ticks"].append(tick)
+        st["translation"].append((p.x, p.y, p.z))
+        st["quaternion"].append(quaternion(p.roll, p.pitch, p.yaw))
+        st["feet"].extend(feet(s.pos))
+        if self.pending_since is None:
+            self.pending_since = self.clock()
+        if len(st["ticks"]) >= BATCH_TICKS:
+            self._send(robot, st)
         rec.set_time("tick", sequence=tick)
-        rec.log(f"world/{robot}", rr.Transform3D(translation=(p.x, p.y, p.z),
-                                                 quaternion=quaternion(p.roll, p.pitch, p.yaw)))
-        rec.log(f"world/{robot}/feet", rr.Boxes3D(centers=feet(s.pos), half_sizes=[FOOT_HALF] * 4,
-                                                  colors=LEG_COLOURS, fill_mode="solid"))
         if tick % PATH_EVERY == 0:
             st["path"].append((p.x, p.y, 0.005))
             if len(st["path"]) > 1:
-                rec.log(f"world/paths/{robot}", rr.LineStrips3D([list(st["path"])], radii=0.004,
-                                                                 colors=[(120, 120, 120)]))
-        food = nearest_food(p.x, p.y, p.yaw, s.food_bearing, s.food_distance)
-        if food is not None:
+                rec.log(f"world/paths/{robot}", rr.LineStrips3D([np.asarray(st["path"], dtype=np.float32)],
+                                                                 radii=0.004, colors=[(120, 120, 120)]))
+        food, prev = nearest_food(p.x, p.y, p.yaw, s.food_bearing, s.food_distance), st["food"]
+        if food is None:
+            if prev is not None:  # eaten, none present: gone from the view
+                rec.log(f"world/food/{robot}", rr.Clear(recursive=False))
+            st["food"] = None
+        elif prev is None or not _same_places([food], [prev]):  # another item, or the first
             rec.log(f"world/food/{robot}", rr.Points3D([(food[0], food[1], 0.02)], radii=0.04,
                                                        colors=[(60, 200, 60)]))
-        elif st["food"]:  # eaten, none present: gone from the view
-            rec.log(f"world/food/{robot}", rr.Clear(recursive=False))
-        st["food"] = food is not None
+            st["food"] = food
         items = food_items(p.x, p.y, p.yaw, s.food_items) if s.food_items else None
         if items is not None and not _same_places(items, self.items):
             self.items = items
@@ -144,6 +166,29 @@ class RerunLog:
                 rec.log(f"log/{robot}", rr.TextLog(f"{what} ({key} {n})", level="INFO"))
             st[key] = n
 
+    def _send(self, robot: str, st: dict) -> None:
+        rr, rec = self.rr, self.rec
+        n = len(st["ticks"])
+        if not n:
+            return
+        index = [rr.TimeColumn("tick", sequence=st["ticks"])]
+        rec.send_columns(f"world/{robot}", indexes=index,
+                         columns=rr.Transform3D.columns(translation=st["translation"], quaternion=st["quaternion"]))
+        rec.send_columns(f"world/{robot}/feet", indexes=index,
+                         columns=rr.Boxes3D.columns(centers=st["feet"]).partition([4] * n))
+        for k in ("ticks", "translation", "quaternion", "feet"):
+            st[k] = []
+
+    def flush(self) -> None:
+        """Send every buffered tick."""
+        for robot, st in self.robots.items():
+            self._send(robot, st)
+        self.pending_since = None
+
+    def pending_s(self) -> float:
+        """Seconds since the oldest tick still buffered came (0: none)."""
+        return 0.0 if self.pending_since is None else self.clock() - self.pending_since
+
     def telemetry(self, robot: str, level: str, tick: int, data: dict, names=None) -> None:
         """A level's telemetry row; ``names``: its commands' names (None: the progress line's)."""
         rr, rec = self.rr, self.rec
@@ -154,9 +199,11 @@ class RerunLog:
             for i, (short, v) in enumerate(pairs):
                 name = names[i] if names and len(names) == len(pairs) else short
                 k = (robot, level, name)
-                if v is not None and self.means.get(k) != v:
-                    self.means[k] = v
+                if v is not None and self.last.get(k) != v:
+                    self.last[k] = v
                     rec.log(f"curves/{robot}/{level}/cost/{name}", rr.Scalars(v))
         for k, v in data.items():
-            if k.endswith("_total") and isinstance(v, (int, float)) and not isinstance(v, bool):
+            if k.endswith("_total") and isinstance(v, (int, float)) and not isinstance(v, bool) and \
+                    self.last.get((robot, level, k)) != v:
+                self.last[(robot, level, k)] = v
                 rec.log(f"curves/{robot}/{level}/{k}", rr.Scalars(float(v)))

@@ -15,6 +15,7 @@ from collections import deque
 from .tools import connect_opts
 
 TELEMETRY = "dacs/*/*/telemetry"
+PLAIN_WIDTH = 140  # columns of a plain frame at least (no table column cut short)
 
 
 class BusSampler:
@@ -69,14 +70,25 @@ class BusSampler:
 def command_names(plugin: str):
     """The names of a plugin's commands as its trace row counts them (its
     ``commands``; at the top, its ``actions``); None if it cannot be loaded here."""
+    return plugin_names(plugin)[0]
+
+
+def plugin_names(plugin: str) -> tuple[tuple | None, tuple | None]:
+    """(the names of a trace row's ``command``, of its ``action``) for a plugin: its
+    ``commands`` (at the top: its ``actions``) and its ``actions``; None where unknown."""
     from dacs_bus.plugin import PluginError, load_plugin_class
 
     try:
         cls = load_plugin_class(plugin)
     except (PluginError, ImportError):
-        return None
-    names = tuple(cls.commands) or tuple(getattr(cls, "actions", ()) or ())
-    return names if names and all(isinstance(n, str) for n in names) else None
+        return None, None
+
+    def names(xs):
+        xs = tuple(xs or ())
+        return xs if xs and all(isinstance(n, str) for n in xs) else None
+
+    actions = names(getattr(cls, "actions", ()))
+    return names(cls.commands) or actions, actions
 
 
 def cmd_top(args) -> int:
@@ -96,7 +108,7 @@ def cmd_top(args) -> int:
         raise SystemExit("dacs: --interval: expected a number of seconds > 0")
     frames = 1 if args.once else args.frames
     stop = threading.Event()
-    model = TopModel(functools.lru_cache(maxsize=None)(command_names))
+    model = TopModel(functools.lru_cache(maxsize=None)(plugin_names))
     try:
         session = open_client(args.connect)
     except (ConnectionError, zenoh.ZError) as e:  # no router there
@@ -113,7 +125,7 @@ def cmd_top(args) -> int:
                 _live(model, sampler, args.interval, stop, Console(), render)
             else:
                 console = Console(file=sys.stdout, force_terminal=False, no_color=True, highlight=False,
-                                  width=max(100, Console().width), soft_wrap=False)
+                                  width=max(PLAIN_WIDTH, Console().width), soft_wrap=False)
                 n = 0
                 while frames is None or n < frames:
                     if stop.wait(args.interval):

@@ -72,7 +72,7 @@ def cmd_view(args) -> int:
     from dacs_bus.service import open_client
 
     from ..security import CredentialError
-    from ..viewer import RerunLog
+    from ..viewer import FLUSH_S, RerunLog
     from .top import command_names
 
     try:
@@ -130,10 +130,12 @@ def cmd_view(args) -> int:
 
         try:
             while not stop.is_set():
+                if log.pending_s() >= FLUSH_S:
+                    log.flush()
                 if not feed.q:
                     if feed.world_gone:
                         break
-                    feed.changed.wait(0.2)
+                    feed.changed.wait(FLUSH_S / 2)
                     feed.changed.clear()
                     continue
                 handle(*feed.q.popleft())
@@ -144,6 +146,7 @@ def cmd_view(args) -> int:
                 signal.signal(sig, h)
         while feed.q:  # what came before the stop
             handle(*feed.q.popleft())
+    log.flush()
     rec.flush()
     rec.disconnect()
     print(f"dacs: view: {logged} messages logged, {rejected} rejected, {feed.dropped} dropped (the view "

@@ -77,7 +77,7 @@ def test_view_saves_a_recording_of_a_live_run(tmp_path):
     assert "0 rejected, 0 dropped" in out, out
     rows, poses, curves = read_rrd(rrd)
     assert rows["/world/r0/body"] == 1  # static
-    assert len(poses) >= 100 and rows["/world/r0/feet"] == rows["/world/r0"] >= len(poses), rows
+    assert len(poses) >= 100 and rows["/world/r0/feet"] == 1 + rows["/world/r0"] >= 1 + len(poses), rows  # + static
     assert rows["/world/paths/r0"] > 0
     # the poses are the world's, tick by tick (float32 in the recording)
     common = sorted(set(poses) & set(seen))

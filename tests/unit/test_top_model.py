@@ -53,10 +53,18 @@ def test_level_track_resets_steady_at_a_phase_change_and_rates_counters():
     h = LevelTrack("r0", "hunger")
     h.feed(0, {"eaten_total": 2, "falls_total": 0, "food_distance": 1.5, "report_below": "", "performed": False},
            phase=None)
-    h.feed(2000, {"eaten_total": 8, "falls_total": 1, "food_distance": 0.4, "report_below": "", "performed": True},
+    h.feed(1999, {"eaten_total": 8, "falls_total": 1, "food_distance": 0.4, "report_below": "", "performed": True},
            phase=None)
-    assert h.figures() == {"eaten_total": 8, "eaten_total_per_1k": 3.0, "falls_total": 1, "falls_total_per_1k": 0.5,
+    assert h.figures() == {"eaten_total": 8, "eaten_total_per_1k": 4.0, "falls_total": 1, "falls_total_per_1k": 0.5,
                            "food_distance": 0.4}
+
+
+def test_leg_actions_are_the_worlds():
+    from world.robot import ACTIONS
+
+    from deploy.top import LEG_ACTIONS
+
+    assert LEG_ACTIONS == ACTIONS
 
 
 def test_service_of():
@@ -81,13 +89,15 @@ def health(name, ticks, pid=11, rejects=0):
 
 
 ALIVE = ["dacs/_world/world/alive", "dacs/r0/gait/alive", "dacs/r0/locomotion/alive"]
-NAMES = {"locomotion": ("forward", "backward", "left", "right"), "gait": ("forward", "backward", "left", "right")}
+MODES = ("forward", "backward", "left", "right")
+NAMES = {"locomotion": (MODES, None), "gait": (MODES, MODES)}
 
 
 def test_model_joins_tokens_health_status_and_telemetry():
     m = TopModel(NAMES.get)
     m.update(Sample(100.0, ALIVE, {n: health(n, 8000) for n in ("world", "r0.gait", "r0.locomotion")}, status()))
-    tel = [("r0", "locomotion", 8090, {"command": 2, "progress": "fwd 7.8 back - left 5.4 right 5.3", "work": 0.2}),
+    tel = [("r0", "locomotion", 8090, {"command": 2, "action": [0, 3, 4, 1], "progress": "fwd 7.8 back - left 5.4 "
+                                       "right 5.3", "work": 0.2}),
            ("r0", "gait", 8090, {"command": 2, "dx": 0.001, "dyaw": 0.05, "report_below": -1.0})]
     m.update(Sample(101.0, ALIVE, {"world": health("world", 8100), "r0.gait": health("r0.gait", 8100),
                                    "r0.locomotion": health("r0.locomotion", 8100, rejects=3)},
@@ -100,6 +110,7 @@ def test_model_joins_tokens_health_status_and_telemetry():
     assert svc["r0.locomotion"]["rejects"] == 3 and svc["world"]["ticks_per_s"] == 100.0
     lv = {x["name"]: x for x in f.levels}
     assert lv["r0.locomotion"]["command"] == "left" and lv["r0.gait"]["command"] == "left"
+    assert lv["r0.locomotion"]["action"] == ["hold", "h_ex", "h_rt", "v_ex"] and lv["r0.gait"]["action"] is None
     assert [(c["command"], c["cost"]) for c in lv["r0.locomotion"]["costs"]] == [
         ("forward", 7.8), ("backward", None), ("left", 5.4), ("right", 5.3)]
     assert lv["r0.locomotion"]["figures"] == {"work": 0.2}

@@ -76,7 +76,8 @@ def test_rerun_log_writes_the_entities(tmp_path):
     path = tmp_path / "t.rrd"
     rec = rr.RecordingStream("dacs_test")
     rec.save(path)
-    log = viewer.RerunLog(rr, rec)
+    now = [0.0]
+    log = viewer.RerunLog(rr, rec, clock=lambda: now[0])
     base = Readings(food_distance=1.0, food_bearing=0.5).to_wire()
     places = ((1.0, 0.0), (0.0, 2.0))  # two food items; the second eaten at tick 12
 
@@ -88,12 +89,18 @@ def test_rerun_log_writes_the_entities(tmp_path):
         x, yaw = 0.01 * t, 0.1 * t
         r = dict(base, pose=[x, 0.0, 0.05, 0.0, 0.0, yaw], faults=[[0, "h"]] if t >= 20 else [],
                  food_eaten_total=1 if t >= 12 else 0, food_items=smell(x, yaw, t))
+        r["food_bearing"], r["food_distance"] = r["food_items"][0][:2]  # the first is the nearest
         if t >= 15:
             r["food_distance"] = -1.0
         log.sense("r0", t, r)
+        now[0] += 0.01
         log.telemetry("r0", "locomotion", t, {"progress": f"fwd {10 - 0.1 * (t // 5):.1f} back -"},
                       names=("forward", "backward"))
     log.telemetry("r0", "hunger", 30, {"eaten_total": 1, "food_distance": 1.2})
+    log.telemetry("r0", "hunger", 40, {"eaten_total": 1, "food_distance": 1.0})  # unchanged: not logged again
+    assert now[0] - 0 == log.pending_s() and log.robots["r0"]["ticks"] == list(range(25))  # buffered
+    log.flush()
+    assert log.pending_s() == 0.0 and log.robots["r0"]["ticks"] == []
     rec.flush()
     rec.disconnect()
     rows = Counter()
@@ -104,9 +111,9 @@ def test_rerun_log_writes_the_entities(tmp_path):
             texts += [x[0] for x in c.to_record_batch().column("TextLog:text").to_pylist()]
         if c.entity_path == "/world/food/items":
             items += c.to_record_batch().column("Points3D:positions").to_pylist()
-    assert rows["/world/r0"] == rows["/world/r0/feet"] == 25 and rows["/world/r0/body"] == 1
-    assert rows["/world/paths/r0"] == 2  # ticks 10 and 20 (one point at tick 0 is no line)
-    assert rows["/world/food/r0"] == 16  # ticks 0-14 present, then one Clear
+    assert rows["/world/r0"] == 25 and rows["/world/r0/feet"] == 1 + 25 and rows["/world/r0/body"] == 1  # + static
+    assert rows["/world/paths/r0"] == 1  # at tick 20 (one point at tick 0 is no line)
+    assert rows["/world/food/r0"] == 2  # the nearest item where the smell puts it, then a Clear at tick 15
     assert rows["/world/food/items"] == 2  # two items, then one after tick 12
     assert [[pytest.approx([x, y, 0.02], abs=1e-5) for x, y in ps] for ps in (places, places[:1])] == items
     assert rows["/curves/r0/locomotion/cost/forward"] == 5 and "/curves/r0/locomotion/cost/backward" not in rows
