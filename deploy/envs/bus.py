@@ -54,10 +54,13 @@ class WorldGone(RuntimeError):
 
 class BusWorld:
     """Robot ``robot`` of the deployment whose router is at ``connect``; ``controller``:
-    the name its ``external_controller`` declares."""
+    the name its ``external_controller`` declares. The session joins with that
+    controller's credential (``<robot>.<controller>``: it may put the robot's ``act``
+    and ``reset``) of the run on that port, or with ``credentials`` (a credential file
+    of the run, ``deploy/security.py``)."""
 
     def __init__(self, connect: str | None, robot: str = "r0", controller: str = "locomotion",
-                 timeout_s: float = 30.0):
+                 timeout_s: float = 30.0, credentials: str | None = None):
         self.robot = keys.check_name("robot", robot)
         self.controller = keys.check_name("level", controller)
         self.robots = (self.robot,)
@@ -66,7 +69,8 @@ class BusWorld:
         self._rlog = RateLimitedLog(log)
         self._q: queue.SimpleQueue = queue.SimpleQueue()
         self.tick: int | None = None  # the tick whose act the world waits for
-        self.session = open_client(connect, role=f"{robot}.{controller}")  # its external controller credential
+        # ConnectionError when no router answers or the credential does not fit
+        self.session = open_client(connect, credentials=credentials, role=f"{robot}.{controller}")
         try:
             self._declared = [
                 # called in Zenoh's own thread (indirect=False): no Python thread that would

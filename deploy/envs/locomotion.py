@@ -23,7 +23,8 @@ episode (other option keys are ignored).
 In one process (default) it runs the deployment's world file with its robot's
 task; ``phase`` names one of its phases whose faults then hold (e.g.
 ``"crippled"``). With ``bus=ENDPOINT`` it is the external controller of robot
-``robot`` of a running ``dacs up`` (:mod:`deploy.envs.bus`).
+``robot`` of a running ``dacs up`` (:mod:`deploy.envs.bus`), joining with that
+controller's credential (or ``credentials``, a file).
 """
 from __future__ import annotations
 
@@ -50,7 +51,7 @@ class LocomotionEnv(gym.Env):
 
     def __init__(self, command: str | int = "forward", obs: str = "quantized", deployment: str | None = None,
                  robot: str | None = None, phase: str | None = None, bus: str | None = None,
-                 controller: str = "locomotion", render_mode: str | None = None):
+                 controller: str = "locomotion", credentials: str | None = None, render_mode: str | None = None):
         if render_mode is not None and (render_mode not in self.metadata["render_modes"] or bus is not None):
             raise ValueError(f"render_mode: expected None or 'rgb_array' (in one process), got {render_mode!r}")
         self.command = T.command_index(command)
@@ -64,7 +65,7 @@ class LocomotionEnv(gym.Env):
             dep, self.task = T.load_task(deployment)
             from .bus import BusWorld
             self.robot = robot or "r0"
-            self.world = BusWorld(bus, self.robot, controller)
+            self.world = BusWorld(bus, self.robot, controller, credentials=credentials)
         else:
             dep, self.task = T.load_task(deployment, robot)
             self.robot = T.task_robot(dep, robot).name

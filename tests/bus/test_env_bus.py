@@ -19,6 +19,7 @@ TICKS = 200
 
 
 @pytest.mark.filterwarnings("ignore:.*A Box observation space m")  # raw forces have no bound
+@pytest.mark.filterwarnings("ignore:.*alternative render modes")  # made without gymnasium.make
 def test_the_environment_drives_a_running_world(up_factory):
     up = up_factory(EXTERNAL, "--ticks", TICKS, "--drive")
     wait_for(lambda: "ready" in up.output(), 60, what="ready")
@@ -53,9 +54,9 @@ def test_the_environment_drives_a_running_world(up_factory):
         steps += 1
         check_env(env)  # Gymnasium's checker, over the bus
 
-        # another controller takes over the robot: the world held it meanwhile
+        # another controller takes over the robot, with the run's credential file for it
         env.close()
-        env = LocomotionEnv(bus=up.endpoint)
+        env = LocomotionEnv(bus=up.endpoint, credentials=up.out / "security" / "services" / "r0.locomotion.json")
         o, _ = env.reset(seed=2)
         assert env.world.tick > steps
         # the world's run ends: the environment says so instead of waiting forever
