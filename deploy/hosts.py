@@ -3,17 +3,19 @@
 A deployment with a ``[hosts]`` table places the world and every level on one
 of its hosts (``host =`` on the world, a robot, or a level; a level's own host
 wins over its robot's). ``dacs up FILE --host NAME`` on a machine starts that
-host's services only, beside a router that serves them on loopback as on one
-host, and links to the other hosts' routers over mutual TLS (``tls/``
-endpoints, certificates from ``dacs certs``, :mod:`deploy.certs`). The
-lockstep is unchanged: the world waits for every level's liveliness token,
-wherever it runs, and the messages cross the routers.
+host's services only, secured as on one host (mutual TLS on loopback, the
+run's ACL; ``deploy/security.py``), beside a router that also links to the
+other hosts' routers over mutual TLS (``tls/`` endpoints). Every host signs its
+run's credentials with the deployment's CA (``dacs certs``, :mod:`deploy.certs`),
+so the routers trust each other. The lockstep is unchanged: the world waits for
+every level's liveliness token, wherever it runs, and the messages cross the
+routers.
 
 Each host lists the endpoints its router listens on (``listen``: the
-addresses the other hosts reach it at, which also go into its certificate).
-Its router connects to the ``connect`` endpoints it names, by default to the
-``listen`` endpoints of every host declared before it in the file, so the
-hosts' routers form a connected network without any ``connect`` written.
+addresses the other hosts reach it at, which also go into its router's
+certificate). Its router connects to the ``connect`` endpoints it names, by
+default to the ``listen`` endpoints of every host declared before it in the
+file, so the hosts' routers form a connected network without any ``connect``.
 
 The routers' lease is longer than the 3 s of the services on loopback
 (:data:`HOST_LEASE_MS`): a link between hosts that is cut for less than it
@@ -21,7 +23,7 @@ costs a pause (TCP holds and retransmits what was sent), a longer cut ends the
 link, and the other host's tokens with it (``docs/multi-host.md``).
 
 Pure logic (parsing, placement, the routers' endpoints) and the router's Zenoh
-configuration; no I/O besides checking the certificate files.
+configuration; no I/O besides checking the CA's files.
 """
 from __future__ import annotations
 
@@ -159,16 +161,13 @@ def check_host(dep, host: str | None) -> None:
         raise ValueError(f"--host {host}: expected one of the hosts of {dep.path}: {sorted(dep.hosts)}")
 
 
-def certificate_names(dep) -> dict[str, list[str]]:
-    """Host -> the addresses its certificate names (those of its listen endpoints)."""
-    out = {}
-    for h in dep.hosts.values():
-        names = []
-        for e in h.listen:
-            a = endpoint_address(e)[0]
-            if a not in names:
-                names.append(a)
-        out[h.name] = names
+def host_addresses(dep, host: str) -> list[str]:
+    """The addresses of a host's listen endpoints (its router's certificate names them)."""
+    out: list[str] = []
+    for e in dep.hosts[host].listen:
+        a = endpoint_address(e)[0]
+        if a not in out:
+            out.append(a)
     return out
 
 
@@ -177,32 +176,31 @@ def default_certs_dir(dep) -> Path:
     return Path("certs") / dep.name
 
 
-def host_router_config(dep, host: str, port: int, certs_dir: Path, base=None):
-    """The Zenoh config of host ``host``'s router: loopback for its own services and
-    tools (``base``, a :class:`~dacs_bus.config.BusConfig` of mode router; by default
-    :func:`~dacs_bus.config.router_config`), plus the host's TLS endpoints, the
-    connections to the other hosts, mutual TLS with the deployment's certificates,
-    and the routers' longer lease."""
-    from dacs_bus.config import router_config
+def signing(dep, host: str, certs_dir: Path) -> dict:
+    """How host ``host`` signs its run's credentials (``deploy.security.secure_plans``):
+    with the deployment's CA, so that the other hosts' routers trust its router, whose
+    certificate names the host's addresses besides loopback."""
+    from .certs import check_authority
 
-    from .certs import check_host_files
+    return {"authority": check_authority(certs_dir),
+            "addresses": ["127.0.0.1", "localhost", *host_addresses(dep, host)]}
 
-    files = check_host_files(certs_dir, host)
+
+def host_router_config(dep, host: str, base):
+    """The Zenoh config of host ``host``'s router. ``base``: the router of one host,
+    secured with this run's router credential and ACL (``deploy.security.router_bus``;
+    mutual TLS on loopback for its own services and tools); added: the host's TLS
+    endpoints, the connections to the other hosts, the routers' longer lease."""
+    import dataclasses
+
+    if not base.zenoh_extra:
+        raise ValueError(f"host {host}: a router between hosts needs the run's credentials (mutual TLS)")
     h = dep.hosts[host]
-    bus = base or router_config(port)
-    bus.listen = list(bus.listen) + list(h.listen)
-    bus.connect = list(bus.connect) + list(h.connect)
-    bus.lease_ms = HOST_LEASE_MS
+    bus = dataclasses.replace(base, listen=list(base.listen) + list(h.listen),
+                              connect=list(base.connect) + list(h.connect), lease_ms=HOST_LEASE_MS)
     cfg = bus.to_zenoh()
-    tls = "transport/link/tls/"
-    cfg.insert_json5(tls + "root_ca_certificate", json.dumps(str(files.ca.resolve())))
-    for k in ("listen_certificate", "connect_certificate"):
-        cfg.insert_json5(tls + k, json.dumps(str(files.cert.resolve())))
-    for k in ("listen_private_key", "connect_private_key"):
-        cfg.insert_json5(tls + k, json.dumps(str(files.key.resolve())))
-    cfg.insert_json5(tls + "enable_mtls", "true")
-    cfg.insert_json5(tls + "verify_name_on_connect", "true")
-    # a router that cannot reach another yet (started first) keeps trying
+    cfg.insert_json5("transport/link/tls/verify_name_on_connect", "true")
+    # a router that cannot reach another yet (started first, or cut off) keeps trying
     cfg.insert_json5("connect/timeout_ms", json.dumps({"router": -1, "peer": -1, "client": 0}))
     cfg.insert_json5("connect/exit_on_failure", json.dumps({"router": False, "peer": False, "client": True}))
     return cfg

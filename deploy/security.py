@@ -79,6 +79,9 @@ def service_cn(name: str) -> str:
 
 
 def _level_grant(name: str, robot: str, level: str, below: str | None) -> Grant:
+    """A level puts its command down (the robot's act at the bottom) and its own topics
+    (report, telemetry, share...: every level topic but the cmd it receives, its
+    queryable policy and its token)."""
     down = keys.act(robot) if below is None else keys.cmd(robot, below)
     own = [keys.level_key(robot, level, t) for t in keys.LEVEL_TOPICS if t not in ("cmd", "policy", "alive")]
     return Grant(service_cn(name), put=[down] + own,
@@ -89,7 +92,6 @@ def _level_grant(name: str, robot: str, level: str, below: str | None) -> Grant:
 def _grant_level(plan) -> Grant:
     s = plan.spec["level"]
     return _level_grant(plan.name, s["robot"], s["level"], s.get("below"))
-
 
 
 def _grant_world(plan) -> Grant:
@@ -255,9 +257,11 @@ class RunCredentials:
 
 
 def make_credentials(folder: Path, members: list[Grant], routers: Iterable[str] = (ROUTER,),
-                     addresses: Iterable[str] = ("127.0.0.1", "localhost")) -> RunCredentials:
+                     addresses: Iterable[str] = ("127.0.0.1", "localhost"), authority=None) -> RunCredentials:
     """A CA for this run, a certificate for every member and router, the ACL; the CA's key
-    is not kept. ``addresses``: the subject alternative names of every certificate."""
+    is not kept. ``addresses``: the subject alternative names of every certificate.
+    ``authority``: sign with this CA instead (a ``deploy.certs.Authority``: the deployment's,
+    which its hosts share), whose key stays where it is."""
     from cryptography import x509
     from cryptography.hazmat.primitives import hashes, serialization
     from cryptography.hazmat.primitives.asymmetric import ec
@@ -269,15 +273,20 @@ def make_credentials(folder: Path, members: list[Grant], routers: Iterable[str] 
     until = now + datetime.timedelta(days=VALID_DAYS)
     pem = serialization.Encoding.PEM
     name = lambda cn: x509.Name([x509.NameAttribute(NameOID.COMMON_NAME, cn)])  # noqa: E731
-    ca_key = ec.generate_private_key(ec.SECP256R1())
-    ca_name = name(f"dacs run CA {os.urandom(4).hex()}")
-    ca = (x509.CertificateBuilder().subject_name(ca_name).issuer_name(ca_name).public_key(ca_key.public_key())
-          .serial_number(x509.random_serial_number()).not_valid_before(now).not_valid_after(until)
-          .add_extension(x509.BasicConstraints(ca=True, path_length=0), critical=True)
-          .add_extension(x509.KeyUsage(digital_signature=True, key_cert_sign=True, crl_sign=True,
-                                       content_commitment=False, key_encipherment=False, data_encipherment=False,
-                                       key_agreement=False, encipher_only=False, decipher_only=False), critical=True)
-          .sign(ca_key, hashes.SHA256()))
+    if authority is not None:  # several hosts (deploy/hosts.py): every host's run chains to one CA
+        ca = x509.load_pem_x509_certificate(Path(authority.cert).read_bytes())
+        ca_key = serialization.load_pem_private_key(Path(authority.key).read_bytes(), None)
+        ca_name = ca.subject
+    else:
+        ca_key = ec.generate_private_key(ec.SECP256R1())
+        ca_name = name(f"dacs run CA {os.urandom(4).hex()}")
+        ca = (x509.CertificateBuilder().subject_name(ca_name).issuer_name(ca_name).public_key(ca_key.public_key())
+              .serial_number(x509.random_serial_number()).not_valid_before(now).not_valid_after(until)
+              .add_extension(x509.BasicConstraints(ca=True, path_length=0), critical=True)
+              .add_extension(x509.KeyUsage(digital_signature=True, key_cert_sign=True, crl_sign=True,
+                                           content_commitment=False, key_encipherment=False, data_encipherment=False,
+                                           key_agreement=False, encipher_only=False, decipher_only=False), critical=True)
+              .sign(ca_key, hashes.SHA256()))
     ca_file = folder / "ca.pem"
     _write(ca_file, ca.public_bytes(pem), private=False)
     sans = []
@@ -374,6 +383,9 @@ def runs_dir() -> Path:
 def register_run(port: int, creds: RunCredentials, out: Path, controllers: Iterable[str] = ()) -> Path:
     """Note this process's run on ``port``: its tool, drive and external controllers'
     (``controllers``: their names, ``<robot>.<level>``) credential files."""
+    for stale in runs_dir().glob("*.json"):  # of supervisors that were killed
+        if stale.stem.isdigit() and registered_run(int(stale.stem)) is None:
+            stale.unlink(missing_ok=True)
     entry = runs_dir() / f"{port}.json"
     _write(entry, json.dumps({"pid": os.getpid(), "out": str(out), "tool": str(creds.tool),
                               "drive": None if creds.drive is None else str(creds.drive),
@@ -425,14 +437,14 @@ def find_credential(endpoint: str, explicit: str | Path | None = None, role: str
 # --- a run's services -----------------------------------------------------------
 
 
-def secure_plans(dep, plans: list, folder: Path, drive: bool = False) -> RunCredentials:
+def secure_plans(dep, plans: list, folder: Path, drive: bool = False, **sign) -> RunCredentials:
     """``dacs up``: make the run's credentials in ``folder`` and give each planned service
     its own (its spec's ``bus`` secured, ``credential`` its file, checked at launch)."""
     from dacs_bus.config import BusConfig
 
     external = {r.name: r.external_controller for r in dep.robots if r.external_controller}
     members = grants(plans, [r.name for r in dep.robots], external, drive=drive)
-    creds = make_credentials(folder, members)
+    creds = make_credentials(folder, members, **sign)  # sign: addresses, authority (several hosts)
     for p in plans:
         file = creds.service(p.name)
         bus = secure_bus(BusConfig.from_dict(p.spec["bus"]), load_credential(file), creds.acl_file)

@@ -283,7 +283,7 @@ class Supervisor:
     # --- several hosts (deploy/hosts.py) -----------------------------------
     def on_host(self, host: str, certs: Path) -> "Supervisor":
         """Run only ``host``'s services of a multi-host deployment, beside a router that
-        links to the other hosts' over mutual TLS with the certificates in ``certs``."""
+        links to the other hosts' over mutual TLS; ``certs``: the deployment's CA."""
         from .hosts import local_plans
 
         self.host, self.certs = host, Path(certs)
@@ -294,10 +294,17 @@ class Supervisor:
     def _router_zenoh_config(self) -> zenoh.Config:
         if self.host is not None:
             from .hosts import host_router_config
+            from .security import router_bus
 
-            return host_router_config(self.dep, self.host, self.port, self.certs)
+            return host_router_config(self.dep, self.host, router_bus(router_config(self.port), self.creds))
         return (router_config(self.port, extra_listen=self.dep.bus_listen).to_zenoh()
                 if not self.dep.bus_connect and self.creds is None else _router_with_connect(self))
+
+    def _signing(self) -> dict:
+        """On a host: the deployment's CA signs this run's credentials (deploy/hosts.py)."""
+        from .hosts import signing
+
+        return {} if self.host is None else signing(self.dep, self.host, self.certs)
 
     def _watch_remote_job(self, session: zenoh.Session) -> list:
         """On a host without the job (the world elsewhere): the run ends with the world's done."""
@@ -325,11 +332,12 @@ class Supervisor:
     def _secure(self) -> None:
         """Make this run's credentials and ACL in ``<out>/security`` and hand each service
         its own; register the tool credential for tools on this port."""
-        if not self.secure or getattr(self, "host", None) is not None or self.creds is not None:
+        if (not self.secure and self.host is None) or self.creds is not None:  # several hosts: always
             return
         from .security import SECURITY_DIR, external_controllers, register_run, secure_plans
 
-        self.creds = secure_plans(self.dep, self.plans, self.out / SECURITY_DIR, drive=self.drive)
+        self.creds = secure_plans(self.dep, self.plans, self.out / SECURITY_DIR, drive=self.drive,
+                                  **self._signing())
         register_run(self.port, self.creds, self.out, external_controllers(self.dep))
 
     # --- main -------------------------------------------------------------

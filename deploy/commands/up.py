@@ -47,13 +47,13 @@ def cmd_up(args) -> int:
 def _on_host(sup, dep, args) -> None:
     """``--host NAME``: this machine's share of a deployment with [hosts] (deploy/hosts.py);
     the report needs every host's traces, so none is built here."""
-    from ..certs import CertError, check_host_files
+    from ..certs import CertError, check_authority
     from ..hosts import check_host, default_certs_dir
 
     try:
         check_host(dep, args.host)
         certs = Path(args.certs) if args.certs else default_certs_dir(dep)
-        check_host_files(certs, args.host)
+        check_authority(certs)
     except (ValueError, CertError) as e:
         raise DeploymentError(str(e)) from None
     sup.on_host(args.host, certs)
@@ -98,7 +98,7 @@ def register(sub) -> None:
                     help="also make a credential that may drive every robot (security/drive.json: "
                          "external controllers, tests); tools get one that only reads")
     up.add_argument("--host", metavar="NAME", help="start this host's services of a deployment with [hosts]")
-    up.add_argument("--certs", metavar="DIR", help="with --host: the folder of 'dacs certs' "
+    up.add_argument("--certs", metavar="DIR", help="with --host: the deployment's CA, the folder of 'dacs certs' "
                                                    "(default: certs/<run name>)")
     up.add_argument("--record", nargs="?", const="", metavar="PATH.mcap",
                     help="record every bus message to MCAP (default: recording.mcap in the results folder)")

@@ -189,21 +189,20 @@ def peek(endpoint: str, ca: str | None, cert: str | None, key: str | None, secon
     return {"joined": joined, "samples": n[0], "error": None}
 
 
-def follow_ticks(endpoint: str, key: str) -> None:
+def follow_ticks(endpoint: str, key: str, credential: str) -> None:
     """Print the tick of every new message on ``key`` (the world's sense of a robot: the
-    clock), one line each, as a client of the router at ``endpoint`` (retried until up)."""
+    clock), one line each, as a client of the router at ``endpoint`` with the run's tool
+    credential file (waited for, and the router, until both are there)."""
     import msgpack
     import zenoh
 
+    from deploy.security import client_bus
+
     while True:
-        c = zenoh.Config()
-        c.insert_json5("mode", '"client"')
-        c.insert_json5("scouting/multicast/enabled", "false")
-        c.insert_json5("connect/endpoints", f'["{endpoint}"]')
         try:
-            s = zenoh.open(c)
+            s = zenoh.open(client_bus(endpoint, credential).to_zenoh())
             break
-        except Exception:
+        except Exception:  # the run's credentials not written yet, or the router not up
             time.sleep(0.2)
     last = [-1]
 
@@ -221,11 +220,11 @@ def follow_ticks(endpoint: str, key: str) -> None:
 if __name__ == "__main__":
     import json as _json
 
-    if sys.argv[1:2] == ["ticks"] and len(sys.argv) == 4:
-        follow_ticks(sys.argv[2], sys.argv[3])
+    if sys.argv[1:2] == ["ticks"] and len(sys.argv) == 5:
+        follow_ticks(*sys.argv[2:])
     if sys.argv[1:2] != ["peek"] or len(sys.argv) != 7:
         raise SystemExit("usage: python -m tests.bus.netns peek ENDPOINT CA|- CERT|- KEY|- SECONDS\n"
-                         "       python -m tests.bus.netns ticks ENDPOINT KEY")
+                         "       python -m tests.bus.netns ticks ENDPOINT KEY CREDENTIAL")
     ep, ca_, cert_, key_, secs = sys.argv[2:]
     none = lambda v: None if v == "-" else v  # noqa: E731
     print(_json.dumps(peek(ep, none(ca_), none(cert_), none(key_), float(secs))))

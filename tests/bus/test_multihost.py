@@ -5,8 +5,9 @@ host a, r1 on host b, the routers linked by mutual TLS on the file's addresses.
 Default run: the traces across the two hosts, through a cut of host b's link shorter
 than the routers' lease, are byte-identical to one host's (``dacs run`` of
 deploy/collective.toml, which test_collective shows equal to its ``dacs up``), and the
-world is seen to pause while the link is down; a client without the deployment's
-certificates gets nothing. Slow: a cut longer than the lease, and the loss and restart
+world is seen to pause while the link is down; a client with another CA's certificate,
+or none, gets nothing from host a's TLS endpoint, one with host a's tool credential
+(the control) sees the run. Slow: a cut longer than the lease, and the loss and restart
 of host b's supervisor.
 """
 from __future__ import annotations
@@ -46,12 +47,10 @@ def net():
 
 @pytest.fixture(scope="module")
 def certs(net, tmp_path_factory):
-    from deploy.certs import make_certs
-    from deploy.deployment import load_deployment
-    from deploy.hosts import certificate_names
+    from deploy.certs import make_authority
 
     folder = tmp_path_factory.mktemp("certs") / "two_hosts"  # as `dacs certs deploy/two_hosts.toml` makes it
-    make_certs(folder, certificate_names(load_deployment(TWO_HOSTS)))
+    make_authority(folder, "two_hosts")
     return folder
 
 
@@ -68,8 +67,8 @@ class Host:
     def follow_clock(self) -> "Host":
         """Follow the world's clock from a client on this host's loopback (its sense of r0)."""
         self.clock = self.out.parent / f"{self.out.name}.ticks"
-        self.net.popen(self.name, [sys.executable, "-m", "tests.bus.netns", "ticks", f"tcp/127.0.0.1:{self.port}",
-                                   "dacs/r0/world/sense"], self.clock)
+        self.net.popen(self.name, [sys.executable, "-m", "tests.bus.netns", "ticks", f"tls/127.0.0.1:{self.port}",
+                                   "dacs/r0/world/sense", self.out / "security" / "tool.json"], self.clock)
         return self
 
     def world_tick(self) -> int | None:
@@ -127,15 +126,16 @@ def test_two_hosts_through_a_short_cut_equal_one_host(net, certs, tmp_path):
     base, base_out = baseline(tmp_path)
     b = Host(net, "b", certs, tmp_path / "b")
     a = Host(net, "a", certs, tmp_path / "a").follow_clock()
-    from deploy.certs import make_certs
+    from deploy.security import TOOL, Grant, make_credentials
 
-    foreign = make_certs(tmp_path / "foreign", {"b": [ADDRESSES["b"]]})[0].parent
+    foreign = make_credentials(tmp_path / "foreign", [Grant(TOOL)]).folder  # another run's tool credential
     wait_for(lambda: a.world_tick() is not None, timeout=120, every=0.2, what="the run's first tick")
-    # while it runs: a client of host a's TLS endpoint without the deployment's certificates
-    # gets nothing; with host b's (the control) it sees the run's messages
-    probes = [peek(net, "b", foreign / "ca.pem", foreign / "b.pem", foreign / "b.key"),  # another CA's
+    # while it runs: a client of host a's TLS endpoint without a credential of the deployment
+    # gets nothing; with host a's tool credential (the control) it sees the run's messages
+    own = tmp_path / "a" / "security"
+    probes = [peek(net, "b", foreign / "ca.pem", foreign / "tool.pem", foreign / "tool.key"),  # another CA's
               peek(net, "b", certs / "ca.pem", None, None),  # no client certificate
-              peek(net, "b", certs / "ca.pem", certs / "b.pem", certs / "b.key")]  # the control
+              peek(net, "b", own / "ca.pem", own / "tool.pem", own / "tool.key")]  # the control
     wrong_ca, no_cert, control = [p.result() for p in probes]
     assert wrong_ca["samples"] == 0 and not wrong_ca["joined"], wrong_ca
     assert no_cert["samples"] == 0 and not no_cert["joined"], no_cert

@@ -1,5 +1,5 @@
 """Multi-host deployments: the [hosts] table, host fields, placement and the routers'
-configuration (deploy/hosts.py), and the certificates (deploy/certs.py)."""
+configuration (deploy/hosts.py), and the deployment's CA (deploy/certs.py)."""
 from __future__ import annotations
 
 import json
@@ -7,10 +7,12 @@ from pathlib import Path
 
 import pytest
 
-from deploy.certs import CertError, check_host_files, make_certs
+from dacs_bus.config import router_config
+from deploy.certs import CertError, check_authority, make_authority
 from deploy.deployment import DeploymentError, load_deployment
-from deploy.hosts import (HOST_LEASE_MS, certificate_names, check_host, endpoint_address, host_router_config,
-                          local_plans, service_hosts)
+from deploy.hosts import (HOST_LEASE_MS, check_host, endpoint_address, host_addresses, host_router_config,
+                          local_plans, service_hosts, signing)
+from deploy.security import grants
 from deploy.supervisor import plan_services
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -60,7 +62,7 @@ def test_the_shipped_two_host_file_places_one_robot_per_host():
     assert service_hosts(dep) == {"world": "a", "r0.locomotion": "a", "r0.gait": "a",
                                   "r1.locomotion": "b", "r1.gait": "b"}
     assert dep.hosts["a"].connect == [] and dep.hosts["b"].connect == dep.hosts["a"].listen
-    assert certificate_names(dep) == {"a": ["10.77.0.1"], "b": ["10.77.0.2"]}
+    assert host_addresses(dep, "a") == ["10.77.0.1"] and host_addresses(dep, "b") == ["10.77.0.2"]
     # the same robots, levels and parameters as the collective: the same seeds, the same traces
     one = load_deployment(ROOT / "deploy" / "collective.toml")
     assert [(r.name, [(lv.name, lv.params, dep.level_seed(r.name, lv)) for lv in r.levels]) for r in dep.robots] == \
@@ -119,34 +121,39 @@ def test_check_host_for_dacs_up():
         check_host(load_deployment(ROOT / "deploy" / "collective.toml"), "a")
 
 
-def test_certificates_name_the_hosts_addresses_and_chain_to_one_ca(tmp_path):
+def test_each_hosts_run_is_signed_by_the_deployments_ca(tmp_path):
+    """Both hosts' run credentials chain to the one CA of ``dacs certs``; the router's
+    certificate names the host's address, which the other router checks on connect."""
     from cryptography import x509
 
-    dep = load_deployment(TWO_HOSTS)
-    files = make_certs(tmp_path / "c", certificate_names(dep))
-    assert sorted(p.name for p in files) == ["a.key", "a.pem", "b.key", "b.pem", "ca.key", "ca.pem"]
-    assert all((p.stat().st_mode & 0o077) == 0 for p in files if p.suffix == ".key")
-    ca = x509.load_pem_x509_certificate((tmp_path / "c" / "ca.pem").read_bytes())
-    b = x509.load_pem_x509_certificate((tmp_path / "c" / "b.pem").read_bytes())
-    b.verify_directly_issued_by(ca)
-    sans = b.extensions.get_extension_for_class(x509.SubjectAlternativeName).value
-    assert [str(ip) for ip in sans.get_values_for_type(x509.IPAddress)] == ["10.77.0.2"]
-    # a host added later is signed by the same CA
-    make_certs(tmp_path / "c", {"c": ["hostc.lan"]})
-    x509.load_pem_x509_certificate((tmp_path / "c" / "c.pem").read_bytes()).verify_directly_issued_by(ca)
-    assert check_host_files(tmp_path / "c", "a").cert == tmp_path / "c" / "a.pem"
-    with pytest.raises(CertError, match="d.pem: no such file"):
-        check_host_files(tmp_path / "c", "d")
+    from deploy.security import make_credentials, router_bus
 
-
-def test_router_config_listens_on_loopback_and_tls_with_mutual_tls(tmp_path):
     dep = load_deployment(TWO_HOSTS)
-    make_certs(tmp_path / "c", certificate_names(dep))
-    cfg = host_router_config(dep, "b", 7450, tmp_path / "c")
-    assert json.loads(cfg.get_json("mode")) == "router"
-    assert json.loads(cfg.get_json("listen/endpoints")) == ["tcp/127.0.0.1:7450", "tls/10.77.0.2:7447"]
-    assert json.loads(cfg.get_json("connect/endpoints")) == ["tls/10.77.0.1:7447"]
-    assert json.loads(cfg.get_json("transport/link/tx/lease")) == HOST_LEASE_MS
-    tls = json.loads(cfg.get_json("transport/link/tls"))
-    assert tls["enable_mtls"] is True and tls["listen_certificate"].endswith("/b.pem")
-    assert tls["root_ca_certificate"].endswith("/ca.pem") and tls["connect_private_key"].endswith("/b.key")
+    ca = make_authority(tmp_path / "c", dep.name)
+    assert (ca.key.stat().st_mode & 0o077) == 0 and (tmp_path / "c").stat().st_mode & 0o077 == 0
+    assert make_authority(tmp_path / "c", dep.name).cert.read_bytes() == ca.cert.read_bytes()  # kept
+    root = x509.load_pem_x509_certificate(ca.cert.read_bytes())
+    plans = plan_services(dep, tmp_path / "out", 7447)
+    for host in ("a", "b"):
+        sign = signing(dep, host, tmp_path / "c")
+        assert sign["addresses"] == ["127.0.0.1", "localhost", {"a": "10.77.0.1", "b": "10.77.0.2"}[host]]
+        creds = make_credentials(tmp_path / host, grants(local_plans(dep, plans, host), ["r0", "r1"]), **sign)
+        router = x509.load_pem_x509_certificate(creds.router.cert.read_bytes())
+        router.verify_directly_issued_by(root)
+        sans = router.extensions.get_extension_for_class(x509.SubjectAlternativeName).value
+        assert sign["addresses"][2] in [str(ip) for ip in sans.get_values_for_type(x509.IPAddress)]
+        assert sorted(creds.services) == sorted(n for n, h in service_hosts(dep).items() if h == host)
+        cfg = host_router_config(dep, host, router_bus(router_config(7450), creds))
+        assert json.loads(cfg.get_json("mode")) == "router"
+        listen = json.loads(cfg.get_json("listen/endpoints"))
+        assert listen == ["tls/127.0.0.1:7450"] + dep.hosts[host].listen
+        assert json.loads(cfg.get_json("connect/endpoints")) == dep.hosts[host].connect
+        assert json.loads(cfg.get_json("transport/link/tx/lease")) == HOST_LEASE_MS
+        tls = json.loads(cfg.get_json("transport/link/tls"))
+        assert tls["enable_mtls"] is True and tls["verify_name_on_connect"] is True
+        assert tls["listen_certificate"] == str(creds.router.cert)
+        assert json.loads(cfg.get_json("access_control"))["default_permission"] == "deny"
+    with pytest.raises(CertError, match="ca.pem: no such file"):
+        check_authority(tmp_path / "nowhere")
+    with pytest.raises(ValueError, match="needs the run's credentials"):
+        host_router_config(dep, "a", router_config(7450))
