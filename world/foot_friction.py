@@ -26,12 +26,14 @@ frames, which are one substep older still); with K = 2000 N/m and D = 30 N s/m a
 and 0.14).
 
 Cost: this is the anchor world's hot path (every substep, every robot). Per robot
-and substep the world makes one getContactPoints, and with a foot down one
-getLinkStates of the feet down, one getBasePositionAndOrientation and one
-applyExternalForce per foot pushed (:meth:`world.sim.Simulation._apply_foot_friction`),
-and :meth:`AnchorFriction.step` does the arithmetic on plain floats. A trot in the
-anchor world runs at about 0.7 x the ticks/s of one with Bullet's friction; the
-PyBullet calls alone would allow about 0.8 (``dacs bench world``, docs/performance.md).
+and substep the model needs the contacts, with a foot down the feet's link states
+and the body's orientation, and one external force per foot pushed. The world runs
+it in C (``world/_anchor.c`` through :mod:`world.anchor_c`: the same Bullet
+commands, the same arithmetic in the same order, the same numbers bit for bit);
+this module is the model's definition, its tests' reference, and the world's
+fallback where the C model cannot run. Written in Python a trot in the anchor world
+ran at about 0.7x the ticks/s of one with Bullet's friction; in C at about the same
+(``dacs bench world``, docs/performance.md).
 """
 from __future__ import annotations
 
