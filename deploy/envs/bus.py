@@ -31,7 +31,7 @@ import weakref
 import zenoh
 
 from dacs_bus import keys
-from dacs_bus.codec import Act, CodecError, Done, Reset, Sense, decode, encode
+from dacs_bus.codec import Act, CodecError, Done, Reset, Sense, decode, encode, encoding_for_key
 from dacs_bus.readings import Readings
 from dacs_bus.service import RateLimitedLog, open_client
 
@@ -90,7 +90,10 @@ class BusWorld:
         _OPEN.add(self)
 
     def _publisher(self, key: str):
-        return self.session.declare_publisher(key, congestion_control=zenoh.CongestionControl.BLOCK,
+        """As a level's control traffic (``Service.publisher``): reliable, never dropped,
+        named by its encoding (``dacs/act/v1``...)."""
+        return self.session.declare_publisher(key, encoding=zenoh.Encoding(encoding_for_key(key)),
+                                              congestion_control=zenoh.CongestionControl.BLOCK,
                                               reliability=zenoh.Reliability.RELIABLE, express=True)
 
     def _on_sense(self, sample) -> None:

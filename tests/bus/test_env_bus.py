@@ -32,12 +32,17 @@ def test_the_environment_drives_a_running_world(up_factory):
         assert up.by_name()["r0.locomotion"]["key"] == keys.alive("r0", "locomotion")  # our token
         rng = np.random.default_rng(1)
         steps = 0
-        for _ in range(30):   # the world waits for our act each tick: the same physics, tick by tick
-            a = rng.integers(0, 5, 4)
-            o, r, term, trunc, info = env.step(a)
-            lo, lr, _, _, linfo = local.step(a)
-            steps += 1
-            assert np.array_equal(o, lo) and r == lr and info == linfo, steps
+        seen = []
+        with open_client(up.endpoint) as s:
+            s.declare_subscriber(keys.act("r0"), lambda smp: seen.append(str(smp.encoding)))
+            for _ in range(30):   # the world waits for our act each tick: the same physics, tick by tick
+                a = rng.integers(0, 5, 4)
+                o, r, term, trunc, info = env.step(a)
+                lo, lr, _, _, linfo = local.step(a)
+                steps += 1
+                assert np.array_equal(o, lo) and r == lr and info == linfo, steps
+            wait_for(lambda: len(seen) >= 20, 10, what="our acts seen on the bus")
+        assert set(seen) == {"application/msgpack;dacs/act/v1"}   # the payload says what it is
 
         # a malformed message on the robot's sense key is rejected and counted; the env goes on
         with open_client(up.endpoint, role="drive") as s:
