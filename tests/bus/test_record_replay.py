@@ -65,11 +65,12 @@ def test_the_recording_opens_with_the_mcap_reader(paper_recording):
     assert decode(first.data).tick == 0
 
 
-@pytest.mark.parametrize("level", ["r0/locomotion", "r0/gait"])
-def test_a_recorded_paper_run_replays_identically(paper_recording, level):
-    r = dacs("replay", paper_recording, "--level", level, timeout=120, cwd=ROOT)
+def test_a_recorded_paper_run_replays_identically(paper_recording):
+    r = dacs("replay", paper_recording, "--level", "r0/locomotion", timeout=120, cwd=ROOT)
     assert r.returncode == 0, r.stdout + r.stderr
-    assert r.stdout.strip() == f"{level}: identical ({TICKS} ticks)"
+    assert r.stdout.strip() == f"r0/locomotion: identical ({TICKS} ticks)"
+    g = replay_level(paper_recording, "r0", "gait")  # the same call, in this process
+    assert g.identical and g.ticks == TICKS and g.complete
 
 
 def test_replay_catches_a_changed_parameter_and_a_tampered_record(paper_recording, tmp_path):
@@ -136,10 +137,9 @@ def test_a_killed_recorder_leaves_a_file_that_replays_up_to_the_kill(up_factory,
     assert not scan.complete and scan.error  # no summary, no footer
     ticks = sorted(set(ticks))
     assert ticks == list(range(len(ticks))) and len(ticks) >= 50  # every tick up to the last whole chunk
-    r = dacs("replay", path, "--level", "r0/locomotion", timeout=120, cwd=ROOT)
-    assert r.returncode == 0, r.stdout + r.stderr
-    n = int(r.stdout.split("(")[1].split()[0])
-    assert len(ticks) - 2 <= n <= len(ticks) and "cut short" in r.stderr
+    r = replay_level(path, "r0", "locomotion")
+    assert r.difference is None and not r.complete and "cut short" in r.note
+    assert len(ticks) - 2 <= r.ticks <= len(ticks)  # its outputs of the last tick or two may be in the lost chunk
 
 
 def test_bus_replay_republishes_every_message_for_a_subscriber(paper_recording):
