@@ -32,11 +32,12 @@ import numpy as np
 from gymnasium import spaces
 
 from dacs_bus.params import parse
-from dacs_bus.plugin import LevelInputs
+from dacs_bus.plugin import LevelInputs, load_plugin_class
 from dacs_bus.readings import Readings
 from services.abm.costs import StepCounter
+from services.abm.reinforcement import ReinforcementWeights
 from services.levels.gait_drive import GaitDriveLevel
-from services.levels.locomotion import LocomotionParams
+from services.levels.locomotion import BodyCosts
 from services.levels.progress import MODES
 
 from ..deployment import Deployment, DeploymentError, RobotDecl, load_deployment
@@ -103,18 +104,26 @@ def task_robot(dep: Deployment, robot: str | None = None) -> RobotDecl:
     if pick.judge is None or pick.judge.plugin != "gait":
         raise DeploymentError(f"{dep.path}: robot {pick.name!r}: expected the gait drive (plugin 'gait') "
                               f"as the level above its bottom level, the judge of the task")
+    params = load_plugin_class(pick.levels[0].plugin).Params
+    if not (isinstance(params, type) and issubclass(params, BodyCosts)):
+        raise DeploymentError(f"{dep.path}: robot {pick.name!r}: expected a bottom level whose parameters hold "
+                              f"the body's costs (BodyCosts: plugin 'locomotion' or 'gait_script'), "
+                              f"got plugin {pick.levels[0].plugin!r}")
     return pick
 
 
 @dataclass(frozen=True)
 class Task:
-    """A robot's task: its body's costs (Eqs. 1, 16, 17) and its drive's parameters (Eq. 15)."""
-    body: LocomotionParams
+    """A robot's task: its body's costs (Eqs. 16, 17), Eq. 1's weights (unit weights for a
+    bottom level without them, as ``gait_script``'s r_t) and its drive's parameters (Eq. 15)."""
+    body: BodyCosts
+    weights: ReinforcementWeights
     drive_params: dict
 
     @classmethod
     def from_robot(cls, decl: RobotDecl) -> "Task":
-        return cls(parse(LocomotionParams, decl.levels[0].params), dict(decl.judge.params))
+        body = parse(load_plugin_class(decl.levels[0].plugin).Params, decl.levels[0].params)
+        return cls(body, getattr(body, "weights", ReinforcementWeights()), dict(decl.judge.params))
 
     def episode(self, command: int) -> "Episode":
         return Episode(self, command)
@@ -159,7 +168,7 @@ class Episode:
         out = self.drive.step(LevelInputs(tick=self.tick, phase=0, sense=sense))
         body = self.task.body
         r_e, r_s, r_g = body.effort(sense), body.pain(sense), float(out.r_g_below)
-        r_t = body.weights.total(r_e, r_g, r_s)   # Eq. 1, as the locomotion level's trace writes it
+        r_t = self.task.weights.total(r_e, r_g, r_s)   # Eq. 1, as the locomotion level's trace writes it
         performed = bool(out.performed_below)
         step = self.steps.feed(self.tick, self.command, r_t, performed)
         m = sense.motion

@@ -116,9 +116,10 @@ def test_rewards_are_the_locomotion_levels_r_t_in_the_paper_run(tmp_path):
 
 
 def test_performed_steps_and_their_costs_are_the_drives_as_in_steps_csv(tmp_path):
-    # the hand-written trots perform steps every few ticks: judged by the same drive
-    rows = _trace_run("deploy/scripted_gaits.toml", tmp_path, 60, world="world/flat_anchor_no_traction.toml")
-    env = LocomotionEnv()
+    # the hand-written trots (a bottom level without Eq. 1's weights: unit weights) perform
+    # steps every few ticks; the task and the world are the deployment's
+    rows = _trace_run("deploy/scripted_gaits.toml", tmp_path, 60)
+    env = LocomotionEnv(deployment="deploy/scripted_gaits.toml")
     try:
         got = _replay(env, rows)
     finally:
@@ -172,6 +173,10 @@ def test_bad_input_is_refused_with_what_was_expected():
         LocomotionEnv(obs="pixels")
     with pytest.raises(ValueError, match="phase: expected one of"):
         LocomotionEnv(phase="broken")
+    with pytest.raises(ValueError, match="expected a robot named 'r9' with levels"):
+        LocomotionEnv(robot="r9")
+    with pytest.raises(ValueError, match="expected the gait drive"):
+        LocomotionEnv(deployment="deploy/forage.toml")   # locomotion's judge there is the navigation ABM
     env = LocomotionEnv()
     try:
         with pytest.raises(RuntimeError, match="reset"):
