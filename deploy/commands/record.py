@@ -8,16 +8,25 @@ import threading
 
 
 def cmd_record(args) -> int:
+    import zenoh
+
     from ..recording import RecorderSpec, background_priority, start_recording
     from .tools import _session
 
-    background_priority()
-
+    try:
+        zenoh.KeyExpr(args.keyexpr)
+    except zenoh.ZError as e:
+        raise SystemExit(f"dacs: key expression {args.keyexpr!r} is not valid: {str(e).split(' at ')[0]}") from None
+    background_priority()  # the lockstep first: this process's threads all inherit it
     stop = threading.Event()
     for s in (signal.SIGINT, signal.SIGTERM):
         signal.signal(s, lambda *_: stop.set())
     with _session(args.connect) as session:
-        rec, sub = start_recording(session, RecorderSpec(path=args.path, name="dacs-record", keyexpr=args.keyexpr))
+        try:
+            rec, sub = start_recording(session, RecorderSpec(path=args.path, name="dacs-record",
+                                                             keyexpr=args.keyexpr))
+        except OSError as e:
+            raise SystemExit(f"dacs: cannot write {args.path}: {e}") from None
         print(f"dacs: recording {args.keyexpr} to {args.path} (Ctrl-C stops)", flush=True)
         try:
             stop.wait()
