@@ -157,3 +157,24 @@ def test_each_hosts_run_is_signed_by_the_deployments_ca(tmp_path):
         check_authority(tmp_path / "nowhere")
     with pytest.raises(ValueError, match="needs the run's credentials"):
         host_router_config(dep, "a", router_config(7450))
+
+
+def test_dacs_report_gathers_every_hosts_files(tmp_path):
+    from deploy.commands.report import gather
+
+    dep = load_deployment(TWO_HOSTS)
+    for host, robot in (("a", "r0"), ("b", "r1")):
+        for level in ("locomotion", "gait"):
+            (tmp_path / host / "trace").mkdir(parents=True, exist_ok=True)
+            (tmp_path / host / "trace" / f"{robot}.{level}.csv").write_text(f"tick,phase\n0,0\n# {host}\n")
+        (tmp_path / host / "checkpoints").mkdir()
+        (tmp_path / host / "checkpoints" / f"{robot}.locomotion.ckpt").write_bytes(host.encode())
+    (tmp_path / "a" / "world_stats.json").write_text("{}\n")
+    assert gather(dep, tmp_path / "one", [tmp_path / "a"]) == ["r1.locomotion"]  # b's is missing
+    assert gather(dep, tmp_path / "all", [tmp_path / "a", tmp_path / "b"]) == []
+    assert sorted(p.name for p in (tmp_path / "all" / "trace").iterdir()) == \
+        ["r0.gait.csv", "r0.locomotion.csv", "r1.gait.csv", "r1.locomotion.csv"]
+    assert (tmp_path / "all" / "checkpoints" / "r1.locomotion.ckpt").read_bytes() == b"b"
+    assert (tmp_path / "all" / "world_stats.json").is_file()
+    with pytest.raises(DeploymentError, match="no trace/ folder"):
+        gather(dep, tmp_path / "x", [tmp_path / "nowhere"])
