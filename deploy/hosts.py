@@ -57,11 +57,11 @@ def endpoint_address(endpoint: str) -> tuple[str, int]:
     if not sep or not addr or not port.isdigit() or not 0 < int(port) < 65536:
         raise ValueError("expected tls/ADDRESS:PORT")
     try:
-        if ipaddress.ip_address(addr).is_unspecified:
-            raise ValueError(f"{addr} is no address another host can reach (name the host's own address)")
-    except ValueError as e:
-        if "reach" in str(e):
-            raise
+        unspecified = ipaddress.ip_address(addr).is_unspecified
+    except ValueError:  # a DNS name
+        unspecified = False
+    if unspecified:
+        raise ValueError(f"{addr} is no address another host can reach (name the host's own address)")
     return addr, int(port)
 
 
