@@ -67,15 +67,19 @@ def abm_deployment(ticks: int, seed: int):
 
 def run_abm(ticks: int, seed: int, progress: bool = True) -> dict:
     """The ABM's forward gait: ticks to converge (from the run's start) and converged cost."""
-    from ..analysis import analyse
+    from ..analysis import analyse, read_trace
     from ..inproc import run_inproc
 
     dep = abm_deployment(ticks, seed)
     with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "abm"
         with contextlib.redirect_stdout(sys.stderr):  # its progress line; stdout's last line stays the JSON
-            r = run_inproc(dep, Path(tmp) / "abm", progress=progress)
-        g = analyse(dep, Path(tmp) / "abm")["phases"][dep.phases[0].name]["gaits"][COMMAND]
+            r = run_inproc(dep, out, progress=progress)
+        rows = read_trace(out / "trace" / f"{dep.robots[0].name}.locomotion.csv")
+        g = analyse(dep, out, rows=rows)["phases"][dep.phases[0].name]["gaits"][COMMAND]
+    judged = [-float(x["r_t"]) for x in rows if int(x["judged"]) >= 0]  # the trace's r_t, Eq. 1 unshaped
     return {"ticks_to_converge": g["converged_at_tick"], "cost": g["final_cost_per_step"], "steps": g["steps"],
+            "mean_cost_per_tick": _r(sum(judged) / len(judged)) if judged else None,
             "late_progress_per_100_ticks": g.get("late_progress_per_100_ticks"),
             "ticks_per_s": round(ticks / r["wall_s"], 1) if r["wall_s"] else None}
 
