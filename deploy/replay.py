@@ -188,6 +188,10 @@ def replay_level(path: str | Path, robot: str, level: str, sets: list[str] = ())
                 st.put(senses[t])
                 if t > 0 and t - 1 in cmds:
                     st.put(cmds[t - 1])
+                elif t > 0 and cmds:  # the above skipped t-1 (it restarted): its next cmd says what holds
+                    later = next((k for k in sorted(cmds) if k >= t), None)
+                    if later is not None:
+                        st.put(cmds[later])
                 if t > 0 and t - 1 in reports:
                     st.put(reports[t - 1])
                 ev = st.advance()
@@ -201,7 +205,6 @@ def replay_level(path: str | Path, robot: str, level: str, sets: list[str] = ())
                 assert isinstance(ev, Stepped)
                 for key, rec, out in ((k_down, downs.get(t), ev.down), (k_report, ups.get(t), ev.report)):
                     if rec != out:
-                        st.close()
                         return LevelReplay(name, n, t0, Difference(t, key, rec, out), scan.complete)
                 n += 1
                 if t in cmds:
