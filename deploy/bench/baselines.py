@@ -9,6 +9,8 @@ drive's judgement), observation the quantized readings. DQN needs a
 action code (:class:`deploy.baselines.wrappers.FlatActions`); PPO sees the
 ``MultiDiscrete([5, 5, 5, 5])`` as it is. Both run with SB3's default
 hyperparameters (``MlpPolicy``), on the CPU, one torch thread, seeded.
+Uniformly random leg commands in the same environment are the reference
+(``random``: what a learner gets before it has learned anything).
 
 The ABM: ``deploy/paper.toml``'s intact phase, in-process, with the gait
 drive commanding forward only (``gait.order = ["forward"]``), for as many
@@ -94,13 +96,10 @@ def make_env(seed: int):
 
 
 def run_baseline(algo: str, ticks: int, seed: int, target: float | None, progress: bool = True) -> dict:
-    """One SB3 learner for ``ticks`` ticks on the forward gait; its figures against ``target``."""
-    sb3 = require_extra()
-    import torch
-
+    """One learner (``ppo``, ``dqn``, or ``random``: uniform random leg commands, the
+    reference) for ``ticks`` ticks on the forward gait; its figures against ``target``."""
     from ..baselines.wrappers import FlatActions, StepCostMonitor
 
-    torch.set_num_threads(1)  # small networks; a seed then fixes the run on the CPU
     t0 = time.monotonic()
 
     def report(mon: StepCostMonitor) -> None:
@@ -110,20 +109,28 @@ def run_baseline(algo: str, ticks: int, seed: int, target: float | None, progres
              f"cost per step (last 20) {'-' if rec is None else f'{rec:.1f}'} | "
              f"ABM {'-' if target is None else f'{target:.1f}'}")
 
-    env = StepCostMonitor(make_env(seed), ticks, report if progress else None,
+    mon = StepCostMonitor(make_env(seed), ticks, report if progress else None,
                           report_every=max(1, min(2000, ticks // 10)))
-    if algo == "dqn":
-        env = FlatActions(env)
-    cls = {"ppo": sb3.PPO, "dqn": sb3.DQN}[algo]
-    model = cls("MlpPolicy", env, seed=seed, device="cpu", verbose=0)
-    model.learn(total_timesteps=ticks)
-    mon = env if isinstance(env, StepCostMonitor) else env.env
-    env.close()
+    if algo == "random":
+        mon.action_space.seed(seed)
+        mon.reset(seed=seed)
+        while mon.ticks < ticks:
+            _, _, terminated, truncated, _ = mon.step(mon.action_space.sample())
+            if terminated or truncated:
+                mon.reset()
+    else:
+        sb3 = require_extra()
+        import torch
+
+        torch.set_num_threads(1)  # small networks; a seed then fixes the run on the CPU
+        env = FlatActions(mon) if algo == "dqn" else mon
+        cls = {"ppo": sb3.PPO, "dqn": sb3.DQN}[algo]
+        cls("MlpPolicy", env, seed=seed, device="cpu", verbose=0).learn(total_timesteps=ticks)
+    mon.close()
     c = mon.costs
     best, best_tick = c.best()
-    final = c.final()
     return {"ticks_to_within_10pct": c.ticks_to_within(target), "best_cost": _r(best), "best_cost_at_tick": best_tick,
-            "final_cost": _r(final), "steps": len(c.costs), "converged_at_tick": c.converged_at(),
+            "final_cost": _r(c.final()), "steps": len(c.costs), "converged_at_tick": c.converged_at(),
             "mean_cost_per_tick": _r(mon.cost / mon.ticks) if mon.ticks else None,
             "ticks_run": mon.stepped, "episodes": mon.episodes,
             "ticks_per_s": round(mon.stepped / (time.monotonic() - t0), 1)}
@@ -160,6 +167,10 @@ def bench_baselines(ticks: int = 20_000, seed: int = 1, algos: tuple[str, ...] =
         _log(f"{algo.upper()}: within 10% of the ABM's cost at tick {a} (ABM converged at {b}, ratio "
              f"{out[f'{algo}_vs_abm_ticks_ratio']}); best {r['best_cost']} at tick {r['best_cost_at_tick']}, "
              f"final {r['final_cost']} ({r['steps']} steps)")
+    _log(f"random leg commands (the reference): {ticks} ticks, seed {seed}")
+    r = run_baseline("random", ticks, seed, target, progress)
+    out.update({"random_best_cost": r["best_cost"], "random": r})
+    _log(f"random: {r['steps']} steps, best {r['best_cost']}, mean cost per tick {r['mean_cost_per_tick']}")
     return out
 
 

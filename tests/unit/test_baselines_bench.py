@@ -24,14 +24,16 @@ def test_bench_runs_both_baselines_beside_the_abm_and_a_seed_fixes_them(sb3, cap
                 "ppo_vs_abm_ticks_ratio", "dqn_ticks_to_within_10pct", "dqn_best_cost", "dqn_vs_abm_ticks_ratio"):
         assert key in out
     assert out["abm"]["steps"] >= 0 and out["abm"]["ticks_per_s"] > 0
-    for algo in ("ppo", "dqn"):
+    assert "random_best_cost" in out
+    for algo in ("ppo", "dqn", "random"):
         r = out[algo]
         assert r["ticks_run"] >= 300 and r["episodes"] >= 2      # 200-tick episodes
         assert r["mean_cost_per_tick"] >= 1.0                      # every tick costs at least R_low
     assert "ppo tick 300/300" in captured.err and "dqn tick 300/300" in captured.err   # the progress
     # the same seed, the same learner's run
-    a, b = (run_baseline("dqn", 300, 2, None, progress=False) for _ in range(2))
-    for r in (a, b):
-        r.pop("ticks_per_s")
-    assert a == b
-    assert a["mean_cost_per_tick"] == out["dqn"]["mean_cost_per_tick"]
+    for algo in ("dqn", "random"):
+        a, b = (run_baseline(algo, 300, 2, None, progress=False) for _ in range(2))
+        for r in (a, b):
+            r.pop("ticks_per_s")
+        assert a == b
+        assert a["mean_cost_per_tick"] == out[algo]["mean_cost_per_tick"]
