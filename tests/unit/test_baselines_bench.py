@@ -13,7 +13,7 @@ def sb3():
 
 
 def test_bench_runs_both_baselines_beside_the_abm_and_a_seed_fixes_them(sb3, capsys):
-    from deploy.bench.baselines import bench_baselines, run_baseline
+    from deploy.bench.baselines import run_baseline
     from deploy.cli import main
 
     assert main(["bench", "baselines", "--json", "--ticks", "300", "--seed", "2"]) == 0
