@@ -2,8 +2,8 @@
 says what is logged). Needs the ``viewer`` extra: ``pip install 'dacs[viewer]'``.
 
 ``--spawn`` opens the viewer (needs a display), ``--save PATH.rrd`` writes a
-recording headless; both may be given. It runs until Ctrl-C, or until the
-world it has seen leaves the bus (the run is over).
+recording headless; both may be given. It runs until Ctrl-C, or until the run
+is over: the world said it is done, or has been gone for ``WORLD_GONE_S``.
 
 The bus's callbacks only queue the raw payloads (``sense`` is control
 traffic, published reliably with congestion control BLOCK, so a subscriber
@@ -16,23 +16,30 @@ from __future__ import annotations
 import signal
 import sys
 import threading
+import time
 from collections import deque
 
 SENSE = "dacs/*/world/sense"
 TELEMETRY = "dacs/*/*/telemetry"
 WORLDS = "dacs/_world/*/alive"
+DONE = "dacs/_world/*/done"
+WORLD_GONE_S = 15.0  # a world gone this long is not coming back (a restart takes a few seconds)
 QUEUE = 20_000  # payloads held at most (about 2 minutes of one robot's sense at 160 ticks/s)
 
 
 class Feed:
-    """Payloads from the bus, in arrival order, with a count of those dropped."""
+    """Payloads from the bus, in arrival order, with a count of those dropped, and
+    whether the run is over: a world said it is done, or a world seen has been
+    gone for ``gone_s`` (stopped or dead, and not restarted)."""
 
-    def __init__(self, maxlen: int = QUEUE):
+    def __init__(self, maxlen: int = QUEUE, gone_s: float = WORLD_GONE_S, clock=time.monotonic):
         self.q: deque = deque(maxlen=maxlen)
         self.dropped = 0
+        self.done = False
+        self.gone_s, self.clock = gone_s, clock
         self._lock = threading.Lock()
-        self.worlds_seen: set[str] = set()
         self.worlds_alive: set[str] = set()
+        self.gone_since: float | None = None  # when the last world seen left
         self.changed = threading.Event()
 
     def put(self, key: str, data: bytes) -> None:
@@ -43,16 +50,19 @@ class Feed:
         self.changed.set()
 
     def world(self, key: str, alive: bool) -> None:
-        if alive:
-            self.worlds_seen.add(key)
-            self.worlds_alive.add(key)
-        else:
-            self.worlds_alive.discard(key)
+        with self._lock:
+            (self.worlds_alive.add if alive else self.worlds_alive.discard)(key)
+            self.gone_since = None if self.worlds_alive else self.clock()
+        self.changed.set()
+
+    def world_done(self) -> None:
+        self.done = True
         self.changed.set()
 
     @property
-    def world_gone(self) -> bool:
-        return bool(self.worlds_seen) and not self.worlds_alive
+    def over(self) -> bool:
+        since = self.gone_since
+        return self.done or (since is not None and self.clock() - since >= self.gone_s)
 
 
 def cmd_view(args) -> int:
@@ -103,7 +113,8 @@ def cmd_view(args) -> int:
                  s.declare_subscriber(TELEMETRY, lambda smp: feed.put(str(smp.key_expr), smp.payload.to_bytes())),
                  s.liveliness().declare_subscriber(
                      WORLDS, lambda smp: feed.world(str(smp.key_expr), smp.kind == zenoh.SampleKind.PUT),
-                     history=True)]
+                     history=True),
+                 s.declare_subscriber(DONE, lambda _smp: feed.world_done())]
         print(f"dacs: view: logging {SENSE} and {TELEMETRY} to "
               f"{' and '.join(x for x in ('the viewer' if args.spawn else '', args.save or '') if x)}; "
               f"Ctrl-C to stop", flush=True)
@@ -133,7 +144,7 @@ def cmd_view(args) -> int:
                 if log.pending_s() >= FLUSH_S:
                     log.flush()
                 if not feed.q:
-                    if feed.world_gone:
+                    if feed.over:
                         break
                     feed.changed.wait(FLUSH_S / 2)
                     feed.changed.clear()

@@ -58,16 +58,26 @@ def test_food_places():
     assert places == [pytest.approx((0.0, 0.0))]
 
 
-def test_feed_drops_the_oldest_when_full_and_knows_when_the_world_left():
-    f = Feed(maxlen=3)
+def test_feed_drops_the_oldest_when_full_and_knows_when_the_run_is_over():
+    now = [0.0]
+    f = Feed(maxlen=3, gone_s=15.0, clock=lambda: now[0])
     for i in range(5):
         f.put("k", bytes([i]))
     assert [d for _, d in f.q] == [b"\x02", b"\x03", b"\x04"] and f.dropped == 2
-    assert not f.world_gone  # no world seen yet
+    assert not f.over  # no world seen yet
     f.world("dacs/_world/world/alive", True)
-    assert not f.world_gone
+    f.world("dacs/_world/world/alive", False)  # gone: restarting, or over
+    now[0] = 10.0
+    assert not f.over
+    f.world("dacs/_world/world/alive", True)  # restarted
+    now[0] = 30.0
+    assert not f.over
     f.world("dacs/_world/world/alive", False)
-    assert f.world_gone
+    now[0] = 45.0
+    assert f.over  # gone 15 s
+    g = Feed()
+    g.world_done()
+    assert g.over
 
 
 def test_rerun_log_writes_the_entities(tmp_path):
