@@ -6,7 +6,11 @@ import os
 import signal
 from pathlib import Path
 
+import msgpack
 import pytest
+
+from dacs_bus import keys
+from dacs_bus.service import open_client
 
 from .conftest import Up, dacs, pid_alive, wait_for
 
@@ -46,8 +50,17 @@ def service_rows(frame: str) -> dict[str, list[str]]:
     return rows
 
 
+def query(endpoint: str, service: str) -> dict:
+    """A health reply, or the supervisor's status (``service="supervisor"``), in this process."""
+    with open_client(endpoint) as s:
+        for rep in s.get(keys.health(service), timeout=3.0):
+            if rep.ok:
+                return msgpack.unpackb(rep.ok.payload.to_bytes(), raw=False)
+    return {}
+
+
 def world_tick(up: Up) -> int:
-    return up.by_name().get("world", {}).get("ticks") or 0
+    return query(up.endpoint, "world").get("ticks") or 0
 
 
 def test_top_frames_show_services_rates_and_learning(run):
@@ -81,10 +94,14 @@ def test_top_frames_show_services_rates_and_learning(run):
 
 
 def test_top_shows_the_restart_of_a_killed_level(run):
-    before = run.by_name()["r0.locomotion"]
+    def locomotion() -> dict:
+        return {x["name"]: x for x in query(run.endpoint, "supervisor")["services"]}["r0.locomotion"]
+
+    before = locomotion()
+    assert before["state"] == "running" and before["restarts"] == 0
     os.kill(before["pid"], signal.SIGKILL)
-    new = wait_for(lambda: (lambda s: s if s and s["pid"] != before["pid"] else None)(
-        run.by_name().get("r0.locomotion")), 30, what="r0.locomotion restarted")
+    new = wait_for(lambda: (lambda x: x if x["state"] == "running" and x["pid"] != before["pid"] else None)(
+        locomotion()), 30, what="r0.locomotion restarted and alive")
     assert pid_alive(new["pid"]) and not pid_alive(before["pid"])
     r = dacs("top", "--once", "--interval", 0.5, "--connect", run.endpoint, timeout=60)
     assert r.returncode == 0, r.stderr
