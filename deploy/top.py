@@ -117,7 +117,7 @@ class CostTrack:
 
 
 class LevelTrack:
-    """One level's telemetry: the last row, its costs per command, its counters."""
+    """One level's telemetry: its last row, and its costs per command in this phase."""
 
     def __init__(self, robot: str, level: str):
         self.robot, self.level = robot, level

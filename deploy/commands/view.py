@@ -18,6 +18,7 @@ import sys
 import threading
 import time
 from collections import deque
+from pathlib import Path
 
 SENSE = "dacs/*/world/sense"
 TELEMETRY = "dacs/*/*/telemetry"
@@ -71,6 +72,8 @@ def cmd_view(args) -> int:
                          "or both")
     if args.save and not str(args.save).endswith(".rrd"):
         raise SystemExit(f"dacs: view: --save {args.save}: expected a path ending in .rrd")
+    if args.save and not Path(args.save).resolve().parent.is_dir():
+        raise SystemExit(f"dacs: view: --save {args.save}: expected a path in an existing folder")
     try:
         import rerun as rr
     except ImportError:
@@ -93,13 +96,17 @@ def cmd_view(args) -> int:
     except CredentialError as e:
         raise SystemExit(f"dacs: view: {e}") from None
     rec = rr.RecordingStream("dacs", recording_id=None)
-    if args.spawn and args.save:
-        rec.spawn(connect=False)
-        rec.set_sinks(rr.GrpcSink(), rr.FileSink(args.save))
-    elif args.spawn:
-        rec.spawn()
-    else:
-        rec.save(args.save)
+    try:
+        if args.spawn and args.save:
+            rec.spawn(connect=False)
+            rec.set_sinks(rr.GrpcSink(), rr.FileSink(args.save))
+        elif args.spawn:
+            rec.spawn()
+        else:
+            rec.save(args.save)
+    except (RuntimeError, OSError) as e:  # e.g. a folder that is not there; no viewer to spawn
+        session.close()
+        raise SystemExit(f"dacs: view: {'--save ' + args.save if args.save else '--spawn'}: {e}") from None
     log = RerunLog(rr, rec)
     feed = Feed()
     stop = threading.Event()

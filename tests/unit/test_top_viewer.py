@@ -129,3 +129,16 @@ def test_rerun_log_writes_the_entities(tmp_path):
     assert rows["/curves/r0/locomotion/cost/forward"] == 5 and "/curves/r0/locomotion/cost/backward" not in rows
     assert rows["/curves/r0/hunger/eaten_total"] == 1
     assert texts == ["ate (eaten 1)", "failed: leg0 horizontal"]
+
+
+@pytest.mark.parametrize("argv, says", [
+    ([], "expected --spawn"),
+    (["--save", "run.mcap"], "expected a path ending in .rrd"),
+    (["--save", "/nonexistent-folder/run.rrd"], "expected a path in an existing folder"),
+])
+def test_view_refuses_bad_arguments_before_connecting(argv, says):
+    from deploy.cli import main
+
+    with pytest.raises(SystemExit) as e:
+        main(["view", *argv, "--connect", "tcp/127.0.0.1:1"])
+    assert says in str(e.value)
