@@ -86,17 +86,32 @@ def alone(robot: str, seed: int, ticks: int | None):
     return dep
 
 
-def _converged(dep, out: Path) -> dict:
-    """Per robot: the tick its four gaits had converged, in its last phase (from its start)."""
-    from ..analysis import analyse
+def _converged(dep, out: Path) -> tuple[dict, dict, dict]:
+    """Per robot, in its last phase (ticks from its start): the tick its four gaits had
+    converged, per gait, and its learning curve: per round of the drive's schedule
+    (:func:`~deploy.bench.learn.schedule_window`, 800 ticks: each gait's period once) the
+    mean over the gaits of the mean cost per performed step in it."""
+    import csv
 
-    res = {}
+    from ..analysis import analyse
+    from .learn import cost_curve, schedule_window
+
+    conv, gaits, curves = {}, {}, {}
+    last = len(dep.phases) - 1
+    start = sum(p.ticks for p in dep.phases[:last])
     for r in dep.robots:
         dest = out / r.name
         dest.mkdir(parents=True, exist_ok=True)
-        s = analyse(dep, out, robot=r.name, dest=dest)
-        res[r.name] = s["phases"][dep.phases[-1].name]["converged_all_at_tick"]
-    return res
+        ph = analyse(dep, out, robot=r.name, dest=dest)["phases"][dep.phases[-1].name]
+        conv[r.name] = ph["converged_all_at_tick"]
+        gaits[r.name] = {g: v["converged_at_tick"] for g, v in ph["gaits"].items()}
+        with open(dest / "steps.csv", newline="") as f:
+            steps = list(csv.DictReader(f))
+        per_gait = cost_curve(steps, last, start, dep.phases[-1].ticks, schedule_window(dep))
+        rounds = zip(*per_gait.values())
+        curves[r.name] = [round(statistics.mean(x for x in w if x is not None), 3)
+                          if any(x is not None for x in w) else None for w in rounds]
+    return conv, gaits, curves
 
 
 def _job(args) -> dict:
@@ -112,9 +127,15 @@ def _job(args) -> dict:
     t0 = time.monotonic()
     with tempfile.TemporaryDirectory() as tmp:
         run_inproc(dep, Path(tmp))
-        conv = _converged(dep, Path(tmp))
+        conv, gaits, curves = _converged(dep, Path(tmp))
     return {"kind": kind, "seed": seed, "k": len(dep.robots), "extra": extra, "converged": conv,
-            "wall_s": round(time.monotonic() - t0, 1)}
+            "gaits": gaits, "curves": curves, "wall_s": round(time.monotonic() - t0, 1)}
+
+
+def _window() -> int:
+    from .learn import schedule_window
+
+    return schedule_window(load_deployment(PAPER))
 
 
 def _median(xs: list) -> float | None:
@@ -207,6 +228,39 @@ def bench_collective(seeds: int = 3, first_seed: int = 1, ticks: int | None = No
                         **{f"shared_{k}": f"{sum(x is not None for x in v)}/{len(v)}" for k, v in shared.items()},
                         "shared_rotated_4": f"{sum(x is not None for x in rotated['4'])}/{len(rotated['4'])}",
                         "newcomer": f"{sum(x is not None for x in newcomer)}/{len(newcomer)}"}
+    # learning curves: per schedule round, the median over the robots of their mean cost per step
+    def curves_of(kind, k=None, robots=None):
+        return [c for r in runs if r["kind"] == kind and (k is None or r["extra"] == k or kind in ("alone", "newcomer"))
+                for name, c in r["curves"].items() if robots is None or name in robots]
+
+    def med_curve(cs):
+        return [None if not [c[i] for c in cs if c[i] is not None] else
+                round(statistics.median(c[i] for c in cs if c[i] is not None), 3) for i in range(len(cs[0]))] \
+            if cs else []
+
+    curve = {"alone": med_curve(curves_of("alone")), "shared_2": med_curve(curves_of("shared", 2)),
+             "shared_4": med_curve(curves_of("shared", 4)), "shared_rotated_4": med_curve(curves_of("rotated", 4)),
+             "newcomer": med_curve(curves_of("newcomer", robots={"r3"}))}
+    res["cost_per_step_by_round"] = curve
+    # ticks until a robot's round mean first comes within 10% of the alone robots' last round
+    target = curve["alone"][-1] if curve["alone"] and curve["alone"][-1] is not None else None
+    res_window = _window()
+
+    def reach(cs):
+        out = []
+        for c in cs:
+            hit = next((i for i, x in enumerate(c) if x is not None and target is not None and x <= 1.1 * target),
+                       None)
+            out.append(None if hit is None else (hit + 1) * res_window)
+        return out
+
+    res["alone_final_cost_per_step"] = target
+    res["ticks_to_alone_final"] = {
+        "alone": _median(reach(curves_of("alone"))), "shared_2": _median(reach(curves_of("shared", 2))),
+        "shared_4": _median(reach(curves_of("shared", 4))),
+        "shared_rotated_4": _median(reach(curves_of("rotated", 4))),
+        "newcomer": _median(reach(curves_of("newcomer", robots={"r3"})))}
+    res["per_robot"]["gaits"] = [[r["kind"], r["k"], r["seed"], r["gaits"]] for r in runs]
     res["collective_food_rate_ratio"] = None
     if not skip_food:
         try:
