@@ -13,6 +13,7 @@ and said at the end.
 """
 from __future__ import annotations
 
+import os
 import signal
 import sys
 import threading
@@ -74,6 +75,11 @@ def cmd_view(args) -> int:
         raise SystemExit(f"dacs: view: --save {args.save}: expected a path ending in .rrd")
     if args.save and not Path(args.save).resolve().parent.is_dir():
         raise SystemExit(f"dacs: view: --save {args.save}: expected a path in an existing folder")
+    if args.spawn and sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or
+                                                              os.environ.get("WAYLAND_DISPLAY")):
+        # the viewer would fail to open and the SDK would stream into nothing
+        raise SystemExit("dacs: view: --spawn needs a display ($DISPLAY or $WAYLAND_DISPLAY); headless, "
+                         "use --save PATH.rrd and open it elsewhere with `rerun PATH.rrd`")
     try:
         import rerun as rr
     except ImportError:
@@ -97,16 +103,19 @@ def cmd_view(args) -> int:
         raise SystemExit(f"dacs: view: {e}") from None
     rec = rr.RecordingStream("dacs", recording_id=None)
     try:
+        what = "--spawn"
+        if args.spawn:
+            # the viewer beside this Python (a venv's bin/ need not be on PATH), else PATH's
+            here = Path(sys.executable).parent / "rerun"
+            rr.spawn(connect=not args.save, recording=rec, executable_path=str(here) if here.exists() else None)
+        what = f"--save {args.save}"
         if args.spawn and args.save:
-            rec.spawn(connect=False)
             rec.set_sinks(rr.GrpcSink(), rr.FileSink(args.save))
-        elif args.spawn:
-            rec.spawn()
-        else:
+        elif args.save:
             rec.save(args.save)
-    except (RuntimeError, OSError) as e:  # e.g. a folder that is not there; no viewer to spawn
+    except (RuntimeError, OSError) as e:  # e.g. no viewer to spawn, a file that cannot be written
         session.close()
-        raise SystemExit(f"dacs: view: {'--save ' + args.save if args.save else '--spawn'}: {e}") from None
+        raise SystemExit(f"dacs: view: {what}: {e}") from None
     log = RerunLog(rr, rec)
     feed = Feed()
     stop = threading.Event()

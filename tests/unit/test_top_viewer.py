@@ -135,9 +135,13 @@ def test_rerun_log_writes_the_entities(tmp_path):
     ([], "expected --spawn"),
     (["--save", "run.mcap"], "expected a path ending in .rrd"),
     (["--save", "/nonexistent-folder/run.rrd"], "expected a path in an existing folder"),
+    (["--spawn"], "--spawn needs a display"),
 ])
-def test_view_refuses_bad_arguments_before_connecting(argv, says):
+def test_view_refuses_bad_arguments_before_connecting(argv, says, monkeypatch):
     from deploy.cli import main
+
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
 
     with pytest.raises(SystemExit) as e:
         main(["view", *argv, "--connect", "tcp/127.0.0.1:1"])
