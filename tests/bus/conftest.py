@@ -70,6 +70,8 @@ class Up:
 
     def ps(self) -> list[dict]:
         r = dacs("ps", "--json", "--connect", self.endpoint)
+        if r.returncode != 0 and "nothing listens" in r.stderr and self.proc.poll() is None:
+            return []  # still starting: the router opens once the run's credentials are made
         assert r.returncode == 0, r.stderr
         return json.loads(r.stdout.strip().splitlines()[-1])
 
