@@ -38,6 +38,13 @@ def read_rrd(path: Path) -> tuple[Counter, dict[int, list[float]], set]:
     return rows, poses, curves
 
 
+def _client(endpoint: str):
+    try:
+        return open_client(endpoint, timeout=1.0)
+    except Exception:  # not listening yet, or its credential not written yet
+        return None
+
+
 def test_view_saves_a_recording_of_a_live_run(tmp_path):
     up = Up(PAPER, tmp_path / "out", "--ticks", 20000, "--seed", 1)
     seen: dict[int, list[float]] = {}
@@ -51,8 +58,8 @@ def test_view_saves_a_recording_of_a_live_run(tmp_path):
     view = None
     rrd = tmp_path / "run.rrd"
     try:
-        wait_for(lambda: "ready" in up.output(), 60, what="supervisor ready")
-        with open_client(up.endpoint) as s:
+        # the view may start as soon as the router is up, while the services start
+        with wait_for(lambda: _client(up.endpoint), 60, what="the supervisor's router") as s:
             sub = s.declare_subscriber(keys.sense("r0"), on_sense)
             view = subprocess.Popen(DACS + ["view", "--save", str(rrd), "--connect", up.endpoint],
                                     stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
