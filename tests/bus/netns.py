@@ -153,7 +153,8 @@ class Network:
 
 def peek(endpoint: str, ca: str | None, cert: str | None, key: str | None, seconds: float) -> dict:
     """Join ``endpoint`` as a Zenoh client over TLS with these files (None: without) and
-    count what arrives under ``dacs/**`` in ``seconds``: {"joined", "samples", "error"}."""
+    count what arrives under ``dacs/**`` in ``seconds``, messages and liveliness tokens
+    (those already declared included): {"joined", "samples", "tokens", "error"}."""
     import json as _json
     import threading
 
@@ -173,20 +174,24 @@ def peek(endpoint: str, ca: str | None, cert: str | None, key: str | None, secon
     try:
         s = zenoh.open(c)
     except Exception as e:  # refused: the client gives up at once
-        return {"joined": False, "samples": 0, "error": str(e).splitlines()[0][:300]}
-    n = [0]
+        return {"joined": False, "samples": 0, "tokens": 0, "error": str(e).splitlines()[0][:300]}
+    n = {"samples": 0, "tokens": 0}
     lock = threading.Lock()
 
-    def cb(_sample):
-        with lock:
-            n[0] += 1
+    def counter(what):
+        def cb(_sample):
+            with lock:
+                n[what] += 1
+        return cb
 
-    sub = s.declare_subscriber("dacs/**", cb)
+    subs = [s.declare_subscriber("dacs/**", counter("samples")),
+            s.liveliness().declare_subscriber("dacs/**", counter("tokens"), history=True)]
     time.sleep(seconds)  # a fixed listening window: the count over it is the result
     joined = bool(list(s.info.routers_zid()))
-    sub.undeclare()
+    for sub in subs:
+        sub.undeclare()
     s.close()
-    return {"joined": joined, "samples": n[0], "error": None}
+    return {"joined": joined, **n, "error": None}
 
 
 def follow_ticks(endpoint: str, key: str, credential: str) -> None:

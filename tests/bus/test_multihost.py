@@ -5,10 +5,10 @@ host a, r1 on host b, the routers linked by mutual TLS on the file's addresses.
 Default run: the traces across the two hosts, through a cut of host b's link shorter
 than the routers' lease, are byte-identical to one host's (``dacs run`` of
 deploy/collective.toml, which test_collective shows equal to its ``dacs up``), and the
-world is seen to pause while the link is down; a client with another CA's certificate,
-or none, gets nothing from host a's TLS endpoint, one with host a's tool credential
-(the control) sees the run. Slow: a cut longer than the lease, and the loss and restart
-of host b's supervisor.
+world is seen to pause while the link is down. Meanwhile, on a third machine (c) outside
+the deployment, a client with another CA's certificate, or none, gets nothing from host
+a's TLS endpoint, and one with host a's tool credential (the control) sees the run.
+Slow: a cut longer than the lease, and the loss and restart of host b's supervisor.
 """
 from __future__ import annotations
 
@@ -35,13 +35,14 @@ ROOT = Path(__file__).resolve().parents[2]
 TWO_HOSTS = ROOT / "deploy" / "two_hosts.toml"
 COLLECTIVE = ROOT / "deploy" / "collective.toml"
 ADDRESSES = {"a": "10.77.0.1", "b": "10.77.0.2"}  # those of deploy/two_hosts.toml
+OUTSIDER = {"c": "10.77.0.3"}  # a machine on the same network, not in the deployment
 ON = {"a": ("r0.gait", "r0.locomotion"), "b": ("r1.gait", "r1.locomotion")}
 TICKS = 600
 
 
 @pytest.fixture(scope="module")
 def net():
-    with Network(ADDRESSES) as n:
+    with Network({**ADDRESSES, **OUTSIDER}) as n:
         yield n
 
 
@@ -129,31 +130,31 @@ def test_two_hosts_through_a_short_cut_equal_one_host(net, certs, tmp_path):
     from deploy.security import TOOL, Grant, make_credentials
 
     foreign = make_credentials(tmp_path / "foreign", [Grant(TOOL)]).folder  # another run's tool credential
-    wait_for(lambda: a.world_tick() is not None, timeout=120, every=0.2, what="the run's first tick")
-    # while it runs: a client of host a's TLS endpoint without a credential of the deployment
-    # gets nothing; with host a's tool credential (the control) it sees the run's messages
     own = tmp_path / "a" / "security"
-    probes = [peek(net, "b", foreign / "ca.pem", foreign / "tool.pem", foreign / "tool.key"),  # another CA's
-              peek(net, "b", certs / "ca.pem", None, None),  # no client certificate
-              peek(net, "b", own / "ca.pem", own / "tool.pem", own / "tool.key")]  # the control
-    wrong_ca, no_cert, control = [p.result() for p in probes]
-    assert wrong_ca["samples"] == 0 and not wrong_ca["joined"], wrong_ca
-    assert no_cert["samples"] == 0 and not no_cert["joined"], no_cert
-    assert control["samples"] > 0 and control["joined"], control
     wait_for(lambda: (a.world_tick() or 0) >= TICKS // 4, timeout=120, every=0.2, what="a quarter of the run")
 
-    # cut host b off for a few seconds (less than the routers' lease): the clock stops, then goes on
+    # cut host b off for a few seconds (less than the routers' lease): the clock stops, then goes on.
+    # Meanwhile, from machine c (not in the deployment): a client of host a's TLS endpoint with
+    # another CA's certificate, or none, gets nothing, no message and no token; with host a's
+    # tool credential (the control) it sees the services' tokens
+    probes = [peek(net, "c", foreign / "ca.pem", foreign / "tool.pem", foreign / "tool.key"),  # another CA's
+              peek(net, "c", certs / "ca.pem", None, None),  # no client certificate
+              peek(net, "c", own / "ca.pem", own / "tool.pem", own / "tool.key")]  # the control
     t_cut = time.monotonic()
     net.cut("b")
     try:
         held = [a.world_tick()]
         wait_for(lambda: held.append(a.world_tick()) or (time.monotonic() - t_cut >= 2.5 and held[-1] == held[-2]),
                  timeout=HOST_LEASE_MS / 1000 - 4, every=0.2, what="the world paused while b is cut off")
+        wrong_ca, no_cert, control = [p.result() for p in probes]
     finally:
         net.mend("b")
     cut_s = time.monotonic() - t_cut
     assert cut_s < HOST_LEASE_MS / 1000 - 2
     assert held[-1] is not None and held[-1] < TICKS - 100, held  # it paused mid-run, not at the end
+    assert (wrong_ca["samples"], wrong_ca["tokens"], wrong_ca["joined"]) == (0, 0, False), wrong_ca
+    assert (no_cert["samples"], no_cert["tokens"], no_cert["joined"]) == (0, 0, False), no_cert
+    assert control["joined"] and control["tokens"] >= 5, control  # the world and four levels, both hosts
 
     assert a.wait(timeout=120) == 0, a.output()
     assert b.wait(timeout=30) == 0, b.output()  # b ends with the world's done
