@@ -212,3 +212,21 @@ def local_plans(dep, plans: list, host: str) -> list:
     runs with the world."""
     placed = service_hosts(dep)
     return [p for p in plans if placed.get(p.name, dep.world_host) == host]
+
+
+def check_listen(dep, host: str) -> None:
+    """Before ``dacs up --host``: each of the host's listen endpoints can be bound on this
+    machine (an address of its own, a port nobody holds); ValueError naming the endpoint."""
+    import socket
+
+    for i, e in enumerate(dep.hosts[host].listen):
+        addr, port = endpoint_address(e)
+        try:
+            infos = socket.getaddrinfo(addr, port, type=socket.SOCK_STREAM)
+            with socket.socket(infos[0][0], socket.SOCK_STREAM) as s:
+                s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+                s.bind(infos[0][4])
+        except OSError as err:
+            raise ValueError(f"{dep.path}: field 'hosts.{host}.listen[{i}]': cannot listen on {e} here "
+                             f"({err.strerror or err}); expected an address of this machine and a free port "
+                             f"(is this machine host {host!r}?)") from None

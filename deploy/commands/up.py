@@ -48,10 +48,11 @@ def _on_host(sup, dep, args) -> None:
     """``--host NAME``: this machine's share of a deployment with [hosts] (deploy/hosts.py);
     the report needs every host's traces, so none is built here."""
     from ..certs import CertError, check_authority
-    from ..hosts import check_host, default_certs_dir
+    from ..hosts import check_host, check_listen, default_certs_dir
 
     try:
         check_host(dep, args.host)
+        check_listen(dep, args.host)
         certs = Path(args.certs) if args.certs else default_certs_dir(dep)
         check_authority(certs)
     except (ValueError, CertError) as e:

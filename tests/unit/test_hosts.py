@@ -178,3 +178,22 @@ def test_dacs_report_gathers_every_hosts_files(tmp_path):
     assert (tmp_path / "all" / "world_stats.json").is_file()
     with pytest.raises(DeploymentError, match="no trace/ folder"):
         gather(dep, tmp_path / "x", [tmp_path / "nowhere"])
+
+
+def test_dacs_up_checks_the_hosts_listen_endpoints_are_this_machines(tmp_path):
+    import socket
+
+    from deploy.hosts import check_listen
+    from deploy.netutil import free_port
+
+    port = free_port()
+    hosts = HOSTS.replace("tls/10.0.0.1:7447", f"tls/127.0.0.1:{port}").replace("10.0.0.2", "203.0.113.7")
+    dep = load_deployment(write(tmp_path, hosts))
+    check_listen(dep, "a")
+    with pytest.raises(ValueError, match=r"field 'hosts.b.listen\[0\]': cannot listen on tls/203.0.113.7:7447"):
+        check_listen(dep, "b")  # an address of another machine
+    with socket.socket() as held:
+        held.bind(("127.0.0.1", port))
+        held.listen()
+        with pytest.raises(ValueError, match="expected an address of this machine and a free port"):
+            check_listen(dep, "a")
