@@ -23,7 +23,8 @@ costs a pause (TCP holds and retransmits what was sent), a longer cut ends the
 link, and the other host's tokens with it (``docs/multi-host.md``).
 
 Pure logic (parsing, placement, the routers' endpoints) and the router's Zenoh
-configuration; no I/O besides checking the CA's files.
+configuration; the only I/O checks the CA's files and that the listen endpoints can be
+bound on this machine (:func:`check_listen`).
 """
 from __future__ import annotations
 
