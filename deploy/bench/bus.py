@@ -19,6 +19,7 @@ runs: mutual TLS and the run's ACL in every session (peers linking directly);
 *routed*, the alternative of confining at the router alone: mutual TLS, both
 services clients of a router that applies the ACL. Ratios against the plain dacs
 pair: ``tls_vs_plain_p50``, ``auth_vs_plain_p50``, ``routed_vs_plain_p50``.
+``--lockstep TICKS``: the paper lockstep secured against plain (:func:`bench_lockstep`).
 """
 from __future__ import annotations
 
@@ -248,32 +249,47 @@ def bench_bus(n: int = 2000, warmup: int = 200, secure: bool = True) -> dict:
     return out
 
 
+SUPERVISOR = r"""
+import sys
+from pathlib import Path
+from deploy.deployment import load_deployment
+from deploy.supervisor import Supervisor
+dep = load_deployment(sys.argv[1]).with_overrides(seed=int(sys.argv[2]), ticks=int(sys.argv[3]))
+sys.exit(Supervisor(dep, Path(sys.argv[4]), port=int(sys.argv[5]), progress=False, secure=sys.argv[6] == "1").run())
+"""
+
+
 def bench_lockstep(ticks: int, repeat: int = 2, seed: int = 1) -> dict:
     """The paper deployment's lockstep through the supervisor, secured (as ``dacs up``)
-    and plain, alternating ``repeat`` runs of each: median ticks/s (the world's own
-    timing, start-up excluded) and whether the traces are the same."""
+    and plain, the two runs at the same time (so they share the machine's load; the
+    first started alternates): ticks/s (the world's own timing, start-up excluded) per
+    pair, their median ratio, and whether the traces are the same."""
     import tempfile
 
-    from ..deployment import load_deployment
-    from ..supervisor import Supervisor
-
-    dep = load_deployment(Path(__file__).resolve().parents[1] / "paper.toml").with_overrides(seed=seed, ticks=ticks)
-    rates: dict[str, list] = {"secure": [], "plain": []}
-    traces: dict[str, dict] = {}
+    paper = Path(__file__).resolve().parents[1] / "paper.toml"
+    ratios, rates, traces = [], {"secure": [], "plain": []}, {}
     with tempfile.TemporaryDirectory() as tmp:
         for i in range(repeat):
+            procs = {}
             for kind in ("secure", "plain") if i % 2 == 0 else ("plain", "secure"):
                 out = Path(tmp) / f"{kind}{i}"
-                if Supervisor(dep, out, port=free_port(), progress=False, secure=kind == "secure").run() != 0:
+                procs[kind] = (subprocess.Popen([sys.executable, "-c", SUPERVISOR, str(paper), str(seed), str(ticks),
+                                                 str(out), str(free_port()), "1" if kind == "secure" else "0"],
+                                                stdout=subprocess.DEVNULL), out)
+            got = {}
+            for kind, (proc, out) in procs.items():
+                if proc.wait(timeout=1800) != 0:
                     raise RuntimeError(f"the {kind} run failed; see {out / 'logs'}")
-                rates[kind].append(json.loads((out / "world_stats.json").read_text())["ticks_per_s"])
+                got[kind] = json.loads((out / "world_stats.json").read_text())["ticks_per_s"]
+                rates[kind].append(round(got[kind], 1))
                 trace = {f.name: f.read_bytes() for f in sorted((out / "trace").iterdir())}
                 traces.setdefault(kind, trace)
                 if trace != traces[kind]:
                     raise RuntimeError(f"two {kind} runs of the same seed wrote different traces")
-    sec, plain = float(np.median(rates["secure"])), float(np.median(rates["plain"]))
-    return {"lockstep_ticks": ticks, "lockstep_runs_each": repeat, "lockstep_secure_ticks_per_s": round(sec, 1),
-            "lockstep_plain_ticks_per_s": round(plain, 1), "lockstep_secure_vs_plain": round(sec / plain, 3),
+            ratios.append(got["secure"] / got["plain"])
+    return {"lockstep_ticks": ticks, "lockstep_pairs": repeat, "lockstep_runs_ticks_per_s": rates,
+            "lockstep_secure_vs_plain_each": [round(r, 3) for r in ratios],
+            "lockstep_secure_vs_plain": round(float(np.median(ratios)), 3),
             "lockstep_identical_trace": traces["secure"] == traces["plain"]}
 
 
@@ -293,5 +309,5 @@ def register(sub) -> None:
     sp.add_argument("--no-security", action="store_true",
                     help="only raw against dacs (skip the mutual-TLS and ACL pairs)")
     sp.add_argument("--lockstep", type=int, default=0, metavar="TICKS",
-                    help="also run the paper deployment TICKS ticks secured and plain (alternating)")
-    sp.add_argument("--repeat", type=int, default=2, help="with --lockstep: runs of each")
+                    help="also run the paper deployment TICKS ticks secured and plain, the two at once")
+    sp.add_argument("--repeat", type=int, default=2, help="with --lockstep: pairs of runs")
