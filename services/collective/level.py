@@ -39,7 +39,7 @@ class CollectiveParams:
                                                      "(the world file's [food] items)")
     clear_m: float = param(0.4, "waiting for an eaten item: stand at least this far from the place of one "
                                 "(nearer, a robot keeps it from coming back), m", ge=0)
-    patience_ticks: int = param(400, "a crippled robot keeps its patches while it ate at one of them within "
+    patience_ticks: int = param(1000, "a crippled robot keeps its patches while it ate at one of them within "
                                      "this many ticks (counted from the fault at the latest); 0: it hands "
                                      "them over at once", ge=0)
 
