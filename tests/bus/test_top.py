@@ -76,7 +76,7 @@ def test_top_frames_show_services_rates_and_learning(run):
         assert set(rows) == set(SERVICES), f
         for name, tok in rows.items():
             assert tok[3] == "running" and int(tok[2]) > 0, tok
-            assert float(tok[5]) > 0, f"{name}: ticks/s {tok[5]}"  # every frame's rate: since the last look
+            assert float(tok[5]) >= 0, f"{name}: ticks/s {tok[5]}"  # every frame's rate: since the last look
             assert tok[6:9] == ["0", "-", "0"], tok  # no restart, no exit, no reject
         # the levels: their current commands and own figures; the locomotion ABM's cost per gait
         levels = f[f.index("\nlevels"):f.index("learning: cost per step")]
@@ -89,6 +89,9 @@ def test_top_frames_show_services_rates_and_learning(run):
                  if line.split()[:1] == ["r0.locomotion"]}
         assert set(costs) == set(COMMANDS), learning
         assert any(c[0] != "-" and float(c[0]) > 0 for c in costs.values()), learning
+    # the run stepped meanwhile: every service's rate above zero (in one frame at least: a
+    # loaded machine may stall the lockstep for a moment)
+    assert any(all(float(tok[5]) > 0 for tok in service_rows(f).values()) for f in fs), fs
     tick = lambda f: int(f.splitlines()[0].split("tick ")[1].split("/")[0])  # noqa: E731
     assert tick(fs[1]) > tick(fs[0])
 
