@@ -142,11 +142,11 @@ def _r(x: float | None) -> float | None:
 
 def bench_baselines(ticks: int = 20_000, seed: int = 1, algos: tuple[str, ...] = ALGOS,
                     progress: bool = True) -> dict:
-    import stable_baselines3
-    import torch
-
     if ticks < 1:
         raise DeploymentError(f"--ticks {ticks}: expected a positive number of ticks")
+    stable_baselines3 = require_extra()  # before the ABM's minutes, not after
+    import torch
+
     _log(f"ABM: {PAPER.name}'s intact phase, forward only, {ticks} ticks, seed {seed}")
     abm = run_abm(ticks, seed, progress)
     _log(f"ABM: converged at tick {abm['ticks_to_converge']}, cost per step {abm['cost']} ({abm['steps']} steps)")
@@ -175,7 +175,6 @@ def bench_baselines(ticks: int = 20_000, seed: int = 1, algos: tuple[str, ...] =
 
 
 def _run(a) -> dict:
-    require_extra()  # before the ABM's minutes, not after
     return bench_baselines(ticks=a.ticks, seed=a.seed)
 
 

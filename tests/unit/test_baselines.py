@@ -119,3 +119,10 @@ def test_missing_extra_stops_the_cli_with_a_message(no_extra, capsys):
     assert main(["bench", "baselines", "--json", "--ticks", "10"]) == 2
     err = capsys.readouterr().err
     assert "pip install -e '.[baselines]'" in err and "Traceback" not in err
+
+
+def test_a_budget_of_no_ticks_is_refused(capsys):
+    from deploy.cli import main
+
+    assert main(["bench", "baselines", "--ticks", "0"]) == 2
+    assert "--ticks 0: expected a positive number of ticks" in capsys.readouterr().err
