@@ -22,10 +22,14 @@ def rows(path: Path) -> list[str]:
 
 
 def test_collective_shared_over_bus_equals_in_process_and_sharing_changes_the_runs(up_factory, tmp_path):
+    text = SHARED.read_text()
+    assert text.rstrip().endswith('kind = "paper"')
+    shared = tmp_path / "shared.toml"  # the shipped file without its report (figures of 4 robots: slow)
+    shared.write_text(text[:text.index("[report]")])
     a = tmp_path / "inproc"
-    r = dacs("run", SHARED, "--ticks", TICKS, "--out", a, "--quiet", timeout=600)
+    r = dacs("run", shared, "--ticks", TICKS, "--out", a, "--quiet", timeout=600)
     assert r.returncode == 0, r.stderr[-2000:]
-    up = up_factory(SHARED, "--ticks", TICKS, name="bus")
+    up = up_factory(shared, "--ticks", TICKS, name="bus")
     assert up.proc.wait(timeout=600) == 0, up.output()[-3000:]
     traces = sorted(p.name for p in (a / "trace").iterdir())
     assert traces == sorted(f"r{i}.{lv}.csv" for i in range(4) for lv in ("gait", "locomotion"))
@@ -33,8 +37,7 @@ def test_collective_shared_over_bus_equals_in_process_and_sharing_changes_the_ru
         assert (a / "trace" / name).read_bytes() == (up.out / "trace" / name).read_bytes(), f"trace {name} differs"
     # the same robots without [sharing]: the same until the first exchange, then not
     alone = tmp_path / "alone.toml"
-    text = SHARED.read_text()
-    alone.write_text(text[:text.index("[sharing]")] + text[text.index("[report]"):])
+    alone.write_text(text[:text.index("[sharing]")])
     b = tmp_path / "alone"
     r = dacs("run", alone, "--ticks", TICKS, "--out", b, "--quiet", timeout=600)
     assert r.returncode == 0, r.stderr[-2000:]
@@ -70,3 +73,19 @@ def test_a_dead_peer_is_left_out_of_the_exchanges(up_factory, tmp_path):
     assert int(r0[-1].split(",")[0]) == ticks - 1  # r0 went on to the end
     log = (up.out / "logs" / "r0.locomotion.log").read_text()
     assert "peer r1 is gone" in log and "without r1" in log
+
+
+@pytest.mark.slow
+def test_a_newcomer_over_bus_equals_in_process(up_factory, tmp_path):
+    f = two_robots(tmp_path, 60)
+    text = f.read_text().replace('levels_from = "r0"', 'levels_from = "r0"\njoin_phase = 1')
+    text = text.replace('[[robots]]', '[[phases]]\nname = "joined"\nticks = 60\n\n[[robots]]', 1)
+    f.write_text(text)
+    a = tmp_path / "inproc"
+    r = dacs("run", f, "--out", a, "--quiet", timeout=600)
+    assert r.returncode == 0, r.stderr[-2000:]
+    up = up_factory(f, name="bus")
+    assert up.proc.wait(timeout=600) == 0, up.output()[-3000:]
+    for name in ("r0.locomotion.csv", "r0.gait.csv", "r1.locomotion.csv", "r1.gait.csv"):
+        assert (a / "trace" / name).read_bytes() == (up.out / "trace" / name).read_bytes(), f"trace {name} differs"
+    assert rows(a / "trace" / "r1.locomotion.csv")[0].startswith("60,1,")  # it joined at phase 1
