@@ -15,6 +15,7 @@ Scheme (``<robot>`` and ``<level>`` are chunks of ``[A-Za-z0-9_-]``)::
     dacs/_world/<world>/alive       liveliness token of a world service
     dacs/_world/<world>/done        the world finished its run
     dacs/_svc/<service>/health      queryable: a service's health counters
+    dacs/_svc/<service>/alive       liveliness token of a service of no robot (a recorder)
     dacs/_collective/<name>/alive   liveliness token of a collective level (above several robots)
     dacs/_collective/<name>/telemetry  its per-tick row
 
@@ -130,6 +131,11 @@ def health(service: str) -> str:
     return f"{ROOT}/_svc/{check_service(service)}/health"
 
 
+def service_alive(service: str) -> str:
+    """The liveliness token of a service that belongs to no robot (a recorder)."""
+    return f"{ROOT}/_svc/{check_service(service)}/alive"
+
+
 ALL_ALIVE = f"{ROOT}/**/alive"
 ALL_HEALTH = f"{ROOT}/_svc/*/health"
 
@@ -149,7 +155,7 @@ def parse(key: str) -> ParsedKey:
     _, robot, level, topic = parts
     if robot in ("_world", "_svc", "_collective"):
         check_service(level)
-        allowed = {"_world": ("alive", "done"), "_svc": ("health",), "_collective": COLLECTIVE_TOPICS}[robot]
+        allowed = {"_world": ("alive", "done"), "_svc": ("health", "alive"), "_collective": COLLECTIVE_TOPICS}[robot]
         if topic not in allowed:
             raise KeyError_(f"key {key!r}: topic {topic!r} not one of {allowed}")
         return ParsedKey(robot, level, topic)

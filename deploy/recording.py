@@ -280,7 +280,7 @@ def read_messages(path: str | Path, scan: Scan | None = None, json_copies: bool 
 
 def recorder_alive(name: str) -> str:
     """The liveliness token of a recorder service (the world waits for it before tick 0)."""
-    return f"{keys.ROOT}/_svc/{keys.check_service(name)}/alive"
+    return keys.service_alive(name)
 
 
 def background_priority(nice: int = 10) -> None:

@@ -105,10 +105,20 @@ def _grant_reader(plan) -> Grant:
     return Grant(service_cn(plan.name), tokens=[plan.alive_key], queryables=[keys.health(plan.name)])
 
 
+def _grant_collective(plan) -> Grant:
+    """A level above several robots: the cmd of each of its robots' top levels, its
+    telemetry, its token and health."""
+    c = plan.spec["collective"]
+    return Grant(service_cn(plan.name), put=[keys.cmd(r, c["below"]) for r in c["robots"]]
+                 + [keys.collective(c["name"], "telemetry")],
+                 tokens=[plan.alive_key], queryables=[keys.health(plan.name)])
+
+
 # service kind -> its grant, from its plan (deploy.supervisor.ServicePlan: name, kind,
 # spec, alive_key). A new kind of service adds its entry here; a kind without one
 # gets the reader's grant (its own token and health, no puts).
-GRANTS: dict[str, Callable] = {"level": _grant_level, "world": _grant_world, "recorder": _grant_reader}
+GRANTS: dict[str, Callable] = {"level": _grant_level, "world": _grant_world, "recorder": _grant_reader,
+                               "collective": _grant_collective}
 
 
 def grants(plans: Iterable, robots: Iterable[str], external: dict[str, str] | None = None,

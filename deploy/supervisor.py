@@ -109,22 +109,7 @@ def collective_plans(dep: Deployment, bus: dict, out_dir: Path, log_level: str,
         plans.append(ServicePlan(name, "collective", ROBOT_CHUNK, c.name,
                                  {"kind": "collective", "name": name, "bus": bus, "collective": spec,
                                   "log_level": log_level}, dep.restart, alive))
-    try:  # the run's ACL, where the security module is present: what a collective may put
-        from . import security
-    except ImportError:
-        return plans
-    security.GRANTS.setdefault("collective", _collective_grant)
     return plans
-
-
-def _collective_grant(plan: ServicePlan):
-    """A collective's grant: the cmd of each of its robots' drives, its telemetry, its token."""
-    from .security import Grant, service_cn
-
-    c = plan.spec["collective"]
-    return Grant(service_cn(plan.name), put=[keys.cmd(r, c["below"]) for r in c["robots"]]
-                 + [keys.collective(c["name"], "telemetry")],
-                 tokens=[plan.alive_key], queryables=[keys.health(plan.name)])
 
 
 def recorder_plan(dep: Deployment, plans: list[ServicePlan], bus: dict, path: Path, log_level: str) -> ServicePlan:

@@ -39,6 +39,10 @@ def list_services(connect: str | None = None, timeout: float = 2.0) -> list[dict
             continue  # a token outside the dacs scheme
         if p.robot == "_world":
             name, robot, level = p.level, "", "world"
+        elif p.robot == "_svc":  # a recorder
+            name, robot, level = p.level, "", p.level
+        elif p.robot == "_collective":  # services.collective.runtime.service_name
+            name, robot, level = f"collective.{p.level}", "", p.level
         else:
             name, robot, level = f"{p.robot}.{p.level}", p.robot, p.level
         h = health.get(name, {})

@@ -17,6 +17,7 @@ def test_build_and_parse_round_trip():
         (keys.world_alive("world"), ("_world", "world", "alive")),
         (keys.world_done("w1"), ("_world", "w1", "done")),
         (keys.health("r0.locomotion"), ("_svc", "r0.locomotion", "health")),
+        (keys.service_alive("recorder"), ("_svc", "recorder", "alive")),
     ]:
         p = keys.parse(k)
         assert (p.robot, p.level, p.topic) == want
