@@ -75,7 +75,7 @@ def router_config(port: int = DEFAULT_PORT, host: str = "127.0.0.1", extra_liste
 
 def join_error(bus: BusConfig, error: BaseException) -> str:
     """Why a session could not join the bus, naming what failed: nothing listens at the
-    endpoint, or it refused this session's credential (or its lack of one)."""
+    endpoint, or it refused the credential given (or its lack of one)."""
     endpoint = bus.connect[0] if bus.connect else "(no endpoint)"
     host, _, port = endpoint.split("/", 1)[-1].split("#", 1)[0].rpartition(":")
     try:
