@@ -10,7 +10,7 @@ import json
 import math
 from pathlib import Path
 
-from services.abm.costs import StepCounter, converged_at
+from services.abm.costs import StepCounter, converged_at, final_cost
 from services.levels.gait_drive import MODES
 
 from .deployment import Deployment
@@ -172,9 +172,9 @@ def summarize(dep: Deployment, steps: list[dict], wall_s: float | None,
             mine = [s for s in steps if s["phase"] == i and s["command"] == m]
             ticks = [s["tick"] - starts[i] for s in mine]
             costs = [s["cost"] for s in mine]
-            tail = costs[-max(20, -(-len(costs) // 5)):] if costs else []
+            F = final_cost(costs)
             gaits[m] = {"steps": len(mine), "converged_at_tick": converged_at(ticks, costs),
-                        "final_cost_per_step": round(sum(tail) / len(tail), 3) if tail else None}
+                        "final_cost_per_step": None if F is None else round(F, 3)}
         trans = [s["cost"] for s in steps if s["phase"] == i and s["transition"]]
         q = max(1, len(trans) // 4)
         if drive_rows:

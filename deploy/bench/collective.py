@@ -1,10 +1,14 @@
 """``dacs bench collective``: what sharing buys a collective of robots, and what N robots cost.
 
 Every run is ``deploy/paper.toml``'s intact phase (``--ticks``, default its 8,000) in one
-process, over seeds, 2 runs at a time; a robot's figure is the tick (from its phase's
-start) at which all four of its gaits had converged (``deploy.analysis``; None if one did
-not), and a figure over robots and seeds is their median, a None ranking after every tick
-(``bench learn``'s ``median_ticks``):
+process, over seeds, 2 runs at a time. A robot's figure is the tick (from its phase's start)
+from which it has learned its four gaits: its cost per step over them (each gait's 20-step
+rolling mean, averaged) stays within 10% of the *level* of its seed, what a robot learning
+alone typically ends at (:func:`learned_ticks`); None if it never gets there for good. A figure over robots and seeds is their median, a None ranking
+after every tick (``bench learn``'s ``median_ticks``). ``strict`` holds the same figures by
+the main job's convergence criterion (``deploy.analysis``: within 10% of the robot's *own*
+final cost), which compares a run only with its own end: a gait whose cost still falls late
+in the phase "converges" late however fast it learned (docs/collective.md).
 
 * ``alone_ticks_to_converge`` (K = "2", "4"): robots r0..rK-1 each alone in its world,
   learning from scratch, with the seeds they have in a collective (a level's seed comes
@@ -29,7 +33,11 @@ not), and a figure over robots and seeds is their median, a None ranking after e
   microseconds per robot-tick over the bus (``dacs up``: the world service's lockstep
   clock, start-up excluded, and the physics' part of it) and in one process (``dacs run``),
   and of the world's physics alone (the scripted trot, ``bench world``'s measure);
-  ``*_cost_ratio_8_vs_1`` = the cost per robot-tick at 8 / at 1.
+  ``*_cost_ratio_8_vs_1`` = the cost per robot-tick at 8 / at 1;
+* ``levels`` (per seed and gait), ``cost_per_step_by_round`` (per run kind, per round of
+  the drive's schedule, 800 ticks: the median over the robots of the mean over the gaits of
+  the mean cost per performed step), ``criterion``; ``--keep DIR`` writes every run's step
+  costs to ``DIR/runs.json`` (:func:`learned_ticks` reads them).
 """
 from __future__ import annotations
 
@@ -86,17 +94,18 @@ def alone(robot: str, seed: int, ticks: int | None):
     return dep
 
 
-def _converged(dep, out: Path) -> tuple[dict, dict, dict]:
+def _converged(dep, out: Path) -> tuple[dict, dict, dict, dict]:
     """Per robot, in its last phase (ticks from its start): the tick its four gaits had
-    converged, per gait, and its learning curve: per round of the drive's schedule
-    (:func:`~deploy.bench.learn.schedule_window`, 800 ticks: each gait's period once) the
-    mean over the gaits of the mean cost per performed step in it."""
+    converged, per gait, its learning curve (per round of the drive's schedule,
+    :func:`~deploy.bench.learn.schedule_window`, 800 ticks: each gait's period once, the
+    mean over the gaits of the mean cost per performed step in it) and per gait its steps
+    ``[ticks, costs]``."""
     import csv
 
     from ..analysis import analyse
     from .learn import cost_curve, schedule_window
 
-    conv, gaits, curves = {}, {}, {}
+    conv, gaits, curves, series = {}, {}, {}, {}
     last = len(dep.phases) - 1
     start = sum(p.ticks for p in dep.phases[:last])
     for r in dep.robots:
@@ -107,11 +116,14 @@ def _converged(dep, out: Path) -> tuple[dict, dict, dict]:
         gaits[r.name] = {g: v["converged_at_tick"] for g, v in ph["gaits"].items()}
         with open(dest / "steps.csv", newline="") as f:
             steps = list(csv.DictReader(f))
+        mine = [st for st in steps if int(st["phase"]) == last]
+        series[r.name] = {g: [[int(st["tick"]) - start for st in mine if st["command"] == g],
+                              [float(st["cost"]) for st in mine if st["command"] == g]] for g in gaits[r.name]}
         per_gait = cost_curve(steps, last, start, dep.phases[-1].ticks, schedule_window(dep))
         rounds = zip(*per_gait.values())
         curves[r.name] = [round(statistics.mean(x for x in w if x is not None), 3)
                           if any(x is not None for x in w) else None for w in rounds]
-    return conv, gaits, curves
+    return conv, gaits, curves, series
 
 
 def _job(args) -> dict:
@@ -127,9 +139,9 @@ def _job(args) -> dict:
     t0 = time.monotonic()
     with tempfile.TemporaryDirectory() as tmp:
         run_inproc(dep, Path(tmp))
-        conv, gaits, curves = _converged(dep, Path(tmp))
+        conv, gaits, curves, series = _converged(dep, Path(tmp))
     return {"kind": kind, "seed": seed, "k": len(dep.robots), "extra": extra, "converged": conv,
-            "gaits": gaits, "curves": curves, "wall_s": round(time.monotonic() - t0, 1)}
+            "gaits": gaits, "curves": curves, "series": series, "wall_s": round(time.monotonic() - t0, 1)}
 
 
 def _window() -> int:
@@ -181,8 +193,67 @@ def _scale(ticks: int, every: int) -> dict:
 
 # ---- the bench -----------------------------------------------------------------
 
+def learned_ticks(runs: list[dict], tol: float = 0.1) -> dict:
+    """Per run (in order) and robot, the tick (from its last phase's start) from which the
+    robot's cost per step over its four gaits (:func:`services.abm.costs.mean_over_gaits`:
+    each gait's 20-step rolling mean, averaged) stays within ``tol`` of the *level* of its
+    seed (:func:`services.abm.costs.reached_at`); None if it never gets there for good. The
+    level is the median over the seed's lone robots of their final cost per step over the
+    four gaits (each gait's :func:`services.abm.costs.final_cost`, averaged): what a robot
+    learning alone typically ends at. Over the four gaits and not gait by gait, because the
+    lone robots' final costs of one gait differ by up to 2x (forward 6.7-12.5 per step in
+    seed 1): a median per gait would leave most lone robots short of it in some gait by
+    definition (docs/collective.md). Also the levels, by seed."""
+    from services.abm.costs import final_cost, mean_over_gaits, reached_at
+
+    def final(gaits):
+        return statistics.mean(final_cost(c) for _, c in gaits.values())
+
+    levels = {seed: statistics.median(final(g) for r in runs if r["kind"] == "alone" and r["seed"] == seed
+                                      for g in r["series"].values())
+              for seed in sorted({r["seed"] for r in runs})}
+    per_run = [{name: reached_at(*mean_over_gaits(gaits), levels[r["seed"]], window=1, tol=tol)
+                for name, gaits in r["series"].items()} for r in runs]
+    return {"per_run": per_run, "levels": {str(k): round(v, 3) for k, v in levels.items()}}
+
+
+def _tick_figures(runs: list[dict], ticks: list[dict]) -> dict:
+    """The bench's figures from ``ticks`` (per run, in order: robot -> its tick or None)."""
+    def of(kind, k=None, robots=None):
+        return [v for r, t in zip(runs, ticks) if r["kind"] == kind and (k is None or r["extra"] == k
+                                                                         or kind == "alone")
+                for name, v in t.items() if robots is None or name in robots]
+
+    alone = {str(k): of("alone", robots={f"r{i}" for i in range(k)}) for k in KS}
+    shared = {str(k): of("shared", k) for k in KS}
+    rotated = {"4": of("rotated", 4)}
+    newcomer = of("newcomer", robots={"r3"})
+    res = {
+        "alone_ticks_to_converge": {k: _median(v) for k, v in alone.items()},
+        "shared_ticks_to_converge": {k: _median(v) for k, v in shared.items()},
+        "shared_rotated_ticks_to_converge": {k: _median(v) for k, v in rotated.items()},
+        "newcomer_ticks_to_converge": _median(newcomer),
+        "scratch_ticks_to_converge": _median(alone["4"]),
+    }
+    res["sharing_speedup_2"] = _ratio(res["alone_ticks_to_converge"]["2"], res["shared_ticks_to_converge"]["2"])
+    res["sharing_speedup_4"] = _ratio(res["alone_ticks_to_converge"]["4"], res["shared_ticks_to_converge"]["4"])
+    res["sharing_speedup_4_rotated"] = _ratio(res["alone_ticks_to_converge"]["4"],
+                                              res["shared_rotated_ticks_to_converge"]["4"])
+    res["newcomer_vs_scratch"] = _ratio(res["newcomer_ticks_to_converge"], res["scratch_ticks_to_converge"])
+    res["per_robot"] = {"alone": alone, "shared": shared, "shared_rotated": rotated, "newcomer": newcomer,
+                        "newcomer_peers": of("newcomer", robots={"r0", "r1", "r2"})}
+    res["converged"] = {"alone": _count(alone["4"]), **{f"shared_{k}": _count(v) for k, v in shared.items()},
+                        "shared_rotated_4": _count(rotated["4"]), "newcomer": _count(newcomer)}
+    return res
+
+
+def _count(xs: list) -> str:
+    return f"{sum(x is not None for x in xs)}/{len(xs)}"
+
+
 def bench_collective(seeds: int = 3, first_seed: int = 1, ticks: int | None = None, every: int = 50,
-                     before: int = 2000, workers: int = 2, skip_food: bool = False, scale_ticks: int = 200) -> dict:
+                     before: int = 2000, workers: int = 2, skip_food: bool = False, scale_ticks: int = 200,
+                     keep: str | None = None) -> dict:
     seed_list = list(range(first_seed, first_seed + seeds))
     jobs = []
     for s in seed_list:  # seed by seed: each seed's figures are complete before the next starts
@@ -197,37 +268,16 @@ def bench_collective(seeds: int = 3, first_seed: int = 1, ticks: int | None = No
             runs.append(r)
             print(f"bench collective: {r['kind']} k={r['k']} seed {r['seed']}: all four converged at "
                   f"{r['converged']} ({r['wall_s']} s) [{len(runs)}/{len(jobs)}]", file=sys.stderr, flush=True)
+    if keep:
+        Path(keep).mkdir(parents=True, exist_ok=True)
+        (Path(keep) / "runs.json").write_text(json.dumps(runs))
 
-    def ticks_of(kind, k=None, robots=None):
-        out = []
-        for r in runs:
-            if r["kind"] == kind and (k is None or r["extra"] == k or kind == "alone"):
-                out += [v for name, v in r["converged"].items() if robots is None or name in robots]
-        return out
-
-    alone = {str(k): ticks_of("alone", robots={f"r{i}" for i in range(k)}) for k in KS}
-    shared = {str(k): ticks_of("shared", k) for k in KS}
-    rotated = {"4": ticks_of("rotated", 4)}
-    newcomer = [r["converged"]["r3"] for r in runs if r["kind"] == "newcomer"]
-    peers = [v for r in runs if r["kind"] == "newcomer" for n, v in r["converged"].items() if n != "r3"]
-    res = {
-        "alone_ticks_to_converge": {k: _median(v) for k, v in alone.items()},
-        "shared_ticks_to_converge": {k: _median(v) for k, v in shared.items()},
-        "shared_rotated_ticks_to_converge": {k: _median(v) for k, v in rotated.items()},
-        "newcomer_ticks_to_converge": _median(newcomer),
-        "scratch_ticks_to_converge": _median(alone["4"]),
-    }
-    res["sharing_speedup_2"] = _ratio(res["alone_ticks_to_converge"]["2"], res["shared_ticks_to_converge"]["2"])
-    res["sharing_speedup_4"] = _ratio(res["alone_ticks_to_converge"]["4"], res["shared_ticks_to_converge"]["4"])
-    res["sharing_speedup_4_rotated"] = _ratio(res["alone_ticks_to_converge"]["4"],
-                                              res["shared_rotated_ticks_to_converge"]["4"])
-    res["newcomer_vs_scratch"] = _ratio(res["newcomer_ticks_to_converge"], res["scratch_ticks_to_converge"])
-    res["per_robot"] = {"alone": alone, "shared": shared, "shared_rotated": rotated, "newcomer": newcomer,
-                        "newcomer_peers": peers}
-    res["converged"] = {"alone": f"{sum(x is not None for x in alone['4'])}/{len(alone['4'])}",
-                        **{f"shared_{k}": f"{sum(x is not None for x in v)}/{len(v)}" for k, v in shared.items()},
-                        "shared_rotated_4": f"{sum(x is not None for x in rotated['4'])}/{len(rotated['4'])}",
-                        "newcomer": f"{sum(x is not None for x in newcomer)}/{len(newcomer)}"}
+    learned = learned_ticks(runs)
+    res = {"criterion": "ticks until the robot's cost per step over its four gaits (each gait's 20-step "
+                        "rolling mean, averaged) stays within 10% of what a robot learning alone typically ends "
+                        "at (the median over the seed's lone robots of their final cost over the four gaits)",
+           **_tick_figures(runs, learned["per_run"]), "levels": learned["levels"],
+           "strict": _tick_figures(runs, [r["converged"] for r in runs])}
     # learning curves: per schedule round, the median over the robots of their mean cost per step
     def curves_of(kind, k=None, robots=None):
         return [c for r in runs if r["kind"] == kind and (k is None or r["extra"] == k or kind in ("alone", "newcomer"))
@@ -242,25 +292,7 @@ def bench_collective(seeds: int = 3, first_seed: int = 1, ticks: int | None = No
              "shared_4": med_curve(curves_of("shared", 4)), "shared_rotated_4": med_curve(curves_of("rotated", 4)),
              "newcomer": med_curve(curves_of("newcomer", robots={"r3"}))}
     res["cost_per_step_by_round"] = curve
-    # ticks until a robot's round mean first comes within 10% of the alone robots' last round
-    target = curve["alone"][-1] if curve["alone"] and curve["alone"][-1] is not None else None
-    res_window = _window()
-
-    def reach(cs):
-        out = []
-        for c in cs:
-            hit = next((i for i, x in enumerate(c) if x is not None and target is not None and x <= 1.1 * target),
-                       None)
-            out.append(None if hit is None else (hit + 1) * res_window)
-        return out
-
-    res["alone_final_cost_per_step"] = target
-    res["ticks_to_alone_final"] = {
-        "alone": _median(reach(curves_of("alone"))), "shared_2": _median(reach(curves_of("shared", 2))),
-        "shared_4": _median(reach(curves_of("shared", 4))),
-        "shared_rotated_4": _median(reach(curves_of("rotated", 4))),
-        "newcomer": _median(reach(curves_of("newcomer", robots={"r3"})))}
-    res["per_robot"]["gaits"] = [[r["kind"], r["k"], r["seed"], r["gaits"]] for r in runs]
+    res["strict"]["per_gait"] = [[r["kind"], r["k"], r["seed"], r["gaits"]] for r in runs]
     res["collective_food_rate_ratio"] = None
     if not skip_food:
         try:
@@ -279,7 +311,7 @@ def bench_collective(seeds: int = 3, first_seed: int = 1, ticks: int | None = No
 
 def _run(a) -> dict:
     return bench_collective(seeds=a.seeds, first_seed=a.first_seed, ticks=a.ticks, every=a.every, before=a.before,
-                            skip_food=a.skip_food, scale_ticks=a.scale_ticks)
+                            skip_food=a.skip_food, scale_ticks=a.scale_ticks, keep=a.keep)
 
 
 def register(sub) -> None:
@@ -295,3 +327,5 @@ def register(sub) -> None:
     sp.add_argument("--scale-ticks", type=int, default=200, help="ticks of each scale run (0: no scale runs)")
     sp.add_argument("--skip-food", action="store_true",
                     help="leave out the food figure (dacs bench collective_food measures it alone)")
+    sp.add_argument("--keep", metavar="DIR", default=None,
+                    help="write every run's step costs to DIR/runs.json")

@@ -10,10 +10,14 @@ Convergence of one gait in one phase: costs x_1..x_n at ticks t_i (from the
 phase's start); F = mean of the last max(20, ceil(0.2 n)); m_i = mean of
 x_(i-19)..x_i; converged at t_k, k the smallest i >= 20 with
 |m_j - F| <= 0.1 F for every j >= i; none if n < 40.
+
+That tick compares a run only with its own end: a gait whose cost still falls
+late in the phase "converges" late however fast it learned. To compare learners,
+:func:`reached_at` measures against one cost level L for all (e.g. what a lone
+robot ends at): the smallest i >= 20 with m_j <= 1.1 L for every j >= i.
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 
@@ -53,26 +57,68 @@ class StepCounter:
         self.command, self.acc, self.n, self.first = d["command"], d["acc"], d["n"], d["first"]
 
 
-def converged_at(ticks: list[int], costs: list[float], window: int = 20, tol: float = 0.1) -> int | None:
-    """The tick t_k at which a gait's cost per step converged (see module doc)."""
-    n = len(costs)
-    if n < 2 * window:
-        return None
-    tail = max(window, math.ceil(0.2 * n))
-    F = sum(costs[-tail:]) / tail
-    # m_i for i = window..n (1-based); find the smallest i with all later within the band
+def _rolling(costs: list[float], window: int) -> list[float]:
+    """m_i = mean of x_(i-window+1)..x_i for i = window..n (1-based)."""
     run = sum(costs[:window])
     means = [run / window]
-    for i in range(window, n):
+    for i in range(window, len(costs)):
         run += costs[i] - costs[i - window]
         means.append(run / window)
+    return means
+
+
+def _stays_from(ticks: list[int], means: list[float], ok, window: int) -> int | None:
+    """The tick of the smallest i with ``ok(m_j)`` for every j >= i (None: not the last)."""
     k = None
     for j in range(len(means) - 1, -1, -1):
-        if abs(means[j] - F) <= tol * abs(F):
-            k = j
-        else:
+        if not ok(means[j]):
             break
+        k = j
     return None if k is None else ticks[k + window - 1]
+
+
+def converged_at(ticks: list[int], costs: list[float], window: int = 20, tol: float = 0.1) -> int | None:
+    """The tick t_k at which a gait's cost per step converged (see module doc)."""
+    if len(costs) < 2 * window:
+        return None
+    F = final_cost(costs, window)
+    return _stays_from(ticks, _rolling(costs, window), lambda m: abs(m - F) <= tol * abs(F), window)
+
+
+def reached_at(ticks: list[int], costs: list[float], level: float, window: int = 20,
+               tol: float = 0.1) -> int | None:
+    """The tick from which a gait's rolling mean cost per step (``window`` steps) stays
+    at or below ``(1 + tol) * level`` to the end (see module doc); None if it has fewer
+    than ``window`` steps or its last rolling mean is above."""
+    if len(costs) < window:
+        return None
+    bar = (1.0 + tol) * level
+    return _stays_from(ticks, _rolling(costs, window), lambda m: m <= bar, window)
+
+
+def mean_over_gaits(gaits: dict, window: int = 20) -> tuple[list[int], list[float]]:
+    """A robot's cost per step over its gaits: at each step (of any gait, in tick order)
+    once every gait has ``window`` steps, the mean over the gaits of each gait's rolling
+    mean of its last ``window`` step costs. ``gaits``: gait -> (ticks, costs)."""
+    steps = sorted((t, g, c) for g, (ts, cs) in gaits.items() for t, c in zip(ts, cs))
+    last: dict = {g: [] for g in gaits}
+    ticks, means = [], []
+    for t, g, c in steps:
+        rec = last[g]
+        rec.append(c)
+        del rec[:-window]
+        if all(len(v) == window for v in last.values()):
+            ticks.append(t)
+            means.append(sum(sum(v) / window for v in last.values()) / len(last))
+    return ticks, means
+
+
+def final_cost(costs: list[float], least: int = 20) -> float | None:
+    """F of the module doc: the mean of the last max(least, ceil(0.2 n)) costs."""
+    if not costs:
+        return None
+    tail = costs[-max(least, -(-len(costs) // 5)):]
+    return sum(tail) / len(tail)
 
 
 class RecentCosts:

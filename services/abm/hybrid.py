@@ -60,7 +60,7 @@ from dacs_bus.params import param, to_plain
 
 from .exploration import make_exploration
 from .learner import TDParams, check_saved, load_since, rng_state_from_wire, rng_state_to_wire
-from .sharing import LearnedSince, delta_from_wire, delta_to_wire, group_rows, pool_row
+from .sharing import LearnedSince, delta_from_wire, delta_to_wire, group_rows, pool_row, step_retention
 from .statekeys import Key, find_row, key_from_wire, key_to_wire, norm_key
 
 if TYPE_CHECKING:
@@ -238,7 +238,7 @@ class HybridLearner:
             t.visits[r] += 1
         self.real_updates += 1
         if self._since is not None:
-            self._since.note(c, s, u, count)
+            self._since.note(c, s, u, count, cur, k)
 
     def update(self, s: Key, u: int, w: Key, outcomes: Sequence[Outcome], commanded: Key | None = None) -> None:
         """One real transition ``s --u--> w`` judged for each command of ``outcomes``
@@ -290,14 +290,16 @@ class HybridLearner:
     def merge_learned(self, exports: list, own: int) -> None:
         """Merge the group's exports of one exchange (:func:`~services.abm.sharing.pool_row`),
         one per robot in the run's fixed order, ``own`` the index of this learner's: the
-        joint entries averaged by their updates, whose counts ``k_su`` (the step sizes) and
-        the states' exploration indices grow by the peers' updates; the factored prior
-        averaged by the state's updates. ValueError on a malformed delta, before anything
-        changed."""
+        joint entries pooled as by one learner that made all the group's updates (the base
+        of an untried entry is the prior it started from), whose counts ``k_su`` (the step
+        sizes) and the states' exploration indices grow by the peers' updates; the factored
+        prior averaged by the state's updates. ValueError on a malformed delta, before
+        anything changed."""
         n_f = N_LEGS * N_OPTIONS
         deltas = [delta_from_wire(e, self.n_actions, n_f) for e in exports]
+        retention = step_retention(self.eta, self.eta_min, self.eta_power)
         for c, s, ds in group_rows(deltas, own):
-            p = pool_row(ds)
+            p = pool_row(ds, retention)
             t = self._table(norm_key(c))
             r = t.row(norm_key(s))
             for u, q in p.values.items():

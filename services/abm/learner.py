@@ -40,7 +40,7 @@ import numpy as np
 from dacs_bus.params import _check, param, to_plain
 
 from .exploration import STRATEGIES, make_exploration
-from .sharing import LearnedSince, delta_from_wire, delta_to_wire, group_rows, pool_row
+from .sharing import LearnedSince, delta_from_wire, delta_to_wire, group_rows, pool_row, step_retention
 from .statekeys import Key, find_row, key_from_wire, key_to_wire, norm_key
 
 if TYPE_CHECKING:
@@ -256,12 +256,13 @@ class TDLearner:
         r = t.row(s)
         q_virtual = 0.0 if achieved else self._vmax(c, w)          # Eq. 6 / Eq. 5
         q = t.q[r]
-        e = self.gamma * q_virtual - q[u] + r_t                       # Eq. 4
+        base = float(q[u])
+        e = self.gamma * q_virtual - base + r_t                       # Eq. 4
         q[u] += self.eta * e                                          # Eqs. 7-8
         t.visits[r] += 1
         self.real_updates += 1
         if self._since is not None:
-            self._since.note(c, s, u, True)
+            self._since.note(c, s, u, True, base, 0)
 
     def update(self, s: Key, u: int, w: Key, outcomes: Sequence[Outcome], commanded: Key | None = None) -> None:
         """One real transition ``s --u--> w`` judged for each command of ``outcomes``
@@ -304,8 +305,9 @@ class TDLearner:
         one per robot in the run's fixed order, ``own`` the index of this learner's.
         ValueError on a malformed delta, before anything changed."""
         deltas = [delta_from_wire(e, self.n_actions, 0) for e in exports]
+        retention = step_retention(self.eta)
         for c, s, ds in group_rows(deltas, own):
-            p = pool_row(ds)
+            p = pool_row(ds, retention)
             t = self._table(norm_key(c))
             r = t.row(norm_key(s))
             for u, q in p.values.items():

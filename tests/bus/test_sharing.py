@@ -62,7 +62,7 @@ def two_robots(tmp_path: Path, ticks: int) -> Path:
 
 
 def test_a_dead_peer_is_left_out_of_the_exchanges(up_factory, tmp_path):
-    ticks = 250
+    ticks = 1500  # long enough that r1 is killed mid-run on a fast machine (250 ticks took 4 s)
     up = up_factory(two_robots(tmp_path, ticks), name="dead")
     wait_for(lambda: (up.by_name().get("r0.locomotion") or {}).get("ticks", 0) >= 40, timeout=300,
              what="r0.locomotion past tick 40")

@@ -7,7 +7,7 @@ from dacs_bus.harness import PluginHarness
 from dacs_bus.plugin import Judgement, LevelInputs
 from dacs_bus.readings import Motion, Readings
 from services.abm.actions import decode_action
-from services.abm.costs import StepCounter, converged_at
+from services.abm.costs import StepCounter, converged_at, final_cost, mean_over_gaits, reached_at
 from services.levels.gait_drive import GaitDriveLevel
 from services.levels.locomotion import LocomotionLevel, effective_actions, quantized_state
 from services.levels.progress import FaultyThresholds, LocomotionJudge, NetProgressJudge, Thresholds
@@ -293,3 +293,23 @@ def test_converged_at():
     assert converged_at(ticks, [3.0, 30.0] * 50) == ticks[19]  # a steady alternation converges at once
     noisy = [3.0] * 60 + [30.0] + [3.0] * 39
     assert converged_at(ticks, noisy) == ticks[80]
+
+
+def test_reached_at_measures_against_a_level_not_the_runs_own_end():
+    ticks = [10 * i for i in range(100)]
+    falling = [30.0] * 30 + [6.0] * 30 + [3.0] * 40  # still falling: converged late by its own end
+    # within 10% of 3 once the window holds at most two 6s: ends at index 77
+    assert converged_at(ticks, falling) == ticks[77]
+    assert reached_at(ticks, falling, 6.0) == ticks[49]  # at most 6.6: the first window without a 30
+    assert reached_at(ticks, falling, 3.0) == ticks[77]
+    assert reached_at(ticks, falling, 2.0) is None  # never within 10% of 2
+    assert reached_at(ticks, [6.0] * 50 + [9.0] * 50, 6.0) is None  # must stay there to the end
+    assert reached_at(ticks[:19], [1.0] * 19, 6.0) is None  # fewer steps than the window
+    assert final_cost([1.0] * 80 + [2.0] * 20) == 2.0 and final_cost([]) is None
+    assert final_cost([5.0] * 100 + [1.0] * 25) == (5.0 * 0 + 1.0 * 25) / 25  # the last ceil(0.2 n)
+
+
+def test_mean_over_gaits_averages_each_gaits_rolling_mean_once_all_have_a_window():
+    gaits = {"forward": ([0, 2, 4], [1.0, 3.0, 5.0]), "left": ([1, 3], [10.0, 20.0])}
+    assert mean_over_gaits(gaits, window=2) == ([3, 4], [(2.0 + 15.0) / 2, (4.0 + 15.0) / 2])
+    assert mean_over_gaits({"forward": ([0], [1.0]), "left": ([], [])}, window=1) == ([], [])

@@ -14,7 +14,7 @@ from services.abm.abm import ABM, ABMParams
 from services.abm.hybrid import HybridLearner, HybridParams
 from services.abm.learner import TDLearner, TDParams
 from services.abm.protocol import Outcome
-from services.abm.sharing import LearnedSince, RowDelta, pool_row
+from services.abm.sharing import LearnedSince, RowDelta, pool_row, step_retention
 
 
 def td(seed=0):
@@ -43,15 +43,83 @@ def exchange(learners):
         L.merge_learned(exports, i)
 
 
-def test_pool_row_weights_by_updates_and_adds_only_the_others_counts():
-    a = RowDelta(0, (1,), counts={2: 3, 5: 1}, values={2: -4.0, 5: -1.0}, visits=4, updates=4, extra=[1.0, 2.0])
-    b = RowDelta(0, (1,), counts={2: 1}, values={2: -8.0}, visits=1, updates=1, extra=[6.0, 7.0])
-    p = pool_row([(True, a), (False, b)])
-    assert p.values == {2: (3 * -4.0 + 1 * -8.0) / 4, 5: -1.0}
+def test_pool_row_from_scratch_weights_by_updates_and_adds_only_the_others_counts():
+    # from an untouched base (K = 0, a first step of 1: nothing of the base is left),
+    # the pool is federated averaging's: the values weighted by their updates
+    a = RowDelta(0, (1,), counts={2: 3, 5: 1}, values={2: -4.0, 5: -1.0}, bases={2: -8.0, 5: -8.0},
+                 before={2: 0, 5: 0}, visits=4, updates=4, extra=[1.0, 2.0])
+    b = RowDelta(0, (1,), counts={2: 1}, values={2: -8.0}, bases={2: -8.0}, before={2: 0},
+                 visits=1, updates=1, extra=[6.0, 7.0])
+    p = pool_row([(True, a), (False, b)], step_retention(1.0, 0.0, 1.0))
+    assert p.values == pytest.approx({2: (3 * -4.0 + 1 * -8.0) / 4, 5: -1.0}, abs=1e-12)
+    assert p.values[5] == -1.0  # one robot's value is taken exactly
     assert p.added_counts == {2: 1} and p.added_visits == 1
     assert p.extra == [(4 * 1.0 + 6.0) / 5, (4 * 2.0 + 7.0) / 5]
     # a pair nobody updated is not in the result: it keeps its value
-    assert pool_row([(True, RowDelta(0, (1,)))]).values == {}
+    assert pool_row([(True, RowDelta(0, (1,)))], step_retention(0.5)).values == {}
+
+
+def test_step_retention_is_the_product_of_the_steps():
+    for eta, eta_min, power in [(0.5, 0.1, 1.0), (0.5, 0.0, 1.0), (0.3, 0.05, 0.5), (0.5, 0.0, 0.0), (0.2, 0.4, 1.0)]:
+        ret = step_retention(eta, eta_min, power)
+        for K, k in [(0, 1), (0, 7), (3, 10), (40, 5)]:
+            want = 1.0
+            for i in range(K, K + k):
+                want *= 1.0 - (max(eta_min, eta / (1.0 + i) ** power) if power else eta)
+            assert ret(K, k) == pytest.approx(want, rel=1e-12), (eta, eta_min, power, K, k)
+
+
+def one_pair_updates(L, targets):
+    for t in targets:  # performed: Q_virtual = 0, the target is r_t (Eq. 6)
+        L.update((0,), 3, (1,), [Outcome(0, t, True)])
+
+
+@pytest.mark.parametrize("params", [dict(eta=1.0, eta_power=1.0, eta_min=0.0),   # the running mean
+                                    dict(eta=0.5, eta_power=1.0, eta_min=0.1)])  # paper.toml's schedule
+def test_pooling_is_one_learner_making_all_the_groups_updates(params):
+    """Four robots each update one pair 10 times after a common history of 30 updates.
+    After the exchange every robot holds what one learner making all 70 updates would:
+    exactly the mean of every target with the running-mean step; with paper.toml's
+    floor of 0.1, 0.9**40 of the base and the rest the mean of the robots' (exponentially
+    weighted) means of their targets."""
+    def make(seed):
+        return HybridLearner(HybridParams(gamma=0.95, **params), n_actions=625, seed=seed)
+    rng = np.random.default_rng(5)
+    warm = rng.uniform(-9, -1, 30)
+    targets = [rng.uniform(-3, -1, 10) + j for j in range(4)]
+    group = [make(i) for i in range(4)]
+    for L, ts in zip(group, targets):
+        one_pair_updates(L, warm)
+        L.track_learned()
+        one_pair_updates(L, ts)
+    exchange(group)
+    got = {float(L.evaluations(0, (0,))[3]) for L in group}
+    assert len(got) == 1 and int(group[0].tried(0, (0,))[3]) == 70
+    got = got.pop()
+    base = make(0)
+    one_pair_updates(base, warm)
+    base = float(base.evaluations(0, (0,))[3])
+    new = np.concatenate(targets)
+    if params["eta"] == 1.0:
+        assert got == pytest.approx(np.mean(np.concatenate([warm, new])), abs=1e-9)
+    else:
+        w = 0.9 ** np.arange(9, -1, -1)  # the weight of each of a robot's 10 steps of 0.1
+        ewmean = np.mean([np.dot(w, ts) / w.sum() for ts in targets])
+        assert got == pytest.approx(0.9 ** 40 * base + (1 - 0.9 ** 40) * ewmean, abs=1e-9)
+    # federated averaging (the mean of the four robots' values) keeps 0.9**10 of the base
+    # with the floor, 30/40 with the running mean: one robot's progress, not four's
+    fedavg = np.mean([float(L0.evaluations(0, (0,))[3]) for L0 in _learned(make, warm, targets)])
+    assert abs(got - np.mean(new)) < abs(fedavg - np.mean(new))
+
+
+def _learned(make, warm, targets):
+    out = []
+    for i, ts in enumerate(targets):
+        L = make(i)
+        one_pair_updates(L, warm)
+        one_pair_updates(L, ts)
+        out.append(L)
+    return out
 
 
 @pytest.mark.parametrize("make", [td, hybrid])
@@ -104,7 +172,7 @@ def test_malformed_delta_is_refused_before_anything_changes():
     with pytest.raises(ValueError, match="finite"):
         a.merge_learned([own, bad], 0)
     with pytest.raises(ValueError, match="not in 0..3"):
-        a.check_learned([[0, [1], [9], [-1.0], [1], 1, 1, []]])
+        a.check_learned([[0, [1], [9], [-1.0], [1], [-8.0], [0], 1, 1, []]])
     with pytest.raises(ValueError, match="expected"):
         a.check_learned([[0, [1], [1]]])
     assert a.state_dict()["tables"] == before

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from dacs_bus.checkpoint import load_checkpoint
-from deploy.bench.collective import collective
+from deploy.bench.collective import collective, learned_ticks
 from deploy.deployment import DeploymentError, load_deployment
 from deploy.inproc import run_inproc
 from services.abm.hybrid import HybridLearner, HybridParams
@@ -100,3 +100,21 @@ def test_a_newcomer_holds_until_it_joins_and_starts_from_what_its_peer_learned(t
         for s, (q, k, n) in peer[c].items():
             q2, k2, n2 = new[c][s]
             assert np.array_equal(q, q2) and np.array_equal(k, k2) and n == n2, (c, s)
+
+
+def test_the_bench_measures_every_run_against_what_a_lone_robot_typically_ends_at():
+    ticks = [10 * i for i in range(100)]
+
+    def run(kind, name, forward, left):
+        return {"kind": kind, "seed": 1, "series": {name: {"forward": [ticks, forward], "left": [ticks, left]}}}
+
+    late = [30.0] * 60 + [6.0] * 40
+    runs = [run("alone", "r0", [30.0] * 40 + [4.0] * 60, [4.0] * 100), run("alone", "r1", late, late),
+            run("alone", "r2", late, [4.0] * 100), run("shared", "r0", [30.0] * 10 + [4.5] * 90, [5.0] * 100),
+            run("shared", "r1", [9.0] * 100, [9.0] * 100)]
+    got = learned_ticks(runs)
+    assert got["levels"] == {"1": 5.0}  # the median of the lone robots' 4, 6 and 5 over the two gaits
+    # at most 5.5 to the end: r0 alone once its forward window holds two 30s ((6.6 + 4) / 2 = 5.3),
+    # r2 once its holds none ((6 + 4) / 2), shared r0 once it holds one ((5.775 + 5) / 2);
+    # r1 alone ends at 6 and shared r1 at 9: never
+    assert got["per_run"] == [{"r0": ticks[57]}, {"r1": None}, {"r2": ticks[79]}, {"r0": ticks[28]}, {"r1": None}]
