@@ -24,7 +24,7 @@ disabled actuator are ignored; on restoring, its target is the stroke end neares
 position.
 
 Several robots share the world and are stepped by the same stepSimulation loop;
-auto-placed robots are ``WorldSpec.robot_spacing`` (2 m) apart. A robot stepped with
+auto-placed robots are ``WorldSpec.robot_spacing`` apart (default 2 m). A robot stepped with
 others gives bit-identical readings to the same robot alone at the same start pose
 (unless they share food: who eats an item changes what the others smell). Nothing
 depends on wall-clock time: identical calls give identical readings.
