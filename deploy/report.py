@@ -485,9 +485,12 @@ def _robot_report(dep: Deployment, out: Path, robot, rows: list[dict], wanted: l
 def write_robots_markdown(dep: Deployment, out: Path, summaries: dict[str, dict]) -> None:
     """The top report.md of a run with several robots: their convergence side by side."""
     first = next(iter(summaries.values()), {})
+    how = ("Each robot has its own levels and learns on its own; they share the world." if dep.sharing is None else
+           f"Each robot has its own levels; their {', '.join(dep.sharing.levels)} levels share what they learn "
+           f"every {dep.sharing.every} ticks, each with the robots under the same faults (docs/collective.md); "
+           "they share the world.")
     L = [f"# DACS run '{dep.name}', seed {dep.seed}: {len(summaries)} robots", "",
-         f"{first.get('ticks')} ticks, wall {first.get('wall_s')} s ({first.get('ticks_per_s')} ticks/s). "
-         "Each robot has its own levels and learns on its own; they share the world.", "",
+         f"{first.get('ticks')} ticks, wall {first.get('wall_s')} s ({first.get('ticks_per_s')} ticks/s). " + how, "",
          "| robot | phase | faults | gait | steps | converged at tick (from phase start) | final cost/step "
          "| late progress per 100 ticks |", "|---|---|---|---|---|---|---|---|"]
     for name, s in summaries.items():

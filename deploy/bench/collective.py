@@ -48,6 +48,7 @@ import statistics
 import sys
 import tempfile
 import time
+import warnings
 from concurrent.futures import ProcessPoolExecutor
 from multiprocessing import get_context
 from pathlib import Path
@@ -217,6 +218,60 @@ def learned_ticks(runs: list[dict], tol: float = 0.1) -> dict:
     return {"per_run": per_run, "levels": {str(k): round(v, 3) for k, v in levels.items()}}
 
 
+KINDS = {("alone", None): "alone", ("shared", 2): "2 sharing", ("shared", 4): "4 sharing",
+         ("rotated", 4): "4 sharing, rotated schedules", ("newcomer", None): "newcomer (from its join)"}
+
+
+def plot_learning(runs: list[dict], levels: dict, path: Path, bin_ticks: int = 100) -> None:
+    """Learning curves: per kind of run, the median over its robots and seeds (and the
+    quartiles) of a robot's cost per step over the four gaits over its seed's level, per
+    ``bin_ticks`` ticks; the bench's bar (1.1) dashed."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from services.abm.costs import mean_over_gaits
+
+    n = max(max(t for g in r["series"].values() for ts, _ in g.values() for t in ts) for r in runs) // bin_ticks + 1
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    for (kind, k), label in KINDS.items():
+        rows = []
+        for r in runs:
+            if r["kind"] != kind or (k is not None and r["extra"] != k):
+                continue
+            for name, gaits in r["series"].items():
+                if kind == "newcomer" and name != "r3":
+                    continue
+                row = np.full(n, np.nan)
+                for t, m in zip(*mean_over_gaits(gaits)):
+                    row[t // bin_ticks] = m / levels[str(r["seed"])]
+                rows.append(row)
+        if not rows:
+            continue
+        a = np.array(rows)
+        keep = np.isfinite(a).any(axis=0)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            q1, med, q3 = np.nanpercentile(a[:, keep], [25, 50, 75], axis=0)
+        x = (np.flatnonzero(keep) + 1) * bin_ticks
+        line, = ax.plot(x, med, label=f"{label} ({len(rows)})")
+        ax.fill_between(x, q1, q3, color=line.get_color(), alpha=0.12)
+    ax.axhline(1.1, color="k", ls="--", lw=1, label="the bar: 1.1 x a lone robot's typical final cost")
+    ax.set_yscale("log")
+    ax.set_xlabel("tick (a newcomer's from its join)")
+    ax.set_ylabel("cost per step over the 4 gaits / level")
+    seeds = sorted({r["seed"] for r in runs})
+    ax.set_title(f"dacs bench collective, seeds {seeds[0]}-{seeds[-1]}: median and quartiles over robots",
+                 fontsize=9)
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 def _tick_figures(runs: list[dict], ticks: list[dict]) -> dict:
     """The bench's figures from ``ticks`` (per run, in order: robot -> its tick or None)."""
     def of(kind, k=None, robots=None):
@@ -253,7 +308,7 @@ def _count(xs: list) -> str:
 
 def bench_collective(seeds: int = 3, first_seed: int = 1, ticks: int | None = None, every: int = 50,
                      before: int = 2000, workers: int = 2, skip_food: bool = False, scale_ticks: int = 200,
-                     keep: str | None = None) -> dict:
+                     keep: str | None = None, plot: str | None = None) -> dict:
     seed_list = list(range(first_seed, first_seed + seeds))
     jobs = []
     for s in seed_list:  # seed by seed: each seed's figures are complete before the next starts
@@ -292,6 +347,8 @@ def bench_collective(seeds: int = 3, first_seed: int = 1, ticks: int | None = No
              "shared_4": med_curve(curves_of("shared", 4)), "shared_rotated_4": med_curve(curves_of("rotated", 4)),
              "newcomer": med_curve(curves_of("newcomer", robots={"r3"}))}
     res["cost_per_step_by_round"] = curve
+    if plot:
+        plot_learning(runs, learned["levels"], Path(plot))
     res["strict"]["per_gait"] = [[r["kind"], r["k"], r["seed"], r["gaits"]] for r in runs]
     res["collective_food_rate_ratio"] = None
     if not skip_food:
@@ -311,7 +368,7 @@ def bench_collective(seeds: int = 3, first_seed: int = 1, ticks: int | None = No
 
 def _run(a) -> dict:
     return bench_collective(seeds=a.seeds, first_seed=a.first_seed, ticks=a.ticks, every=a.every, before=a.before,
-                            skip_food=a.skip_food, scale_ticks=a.scale_ticks, keep=a.keep)
+                            skip_food=a.skip_food, scale_ticks=a.scale_ticks, keep=a.keep, plot=a.plot)
 
 
 def register(sub) -> None:
@@ -329,3 +386,4 @@ def register(sub) -> None:
                     help="leave out the food figure (dacs bench collective_food measures it alone)")
     sp.add_argument("--keep", metavar="DIR", default=None,
                     help="write every run's step costs to DIR/runs.json")
+    sp.add_argument("--plot", metavar="FILE", default=None, help="draw the learning curves into FILE (PNG)")

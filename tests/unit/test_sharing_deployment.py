@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from dacs_bus.checkpoint import load_checkpoint
-from deploy.bench.collective import collective, learned_ticks
+from deploy.bench.collective import collective, learned_ticks, plot_learning
 from deploy.deployment import DeploymentError, load_deployment
 from deploy.inproc import run_inproc
 from services.abm.hybrid import HybridLearner, HybridParams
@@ -102,7 +102,7 @@ def test_a_newcomer_holds_until_it_joins_and_starts_from_what_its_peer_learned(t
             assert np.array_equal(q, q2) and np.array_equal(k, k2) and n == n2, (c, s)
 
 
-def test_the_bench_measures_every_run_against_what_a_lone_robot_typically_ends_at():
+def test_the_bench_measures_every_run_against_what_a_lone_robot_typically_ends_at(tmp_path):
     ticks = [10 * i for i in range(100)]
 
     def run(kind, name, forward, left):
@@ -118,3 +118,7 @@ def test_the_bench_measures_every_run_against_what_a_lone_robot_typically_ends_a
     # r2 once its holds none ((6 + 4) / 2), shared r0 once it holds one ((5.775 + 5) / 2);
     # r1 alone ends at 6 and shared r1 at 9: never
     assert got["per_run"] == [{"r0": ticks[57]}, {"r1": None}, {"r2": ticks[79]}, {"r0": ticks[28]}, {"r1": None}]
+    for r in runs:
+        r["extra"] = 4
+    plot_learning(runs, got["levels"], tmp_path / "curves.png")
+    assert (tmp_path / "curves.png").read_bytes()[:4] == b"\x89PNG"
