@@ -37,7 +37,8 @@ in the phase "converges" late however fast it learned (docs/collective.md).
 * ``levels`` (per seed and gait), ``cost_per_step_by_round`` (per run kind, per round of
   the drive's schedule, 800 ticks: the median over the robots of the mean over the gaits of
   the mean cost per performed step), ``criterion``; ``--keep DIR`` writes every run's step
-  costs to ``DIR/runs.json`` (:func:`learned_ticks` reads them).
+  costs to ``DIR/runs.json``; ``--runs FILE...`` gives the learning figures of such files,
+  pooled, without new runs (no food or scale figures).
 """
 from __future__ import annotations
 
@@ -53,7 +54,7 @@ from concurrent.futures import ProcessPoolExecutor
 from multiprocessing import get_context
 from pathlib import Path
 
-from ..deployment import PhaseDecl, SharingDecl, load_deployment
+from ..deployment import DeploymentError, PhaseDecl, SharingDecl, load_deployment
 from .learn import PAPER, median_ticks
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -306,10 +307,7 @@ def _count(xs: list) -> str:
     return f"{sum(x is not None for x in xs)}/{len(xs)}"
 
 
-def bench_collective(seeds: int = 3, first_seed: int = 1, ticks: int | None = None, every: int = 50,
-                     before: int = 2000, workers: int = 2, skip_food: bool = False, scale_ticks: int = 200,
-                     keep: str | None = None, plot: str | None = None) -> dict:
-    seed_list = list(range(first_seed, first_seed + seeds))
+def _learning_runs(seed_list: list[int], ticks: int | None, every: int, before: int, workers: int) -> list[dict]:
     jobs = []
     for s in seed_list:  # seed by seed: each seed's figures are complete before the next starts
         jobs.append(("shared", s, ticks, every, 4))
@@ -323,6 +321,35 @@ def bench_collective(seeds: int = 3, first_seed: int = 1, ticks: int | None = No
             runs.append(r)
             print(f"bench collective: {r['kind']} k={r['k']} seed {r['seed']}: all four converged at "
                   f"{r['converged']} ({r['wall_s']} s) [{len(runs)}/{len(jobs)}]", file=sys.stderr, flush=True)
+    return runs
+
+
+def load_runs(paths: list[str]) -> list[dict]:
+    """The runs of earlier benches' ``--keep DIR/runs.json`` files, in order."""
+    runs = []
+    for p in paths:
+        try:
+            got = json.loads(Path(p).read_text())
+        except (OSError, ValueError) as e:
+            raise DeploymentError(f"--runs {p}: expected a runs.json that --keep wrote ({e})") from None
+        if not isinstance(got, list) or not all(isinstance(r, dict) and {"kind", "seed", "series"} <= set(r)
+                                                for r in got):
+            raise DeploymentError(f"--runs {p}: expected a runs.json that --keep wrote (a list of runs)")
+        runs += got
+    if len({(r["seed"], r["kind"], str(r.get("extra"))) for r in runs}) != len(runs):
+        raise DeploymentError("--runs: the files hold a run twice (a seed in two of them)")
+    return runs
+
+
+def bench_collective(seeds: int = 3, first_seed: int = 1, ticks: int | None = None, every: int = 50,
+                     before: int = 2000, workers: int = 2, skip_food: bool = False, scale_ticks: int = 200,
+                     keep: str | None = None, plot: str | None = None, runs_from: list[str] | None = None) -> dict:
+    if runs_from:  # the figures of kept runs: no new runs, no food or scale figures
+        runs = load_runs(runs_from)
+        seed_list, skip_food, scale_ticks = sorted({r["seed"] for r in runs}), True, 0
+    else:
+        seed_list = list(range(first_seed, first_seed + seeds))
+        runs = _learning_runs(seed_list, ticks, every, before, workers)
     if keep:
         Path(keep).mkdir(parents=True, exist_ok=True)
         (Path(keep) / "runs.json").write_text(json.dumps(runs))
@@ -357,18 +384,19 @@ def bench_collective(seeds: int = 3, first_seed: int = 1, ticks: int | None = No
         except ImportError:
             res["collective_food"] = "deploy/bench/collective_food.py is not installed"
         else:
-            food = food_rate_ratio(seeds, first_seed)
+            food = food_rate_ratio(len(seed_list), seed_list[0])
             res["collective_food_rate_ratio"] = food.get("collective_food_rate_ratio")
             res["collective_food"] = food
     res["scale"] = _scale(scale_ticks, every) if scale_ticks else None
-    res.update({"seeds": seed_list, "ticks": ticks or load_deployment(PAPER).phases[0].ticks, "every": every,
+    res.update({"runs_from": runs_from, "seeds": seed_list, "ticks": ticks or load_deployment(PAPER).phases[0].ticks, "every": every,
                 "before": before, "wall_s_runs": [[r["kind"], r["k"], r["seed"], r["wall_s"]] for r in runs]})
     return res
 
 
 def _run(a) -> dict:
     return bench_collective(seeds=a.seeds, first_seed=a.first_seed, ticks=a.ticks, every=a.every, before=a.before,
-                            skip_food=a.skip_food, scale_ticks=a.scale_ticks, keep=a.keep, plot=a.plot)
+                            skip_food=a.skip_food, scale_ticks=a.scale_ticks, keep=a.keep, plot=a.plot,
+                            runs_from=a.runs)
 
 
 def register(sub) -> None:
@@ -387,3 +415,6 @@ def register(sub) -> None:
     sp.add_argument("--keep", metavar="DIR", default=None,
                     help="write every run's step costs to DIR/runs.json")
     sp.add_argument("--plot", metavar="FILE", default=None, help="draw the learning curves into FILE (PNG)")
+    sp.add_argument("--runs", metavar="RUNS_JSON", nargs="+", default=None,
+                    help="the figures of kept runs (--keep DIR's runs.json, several pooled) instead of new runs; "
+                         "no food or scale figures")

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from dacs_bus.checkpoint import load_checkpoint
-from deploy.bench.collective import collective, learned_ticks, plot_learning
+from deploy.bench.collective import collective, learned_ticks, load_runs, plot_learning
 from deploy.deployment import DeploymentError, load_deployment
 from deploy.inproc import run_inproc
 from services.abm.hybrid import HybridLearner, HybridParams
@@ -122,3 +122,15 @@ def test_the_bench_measures_every_run_against_what_a_lone_robot_typically_ends_a
         r["extra"] = 4
     plot_learning(runs, got["levels"], tmp_path / "curves.png")
     assert (tmp_path / "curves.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_kept_runs_are_checked_and_pooled(tmp_path):
+    a, b, bad = tmp_path / "a.json", tmp_path / "b.json", tmp_path / "bad.json"
+    a.write_text('[{"kind": "alone", "seed": 1, "extra": "r0", "series": {}}]')
+    b.write_text('[{"kind": "alone", "seed": 2, "extra": "r0", "series": {}}]')
+    bad.write_text('{"kind": "alone"}')
+    assert [r["seed"] for r in load_runs([str(a), str(b)])] == [1, 2]
+    with pytest.raises(DeploymentError, match="a run twice"):
+        load_runs([str(a), str(a)])
+    with pytest.raises(DeploymentError, match="bad.json: expected a runs.json"):
+        load_runs([str(bad)])
