@@ -1,7 +1,7 @@
 """The locomotion task of several robots in one world, as a PettingZoo ``ParallelEnv``.
 
 The agents are a deployment's robots with levels (default ``deploy/collective.toml``:
-``r0`` and ``r1``, 2 m apart on one clock), each with its own task (its bottom
+``r0`` and ``r1``, 8 m apart on one clock), each with its own task (its bottom
 level's costs, its gait drive's judge: :mod:`deploy.envs.task`), and each with
 the spaces, rewards and ``info`` of ``dacs/Locomotion-v0``
 (:mod:`deploy.envs.locomotion`). All robots step together, one tick per
