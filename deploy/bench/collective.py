@@ -338,6 +338,9 @@ def load_runs(paths: list[str]) -> list[dict]:
         runs += got
     if len({(r["seed"], r["kind"], str(r.get("extra"))) for r in runs}) != len(runs):
         raise DeploymentError("--runs: the files hold a run twice (a seed in two of them)")
+    lone = {r["seed"] for r in runs if r["kind"] == "alone"}
+    if missing := sorted({r["seed"] for r in runs} - lone):
+        raise DeploymentError(f"--runs: no lone robots' runs for seed(s) {missing}: expected whole benches' runs")
     return runs
 
 

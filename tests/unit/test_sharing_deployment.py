@@ -134,3 +134,6 @@ def test_kept_runs_are_checked_and_pooled(tmp_path):
         load_runs([str(a), str(a)])
     with pytest.raises(DeploymentError, match="bad.json: expected a runs.json"):
         load_runs([str(bad)])
+    bad.write_text('[{"kind": "shared", "seed": 3, "extra": 4, "series": {}}]')
+    with pytest.raises(DeploymentError, match=r"no lone robots' runs for seed\(s\) \[3\]"):
+        load_runs([str(a), str(bad)])
