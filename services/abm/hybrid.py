@@ -238,7 +238,7 @@ class HybridLearner:
             t.visits[r] += 1
         self.real_updates += 1
         if self._since is not None:
-            self._since.note(c, s, u, count, cur, k)
+            self._since.note(c, s, u, cur, k)
 
     def update(self, s: Key, u: int, w: Key, outcomes: Sequence[Outcome], commanded: Key | None = None) -> None:
         """One real transition ``s --u--> w`` judged for each command of ``outcomes``
@@ -292,8 +292,8 @@ class HybridLearner:
         one per robot in the run's fixed order, ``own`` the index of this learner's: the
         joint entries pooled as by one learner that made all the group's updates (the base
         of an untried entry is the prior it started from), whose counts ``k_su`` (the step
-        sizes) and the states' exploration indices grow by the peers' updates; the factored
-        prior averaged by the state's updates. ValueError on a malformed delta, before
+        sizes) grow by the peers' updates (the states' exploration indices stay this robot's
+        own); the factored prior averaged by the state's updates. ValueError on a malformed delta, before
         anything changed."""
         n_f = N_LEGS * N_OPTIONS
         deltas = [delta_from_wire(e, self.n_actions, n_f) for e in exports]
@@ -306,7 +306,6 @@ class HybridLearner:
                 t.qj[r, u] = q
             for u, k in p.added_counts.items():
                 t.kj[r, u] += k
-            t.visits[r] += p.added_visits
             if p.extra is not None:
                 t.qf[r] = np.asarray(p.extra).reshape(N_LEGS, N_OPTIONS)
 

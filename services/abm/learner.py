@@ -262,7 +262,7 @@ class TDLearner:
         t.visits[r] += 1
         self.real_updates += 1
         if self._since is not None:
-            self._since.note(c, s, u, True, base, 0)
+            self._since.note(c, s, u, base, 0)
 
     def update(self, s: Key, u: int, w: Key, outcomes: Sequence[Outcome], commanded: Key | None = None) -> None:
         """One real transition ``s --u--> w`` judged for each command of ``outcomes``
@@ -312,7 +312,6 @@ class TDLearner:
             r = t.row(norm_key(s))
             for u, q in p.values.items():
                 t.q[r, u] = q
-            t.visits[r] += p.added_visits
 
     # ---- introspection -------------------------------------------------
     def commands(self) -> list:

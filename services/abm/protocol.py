@@ -97,9 +97,8 @@ class Learner(Protocol):
 
     def export_learned(self) -> list:
         """What was learned since the last export, as plain data: per (command, state)
-        updated, each updated action's evaluation and update count, its value and count
-        before those updates, and the growth of the state's visits
-        (:mod:`services.abm.sharing`); the log starts afresh."""
+        updated, each updated action's evaluation and update count, and its value and
+        count before those updates (:mod:`services.abm.sharing`); the log starts afresh."""
         ...
 
     def check_learned(self, rows: list) -> None:
@@ -108,8 +107,8 @@ class Learner(Protocol):
 
     def merge_learned(self, exports: list, own: int) -> None:
         """Merge a group's exports of one exchange into the tables, each pair pooled as
-        by one learner that made all the group's updates and the visit counts summed
-        without counting anything twice
+        by one learner that made all the group's updates, without counting anything twice
+        (the exploration index stays the learner's own)
         (:func:`services.abm.sharing.pool_row`): one export per robot in an order fixed
         for the run, ``own`` the index of this learner's."""
         ...

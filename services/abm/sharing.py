@@ -16,9 +16,12 @@ making all ``n = sum_j k_j`` updates would keep of it:
     m         = sum_j k_j m_j / n,   b = sum_j k_j b_j / n,   K = min_j K_j
     Q^c[s, u] = rho b + (1 - rho) m,  rho = prod_{i=K}^{K+n-1} (1 - eta_i)
     k^c[s, u] += sum_j k_j - k_own                    (the pair's update count)
-    n^c[s]    += sum_j n_j - n_own                    (the state's exploration index)
 
-a pair no robot updated keeps its value. With the running-mean step ``eta_i = 1/(1+i)``
+a pair no robot updated keeps its value, and the state's exploration index n^c[s] stays
+the robot's own: each robot explores as it would alone (the behaviour policies of
+federated Q-learning are the agents' own), from the group's evaluations. Added up, a
+group of four explored a state only as much as one robot, and small groups settled where
+one robot does (measured: docs/collective.md). With the running-mean step ``eta_i = 1/(1+i)``
 this is exact: the pooled value is the mean of every target of the group. The average
 ``sum_j k_j q_j / sum_j k_j`` of federated averaging (Woo, Joshi & Chi, ICML 2023) is
 the case of one exchange from scratch; from a base with many updates behind it, it
@@ -34,15 +37,14 @@ others' updates too, so at the next one they would be added once per robot
 (the count of N robots grows as N^k, exploration and step sizes collapse). A
 delta counts each update once, by the robot that made it, so after an exchange
 each robot's count is the honest number of updates the group made of that pair
-(the step-size schedule then goes on as for one learner that made them all, and
-exploration decays with the group's visits).
+(the step-size schedule then goes on as for one learner that made them all).
 Robots that start alike and merge the same deltas hold the same tables after
 every exchange, which is also how a newcomer that merges from the start
 (``join_phase``) holds the collective's table when it joins.
 
 The wire form (:func:`delta_to_wire`, :func:`delta_from_wire`) is plain
 msgpack data: a list of rows ``[command, state, actions, values, counts,
-bases, before, visits, updates, extra]`` (per action its value now, its updates
+bases, before, updates, extra]`` (per action its value now, its updates
 since the exchange, its value and update count before them); ``extra`` is a
 per-state part averaged by ``updates`` (the hybrid learner's factored prior: a
 prior for untried actions, moved by every transition of the state), [] if none.
@@ -66,21 +68,20 @@ class RowDelta:
     values: dict[int, float] = field(default_factory=dict)  # action -> its value now (filled at export)
     bases: dict[int, float] = field(default_factory=dict)  # action -> its value before those updates
     before: dict[int, int] = field(default_factory=dict)  # action -> its update count before them
-    visits: int = 0   # growth of the state's exploration index
     updates: int = 0  # TD updates of the row (weights ``extra``)
     extra: list[float] = field(default_factory=list)  # a per-state part, pooled by ``updates``
 
 
 class LearnedSince:
     """A learner's log of its updates since the last export: per (command, state),
-    the updated actions with their counts, the visits and updates of the row."""
+    the updated actions with their counts, and the updates of the row."""
 
     def __init__(self) -> None:
         self.rows: dict[tuple[Key, Key], RowDelta] = {}
 
-    def note(self, command: Key, state: Key, action: int, visited: bool, base: float, before: int) -> None:
+    def note(self, command: Key, state: Key, action: int, base: float, before: int) -> None:
         """One TD update of ``Q^command[state, action]`` from the value ``base`` after
-        ``before`` earlier updates; ``visited``: it counted in the state's exploration index."""
+        ``before`` earlier updates."""
         d = self.rows.get((command, state))
         if d is None:
             d = self.rows[(command, state)] = RowDelta(command, state)
@@ -88,7 +89,6 @@ class LearnedSince:
             d.bases[action], d.before[action] = float(base), int(before)
         d.counts[action] = d.counts.get(action, 0) + 1
         d.updates += 1
-        d.visits += bool(visited)
 
     def take(self) -> list[RowDelta]:
         """The rows logged, in order of first update, and a fresh log."""
@@ -98,19 +98,20 @@ class LearnedSince:
     # persistence (the log is part of a checkpoint: a resumed robot shares what it had learned)
     def state_dict(self) -> list:
         return [[key_to_wire(d.command), key_to_wire(d.state),
-                 [[u, k, d.bases[u], d.before[u]] for u, k in d.counts.items()], d.visits, d.updates]
+                 [[u, k, d.bases[u], d.before[u]] for u, k in d.counts.items()], d.updates]
                 for d in self.rows.values()]
 
     def load_state_dict(self, rows: Sequence) -> None:
         self.rows = {}
-        for c, s, counts, visits, updates in rows:
-            if any(len(e) != 4 for e in counts):
+        for row in rows:
+            if len(row) != 4 or any(len(e) != 4 for e in row[2]):
                 raise ValueError("the saved log of updates since the last exchange has no bases "
                                  "(saved by an older version): resume without it")
+            c, s, counts, updates = row
             d = RowDelta(key_from_wire(c), key_from_wire(s), {int(u): int(k) for u, k, _, _ in counts},
                          bases={int(u): float(b) for u, _, b, _ in counts},
                          before={int(u): int(n) for u, _, _, n in counts},
-                         visits=int(visits), updates=int(updates))
+                         updates=int(updates))
             self.rows[(d.command, d.state)] = d
 
 
@@ -121,7 +122,6 @@ class Pooled:
 
     values: dict[int, float]
     added_counts: dict[int, int]
-    added_visits: int
     extra: list[float] | None  # None: nobody updated the row's per-state part
 
 
@@ -136,7 +136,6 @@ def pool_row(deltas: Sequence[tuple[bool, RowDelta]], retention: Retention) -> P
     value (module doc)."""
     by_u: dict[int, list[RowDelta]] = {}
     added: dict[int, int] = {}
-    added_visits = 0
     ex: list[tuple[int, list[float]]] = []
     for mine, d in deltas:
         for u, k in d.counts.items():
@@ -145,15 +144,13 @@ def pool_row(deltas: Sequence[tuple[bool, RowDelta]], retention: Retention) -> P
             by_u.setdefault(u, []).append(d)
             if not mine:
                 added[u] = added.get(u, 0) + k
-        if not mine:
-            added_visits += d.visits
         if d.updates > 0 and d.extra:
             if ex and len(d.extra) != len(ex[0][1]):
                 raise ValueError(f"row {d.command!r}/{d.state!r}: per-state parts of different lengths")
             ex.append((d.updates, d.extra))
     values = {u: _pool_value(u, by_u[u], retention) for u in sorted(by_u)}
     extra = None if not ex else [_mean([(k, e[i]) for k, e in ex]) for i in range(len(ex[0][1]))]
-    return Pooled(values, added, added_visits, extra)
+    return Pooled(values, added, extra)
 
 
 def _pool_value(u: int, ds: list[RowDelta], retention: Retention) -> float:
@@ -216,7 +213,7 @@ def delta_to_wire(rows: Iterable[RowDelta]) -> list:
         us = list(d.counts)
         out.append([key_to_wire(d.command), key_to_wire(d.state), us, [float(d.values[u]) for u in us],
                     [int(d.counts[u]) for u in us], [float(d.bases[u]) for u in us], [int(d.before[u]) for u in us],
-                    int(d.visits), int(d.updates), [float(x) for x in d.extra]])
+                    int(d.updates), [float(x) for x in d.extra]])
     return out
 
 
@@ -240,16 +237,15 @@ def delta_from_wire(rows, n_actions: int, extra_len: int) -> list[RowDelta]:
         raise ValueError(f"delta: expected a list of rows, got {type(rows).__name__}")
     out = []
     for i, r in enumerate(rows):
-        if not isinstance(r, list) or len(r) != 10:
+        if not isinstance(r, list) or len(r) != 9:
             raise ValueError(f"delta row {i}: expected [command, state, actions, values, counts, bases, before, "
-                             f"visits, updates, extra]")
-        c, s, us, qs, ks, bs, ns, visits, updates, extra = r
+                             f"updates, extra]")
+        c, s, us, qs, ks, bs, ns, updates, extra = r
         if not all(isinstance(x, list) for x in (us, qs, ks, bs, ns)) \
                 or not len(us) == len(qs) == len(ks) == len(bs) == len(ns):
             raise ValueError(f"delta row {i}: actions, values, counts, bases and before: expected lists of "
                              f"one length")
-        d = RowDelta(key_from_wire(c), key_from_wire(s), visits=_int(visits, f"delta row {i} visits"),
-                     updates=_int(updates, f"delta row {i} updates"))
+        d = RowDelta(key_from_wire(c), key_from_wire(s), updates=_int(updates, f"delta row {i} updates"))
         for u, q, k, b, n in zip(us, qs, ks, bs, ns):
             u = _int(u, f"delta row {i} action")
             if u >= n_actions:

@@ -47,13 +47,13 @@ def test_pool_row_from_scratch_weights_by_updates_and_adds_only_the_others_count
     # from an untouched base (K = 0, a first step of 1: nothing of the base is left),
     # the pool is federated averaging's: the values weighted by their updates
     a = RowDelta(0, (1,), counts={2: 3, 5: 1}, values={2: -4.0, 5: -1.0}, bases={2: -8.0, 5: -8.0},
-                 before={2: 0, 5: 0}, visits=4, updates=4, extra=[1.0, 2.0])
+                 before={2: 0, 5: 0}, updates=4, extra=[1.0, 2.0])
     b = RowDelta(0, (1,), counts={2: 1}, values={2: -8.0}, bases={2: -8.0}, before={2: 0},
-                 visits=1, updates=1, extra=[6.0, 7.0])
+                 updates=1, extra=[6.0, 7.0])
     p = pool_row([(True, a), (False, b)], step_retention(1.0, 0.0, 1.0))
     assert p.values == pytest.approx({2: (3 * -4.0 + 1 * -8.0) / 4, 5: -1.0}, abs=1e-12)
     assert p.values[5] == -1.0  # one robot's value is taken exactly
-    assert p.added_counts == {2: 1} and p.added_visits == 1
+    assert p.added_counts == {2: 1}
     assert p.extra == [(4 * 1.0 + 6.0) / 5, (4 * 2.0 + 7.0) / 5]
     # a pair nobody updated is not in the result: it keeps its value
     assert pool_row([(True, RowDelta(0, (1,)))], step_retention(0.5)).values == {}
@@ -139,10 +139,9 @@ def test_exchanges_leave_identical_tables_and_honest_counts(make):
         for s in states:
             q = [L.evaluations(c, s) for L in group]
             assert all(np.array_equal(q[0], x) for x in q[1:]), (c, s)
-            assert len({L.visits(c, s) for L in group}) == 1
-    # every update counted once in the group: the visits over all states sum to the updates made
-    visits = sum(group[0].visits(c, s) for c in (0, 1) for s in group[0].visited_states(c))
-    assert visits == total
+    # the exploration index stays each robot's own: its visits sum to the updates it made
+    for L in group:
+        assert sum(L.visits(c, s) for c in (0, 1) for s in L.visited_states(c)) == updates[id(L)]
     if make is hybrid:
         kj = sum(int(group[0].tried(c, s).sum()) for c in (0, 1) for s in group[0].visited_states(c))
         assert kj == total and all(np.array_equal(group[0].tried(0, s), group[2].tried(0, s))
@@ -172,7 +171,7 @@ def test_malformed_delta_is_refused_before_anything_changes():
     with pytest.raises(ValueError, match="finite"):
         a.merge_learned([own, bad], 0)
     with pytest.raises(ValueError, match="not in 0..3"):
-        a.check_learned([[0, [1], [9], [-1.0], [1], [-8.0], [0], 1, 1, []]])
+        a.check_learned([[0, [1], [9], [-1.0], [1], [-8.0], [0], 1, []]])
     with pytest.raises(ValueError, match="expected"):
         a.check_learned([[0, [1], [1]]])
     assert a.state_dict()["tables"] == before

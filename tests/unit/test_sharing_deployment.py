@@ -92,14 +92,15 @@ def test_a_newcomer_holds_until_it_joins_and_starts_from_what_its_peer_learned(t
     rows = (tmp_path / "trace" / "r1.locomotion.csv").read_text().splitlines()
     assert int(rows[1].split(",")[0]) == 40  # its first row is its first tick
     assert int((tmp_path / "trace" / "r0.locomotion.csv").read_text().splitlines()[1].split(",")[0]) == 0
-    # at the join (the end of phase 0, after the exchange of tick 39) its table is its peer's
+    # at the join (the end of phase 0, after the exchange of tick 39) its evaluations and
+    # update counts are its peer's; its exploration index is its own: nothing explored yet
     peer, new = (tables(tmp_path / "checkpoints" / f"{r}.locomotion.phase0.ckpt") for r in ("r0", "r1"))
     assert peer.keys() == new.keys() and sum(len(v) for v in peer.values()) > 10
     for c in peer:
         assert peer[c].keys() == new[c].keys()
         for s, (q, k, n) in peer[c].items():
             q2, k2, n2 = new[c][s]
-            assert np.array_equal(q, q2) and np.array_equal(k, k2) and n == n2, (c, s)
+            assert np.array_equal(q, q2) and np.array_equal(k, k2) and n2 == 0 < n, (c, s)
 
 
 def test_the_bench_measures_every_run_against_what_a_lone_robot_typically_ends_at(tmp_path):
