@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import math
 
-from services.abm.costs import StepCounter, converged_at
+from services.abm.costs import StepCounter, converged_at, rolling_means
 
 WINDOW = 20  # the convergence criterion's rolling window (services.abm.costs)
 
@@ -53,15 +53,7 @@ class StepCosts:
 
     def rolling(self) -> list[float]:
         """The mean of the last ``window`` step costs at each step from the ``window``-th on."""
-        w, c = self.window, self.costs
-        if len(c) < w:
-            return []
-        run = sum(c[:w])
-        out = [run / w]
-        for i in range(w, len(c)):
-            run += c[i] - c[i - w]
-            out.append(run / w)
-        return out
+        return rolling_means(self.costs, self.window) if len(self.costs) >= self.window else []
 
     def recent(self) -> float | None:
         """The current rolling mean (None before ``window`` steps)."""

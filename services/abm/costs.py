@@ -57,7 +57,7 @@ class StepCounter:
         self.command, self.acc, self.n, self.first = d["command"], d["acc"], d["n"], d["first"]
 
 
-def _rolling(costs: list[float], window: int) -> list[float]:
+def rolling_means(costs: list[float], window: int) -> list[float]:
     """m_i = mean of x_(i-window+1)..x_i for i = window..n (1-based)."""
     run = sum(costs[:window])
     means = [run / window]
@@ -82,7 +82,7 @@ def converged_at(ticks: list[int], costs: list[float], window: int = 20, tol: fl
     if len(costs) < 2 * window:
         return None
     F = final_cost(costs, window)
-    return _stays_from(ticks, _rolling(costs, window), lambda m: abs(m - F) <= tol * abs(F), window)
+    return _stays_from(ticks, rolling_means(costs, window), lambda m: abs(m - F) <= tol * abs(F), window)
 
 
 def reached_at(ticks: list[int], costs: list[float], level: float, window: int = 20,
@@ -93,7 +93,7 @@ def reached_at(ticks: list[int], costs: list[float], level: float, window: int =
     if len(costs) < window:
         return None
     bar = (1.0 + tol) * level
-    return _stays_from(ticks, _rolling(costs, window), lambda m: m <= bar, window)
+    return _stays_from(ticks, rolling_means(costs, window), lambda m: m <= bar, window)
 
 
 def mean_over_gaits(gaits: dict, window: int = 20) -> tuple[list[int], list[float]]:
