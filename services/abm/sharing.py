@@ -1,4 +1,4 @@
-"""Sharing what robots learn: the pure merge of evaluations and visit counts.
+"""Sharing what robots learn: the pure merge of evaluations and their update counts.
 
 A robot's learner records what it learned since the last exchange
 (:class:`LearnedSince`); at an exchange every robot of a group publishes that
@@ -17,11 +17,7 @@ making all ``n = sum_j k_j`` updates would keep of it:
     Q^c[s, u] = rho b + (1 - rho) m,  rho = prod_{i=K}^{K+n-1} (1 - eta_i)
     k^c[s, u] += sum_j k_j - k_own                    (the pair's update count)
 
-a pair no robot updated keeps its value, and the state's exploration index n^c[s] stays
-the robot's own: each robot explores as it would alone (the behaviour policies of
-federated Q-learning are the agents' own), from the group's evaluations. Added up, a
-group of four explored a state only as much as one robot, and small groups settled where
-one robot does (measured: docs/collective.md). With the running-mean step ``eta_i = 1/(1+i)``
+a pair no robot updated keeps its value. With the running-mean step ``eta_i = 1/(1+i)``
 this is exact: the pooled value is the mean of every target of the group. The average
 ``sum_j k_j q_j / sum_j k_j`` of federated averaging (Woo, Joshi & Chi, ICML 2023) is
 the case of one exchange from scratch; from a base with many updates behind it, it
@@ -30,17 +26,23 @@ N robots would only cut the noise of one robot's learning, not its time (measure
 docs/collective.md). The robots of a group share ``b`` and ``K`` (they merged the same
 deltas); after a fault or a restart they can differ, hence the means.
 
+**The exploration index n^c[s] stays each robot's own**: each robot explores as it would
+alone (the behaviour policies of federated Q-learning are the agents' own), from the
+group's evaluations. With the peers' visits added to it, a group explored a state, all
+told, only as much as one robot, and small groups settled where one robot does
+(measured: docs/collective.md).
+
 **Why deltas, not whole tables.** Averaging whole tables weighted by their
 cumulative counts, and adding the counts, counts the shared history again at
 every exchange: after one exchange every robot's count of a pair holds the
 others' updates too, so at the next one they would be added once per robot
-(the count of N robots grows as N^k, exploration and step sizes collapse). A
+(the count of N robots grows as N^k, step sizes collapse). A
 delta counts each update once, by the robot that made it, so after an exchange
 each robot's count is the honest number of updates the group made of that pair
 (the step-size schedule then goes on as for one learner that made them all).
-Robots that start alike and merge the same deltas hold the same tables after
-every exchange, which is also how a newcomer that merges from the start
-(``join_phase``) holds the collective's table when it joins.
+Robots that start alike and merge the same deltas hold the same evaluations and
+counts after every exchange, which is also how a newcomer that merges from the start
+(``join_phase``) holds the collective's when it joins.
 
 The wire form (:func:`delta_to_wire`, :func:`delta_from_wire`) is plain
 msgpack data: a list of rows ``[command, state, actions, values, counts,
