@@ -146,12 +146,6 @@ def _job(args) -> dict:
             "gaits": gaits, "curves": curves, "series": series, "wall_s": round(time.monotonic() - t0, 1)}
 
 
-def _window() -> int:
-    from .learn import schedule_window
-
-    return schedule_window(load_deployment(PAPER))
-
-
 def _median(xs: list) -> float | None:
     return median_ticks(xs) if xs else None
 
