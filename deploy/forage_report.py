@@ -6,8 +6,15 @@
   (one step: from one meal to the next; the sum of its -r_t), like Fig. 6;
 * the learned navigation policy as a table (state -> command) at the end of
   each phase, from the phase checkpoints;
+* ``meals.png``: meals per 1,000 ticks over the run (a trailing window of 2,000
+  ticks, at most a quarter of the run), the phases' starts and faults marked;
+* ``commands.png`` and a table: the share of the ticks each locomotion command
+  was in force (the navigator's ``action``), per phase, over its last quarter
+  (the table also over the whole phase);
 * ``summary.json`` and ``report.md``: per phase food eaten, falls and
-  wall-contact ticks per 1,000 ticks, over the phase and over its last quarter.
+  wall-contact ticks per 1,000 ticks, over the phase and over its last quarter,
+  the command shares and the stuck episodes (more than 1,000 ticks without a
+  meal within 0.5 m: :func:`deploy.bench.forage.stuck_stretches`).
 
 It reads the top level's trace (the hunger drive: meals, falls, position) and
 the navigation level's (its r_t, wall contact); the levels are found by place:
@@ -26,9 +33,13 @@ import matplotlib.patches as mpatches  # noqa: E402
 import matplotlib.pyplot as plt  # noqa: E402
 
 from .analysis import read_trace  # noqa: E402
+from .bench.forage import COMMANDS, PLOT_WINDOW, command_shares, plot_window, rolling_rate, stuck_episodes  # noqa: E402
 from .reporting import Report  # noqa: E402
 
 EARLY = 2000  # ticks of a phase shown as "early" and as "late"
+NAV_COLOURS = {"learned": "tab:blue", "navigation": "tab:blue", "scripted": "tab:orange",
+               "navigation_steer": "tab:orange", "random": "0.45", "navigation_random": "0.45"}
+PHASE_COLOURS = ("tab:green", "tab:red", "tab:purple", "tab:brown", "tab:olive")
 
 
 def _rect(ax, center, size, yaw_deg, **kw) -> None:
@@ -142,6 +153,120 @@ def plot_cost(dep, steps: list[dict], out: Path) -> str:
     return "navigation_cost.png"
 
 
+def fault_note(phase) -> str:
+    """What a phase's faults do, for a figure: e.g. "leg0 h, leg1 v off"; "actuators
+    restored" for faults that only enable; "" for none."""
+    off = [f"leg{f['leg']} {f['direction']}" for f in phase.faults if f.get("disabled", True)]
+    return f"{', '.join(off)} off" if off else ("actuators restored" if phase.faults else "")
+
+
+def draw_meal_rate(ax, eaten: dict[str, list[list[int]]], phases: list[tuple[str, int, int]], window: int,
+                   notes: dict[str, str] | None = None) -> None:
+    """Meals per 1,000 ticks over a trailing ``window`` per navigator: ``eaten`` maps a
+    navigator to its runs' meal ticks (one list per seed): with several seeds each
+    seed's thin and their median thick. ``phases``: ``(name, start, ticks)``, their
+    starts drawn as dashed lines and named (with ``notes[name]``)."""
+    import numpy as np
+
+    end = phases[-1][1] + phases[-1][2]
+    step = max(1, window // 20)
+    top = 0.0
+    for i, (name, runs) in enumerate(eaten.items()):
+        colour = NAV_COLOURS.get(name, f"C{i}")
+        curves = [rolling_rate(ev, 0, end, window, step) for ev in runs]
+        if not curves or not curves[0][0]:
+            continue
+        x, ys = curves[0][0], np.array([c[1] for c in curves])
+        if len(runs) > 1:
+            for y in ys:
+                ax.plot(x, y, color=colour, lw=0.6, alpha=0.35)
+        med = np.median(ys, axis=0)
+        ax.plot(x, med, color=colour, lw=2, label=name + (" (median)" if len(runs) > 1 else ""))
+        top = max(top, float(ys.max()))
+    for name, start, _ in phases:
+        if start:
+            ax.axvline(start, color="0.3", ls="--", lw=1)
+        note = (notes or {}).get(name)
+        right = start > 0.85 * end   # a phase near the end: its name left of its line
+        text = f"{name}" + (f":\n{note}" if note else "")
+        ax.text(start, 0.97, f"{text} " if right else f" {text}", transform=ax.get_xaxis_transform(),
+                va="top", ha="right" if right else "left", fontsize=8, color="0.2")
+    ax.set_xlim(0, end)
+    ax.set_ylim(0, max(1.0, top) * 1.35)   # room for the phases' names above the curves
+    ax.set_xlabel("tick")
+    ax.set_ylabel(f"meals per 1,000 ticks\n(trailing window of {window} ticks)")
+    ax.grid(alpha=0.3)
+    if any(line.get_label()[:1] != "_" for line in ax.get_lines()):
+        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.16), fontsize=8, ncol=3, frameon=False)
+
+
+def draw_command_shares(ax, shares: dict[str, list[dict]], lost: str | None = None) -> None:
+    """Grouped bars: per locomotion command, its share of the ticks per phase
+    (``shares``: phase -> one ``{command: share}`` per seed; bars the median, with
+    several seeds whiskers to the seeds' least and most); ``lost``: the command the
+    severe fault removes, named under its group."""
+    import numpy as np
+
+    n = max(1, len(shares))
+    width = 0.8 / n
+    x = np.arange(len(COMMANDS))
+    for i, (name, runs) in enumerate(shares.items()):
+        a = np.array([[np.nan if (s or {}).get(c) is None else s[c] for c in COMMANDS] for s in runs], dtype=float)
+        if not len(a) or not np.isfinite(a).any():
+            continue
+        med = np.nanmedian(a, axis=0)
+        pos = x - 0.4 + width * (i + 0.5)
+        err, top = None, med
+        if len(a) > 1:
+            top = np.nanmax(a, axis=0)
+            err = np.vstack([med - np.nanmin(a, axis=0), top - med])
+        ax.bar(pos, med, width, yerr=err, capsize=2, color=PHASE_COLOURS[i % len(PHASE_COLOURS)], label=name)
+        for px, v, y in zip(pos, med, top):
+            if np.isfinite(v):
+                ax.text(px, y + 0.01, f"{v:.2f}", ha="center", va="bottom", fontsize=6.5 if n > 2 else 7)
+    ax.set_xticks(x, [c + ("\n(lost)" if c == lost else "") for c in COMMANDS])
+    for lab, c in zip(ax.get_xticklabels(), COMMANDS):
+        if c == lost:
+            lab.set_fontweight("bold")
+    ax.set_ylim(0, 1.1)
+    ax.set_ylabel("share of the ticks")
+    ax.grid(alpha=0.3, axis="y")
+    ax.legend(fontsize=8, title="phase", title_fontsize=8)
+
+
+def plot_meals(dep, label: str, eaten: list[int], out: Path) -> str:
+    spans = [(name, lo, hi - lo) for name, lo, hi in phase_spans(dep)]
+    window = plot_window(dep.ticks, PLOT_WINDOW)
+    fig, ax = plt.subplots(figsize=(9, 4))
+    draw_meal_rate(ax, {label: [eaten]}, spans, window, notes={p.name: fault_note(p) for p in dep.phases})
+    ax.set_title(f"meals per 1,000 ticks, seed {dep.seed}, navigator {label}", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(out / "meals.png", dpi=100)
+    plt.close(fig)
+    return "meals.png"
+
+
+def plot_commands(dep, label: str, shares: dict[str, dict], out: Path) -> str:
+    fig, ax = plt.subplots(figsize=(6, 3.8))
+    draw_command_shares(ax, {name: [s] for name, s in shares.items()})
+    ax.set_title(f"navigator {label}: commands in force, last quarter of each phase", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(out / "commands.png", dpi=100)
+    plt.close(fig)
+    return "commands.png"
+
+
+def shares_table(phases: dict) -> list[str]:
+    """The command shares per phase (whole phase and last quarter) as a Markdown table."""
+    lines = ["| phase | ticks counted | " + " | ".join(COMMANDS) + " |", "|---|---|" + "---|" * len(COMMANDS)]
+    for name, p in phases.items():
+        for what, key in (("whole", "command_shares"), ("last quarter", "late_command_shares")):
+            s = p[key]
+            lines.append(f"| {name} | {what} | "
+                         + " | ".join("-" if s[c] is None else f"{s[c]:.3f}" for c in COMMANDS) + " |")
+    return lines
+
+
 def policy_table(dep, robot, level, ckpt: Path) -> list[str]:
     """The navigation level's greedy command per visited state, from a checkpoint."""
     from dacs_bus.checkpoint import load_checkpoint
@@ -177,6 +302,9 @@ class ForageReport(Report):
         trace = out / "trace"
         top_rows = read_rows(trace / f"{robot.name}.{top.name}.csv")
         nav_rows = read_rows(trace / f"{robot.name}.{nav_level.name}.csv")
+        actions = {r["tick"]: r.get("action") for r in nav_rows}
+        eaten = [r["tick"] for r in top_rows if r["performed"]]
+        where = {r["tick"]: (r["x"], r["y"]) for r in top_rows if r.get("x", "") != "" and r.get("y", "") != ""}
         phases = {}
         for i, (name, lo, hi) in enumerate(phase_spans(dep)):
             rows = [r for r in top_rows if lo <= r["tick"] < hi]
@@ -187,20 +315,30 @@ class ForageReport(Report):
             phases[name] = {"ticks": hi - lo, "food": sum(r["performed"] for r in rows),
                             "food_per_1000": per(sum(r["performed"] for r in rows), len(rows)),
                             "late_food_per_1000": per(sum(r["performed"] for r in late), len(late)),
-                            "falls_per_1000": per(falls, len(rows)), "wall_ticks_per_1000": per(len(walls), len(rows))}
+                            "falls_per_1000": per(falls, len(rows)), "wall_ticks_per_1000": per(len(walls), len(rows)),
+                            "command_shares": command_shares(actions, lo, hi),
+                            "late_command_shares": command_shares(actions, hi - (hi - lo) // 4, hi),
+                            "stuck_episodes": stuck_episodes(eaten, where, lo, hi)}
         steps = navigation_steps(nav_rows) if nav_level.plugin == "navigation" else []
         figures = plot_paths(dep, spec, top_rows, out)
         if steps:
             figures.append(plot_cost(dep, steps, out))
+        figures.append(plot_meals(dep, nav_level.plugin, eaten, out))
+        figures.append(plot_commands(dep, nav_level.plugin, {n: p["late_command_shares"] for n, p in phases.items()},
+                                     out))
         summary = {"deployment": dep.name, "seed": dep.seed, "ticks": dep.ticks, "wall_s": wall_s,
                    "navigator": nav_level.plugin, "phases": phases}
         (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
         md = [f"# {dep.name}: seed {dep.seed}, {dep.ticks} ticks, navigator `{nav_level.plugin}`", ""]
-        md += ["| phase | meals | per 1,000 ticks | last quarter, per 1,000 | falls per 1,000 | wall-contact ticks per 1,000 |",
-               "|---|---|---|---|---|---|"]
+        md += ["| phase | meals | per 1,000 ticks | last quarter, per 1,000 | falls per 1,000 | "
+               "wall-contact ticks per 1,000 | stuck episodes |", "|---|---|---|---|---|---|---|"]
         for name, p in phases.items():
             md.append(f"| {name} | {p['food']} | {p['food_per_1000']} | {p['late_food_per_1000']} | "
-                      f"{p['falls_per_1000']} | {p['wall_ticks_per_1000']} |")
+                      f"{p['falls_per_1000']} | {p['wall_ticks_per_1000']} | {p['stuck_episodes']} |")
+        md += ["", "(a stuck episode: more than 1,000 ticks without a meal in which the body stayed within 0.5 m "
+               "of where it began)"]
+        md += ["", f"Commands the navigator (`{nav_level.plugin}`) had in force, share of the ticks:", ""]
+        md += shares_table(phases)
         md.append("")
         md += [f"![{f}]({f})" for f in figures]
         ck = out / "checkpoints"

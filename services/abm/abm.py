@@ -107,6 +107,7 @@ class ABM:
         self.p = params
         self.n_commands, self.n_actions = int(n_commands), int(n_actions)
         self.weights = params.weights
+        self.shaping = params.shaping      # the potentials' weight (a level may calibrate it)
         self.learner = make_learner(params.learner_kind, params.learner, n_actions=n_actions, seed=seed,
                                     allowed_fn=allowed_fn)
         self.classifier = make_classifier(params.classifier)
@@ -175,7 +176,7 @@ class ABM:
             for c in range(self.n_commands):
                 o.r_g[c] += goals[c]
                 o.performed[c] = o.performed[c] or bool(verdicts[c])
-            if self.p.shaping and len(potentials) == self.n_commands:
+            if self.shaping and len(potentials) == self.n_commands:
                 if not o.phi:  # Phi at the transition's start: before its first judged tick
                     o.phi = [float(b) for b, _ in potentials]
                 o.phi_end = [float(a) for _, a in potentials]
@@ -198,7 +199,7 @@ class ABM:
         if every:
             r_g = list(o.r_g)
             if o.phi:  # potential-based shaping, once per own transition: w (gamma Phi(end) - Phi(start))
-                g, k = self.learner.gamma, self.p.shaping
+                g, k = self.learner.gamma, self.shaping
                 r_g = [x + k * (g * a - b) for x, b, a in zip(r_g, o.phi, o.phi_end)]
             outcomes = tuple(Outcome(c, wt.total(o.r_e, r_g[c], o.r_s), o.performed[c])
                              for c in range(self.n_commands))

@@ -371,7 +371,8 @@ class HybridLearner:
     def load_state_dict(self, d: Mapping[str, Any], strict: bool = True) -> None:
         """Restore :meth:`state_dict` output. With ``strict`` the saved config and seed
         must equal this learner's; otherwise this learner's parameters are kept."""
-        check_saved(d, STATE_FORMAT, STATE_VERSION, self.config(), self.n_actions, self.seed, strict)
+        check_saved(d, STATE_FORMAT, STATE_VERSION, self.config(), self.n_actions, self.seed, strict,
+                    to_plain(HybridParams()))
         tables = {}
         for td in d["tables"]:
             states = [key_from_wire(s) for s in td["states"]]

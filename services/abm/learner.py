@@ -69,6 +69,13 @@ class TDParams:
     gamma: float = param(0.9, "discount gamma of Eq. 4", ge=0.0, le=1.0)
     eta: float = param(0.5, "LMS step size eta of Eqs. 7-8 (HybridLearner: a pair's first step, see eta_power)",
                        gt=0.0, le=1.0)
+    eta_power: float = param(0.0, "step size per pair: max(eta_min, eta / (1 + k) ** eta_power), k the pair's "
+                                  "earlier updates (0: the paper's fixed eta; 1: a running mean of the TD targets)",
+                             ge=0.0)
+    eta_min: float = param(0.0, "the step size's floor (so that it follows a changed body)", ge=0.0, le=1.0)
+    trace_decay: float = param(0.0, "lambda of eligibility traces (Watkins-Peng Q(lambda) without cuts): each TD "
+                                    "error also updates the pairs of earlier transitions, weighted (gamma lambda)^age, "
+                                    "until the command is performed (0: the paper's TD(0))", ge=0.0, le=1.0)
     q_init: float = param(-8.0, "initial evaluation of every (state, action) pair")
     exploration: str = param("random_bonus", "the exploration term zeta of Eq. 3 (services.abm.exploration)",
                              choices=tuple(STRATEGIES))
@@ -91,13 +98,14 @@ class PolicyEntry(NamedTuple):
 class _Table:
     """Sparse rows ``Q^c[s, :]`` of one command plus adaptation counts."""
 
-    __slots__ = ("index", "states", "q", "visits", "q_init")
+    __slots__ = ("index", "states", "q", "visits", "counts", "q_init")
 
     def __init__(self, n_actions: int, q_init: float):
         self.index: dict[Key, int] = {}
         self.states: list[Key] = []
         self.q = np.full((8, n_actions), q_init, dtype=np.float64)
         self.visits = np.zeros(8, dtype=np.int64)
+        self.counts = np.zeros((8, n_actions), dtype=np.int64)  # updates per pair (the step-size schedule)
         self.q_init = q_init
 
     def __len__(self) -> int:
@@ -111,6 +119,7 @@ class _Table:
                 grow = self.q.shape[0]
                 self.q = np.vstack([self.q, np.full((grow, self.q.shape[1]), self.q_init)])
                 self.visits = np.concatenate([self.visits, np.zeros(grow, dtype=np.int64)])
+                self.counts = np.vstack([self.counts, np.zeros((grow, self.q.shape[1]), dtype=np.int64)])
             self.index[s] = r
             self.states.append(s)
         return r
@@ -138,15 +147,16 @@ def rng_state_from_wire(state: dict) -> dict:
 
 
 def check_saved(d: Mapping[str, Any], fmt: str, version: int, config: dict, n_actions: int, seed: int,
-                strict: bool) -> None:
+                strict: bool, defaults: Mapping[str, Any] | None = None) -> None:
     """Refuse a saved learner state of another format or version, of another
-    ``n_actions``, or (``strict``) of another config or seed."""
+    ``n_actions``, or (``strict``) of another config or seed. ``defaults``: the
+    parameters' defaults, which a state saved before a parameter existed had."""
     if d.get("format") != fmt or d.get("version") != version:
         raise ValueError(f"not a {fmt} v{version} state: {d.get('format')!r} v{d.get('version')!r}")
     if d["n_actions"] != n_actions:
         raise ValueError(f"n_actions differs from the saved state (saved {d['n_actions']}, here {n_actions})")
     if strict:
-        saved, mine = {**d["config"], "seed": d["seed"]}, {**config, "seed": seed}
+        saved, mine = {**(defaults or {}), **d["config"], "seed": d["seed"]}, {**config, "seed": seed}
         diff = sorted(k for k in set(saved) | set(mine) if saved.get(k) != mine.get(k))
         if diff:
             raise ValueError("config differs from the saved one in: " + ", ".join(
@@ -189,6 +199,7 @@ class TDLearner:
         self._tables: dict[Key, _Table] = {}
         self.real_updates = 0
         self._since: LearnedSince | None = None  # updates since the last export (sharing on)
+        self._traces: dict[Key, dict[tuple[int, int], float]] = {}  # per command: (row, action) -> trace
 
     # ---- configuration -------------------------------------------------
     def config(self) -> dict:
@@ -256,13 +267,40 @@ class TDLearner:
         r = t.row(s)
         q_virtual = 0.0 if achieved else self._vmax(c, w)          # Eq. 6 / Eq. 5
         q = t.q[r]
-        base = float(q[u])
+        base, k = float(q[u]), int(t.counts[r, u])
         e = self.gamma * q_virtual - base + r_t                       # Eq. 4
-        q[u] += self.eta * e                                          # Eqs. 7-8
+        q[u] += self._step(k) * e                                     # Eqs. 7-8
+        t.counts[r, u] += 1
         t.visits[r] += 1
         self.real_updates += 1
         if self._since is not None:
-            self._since.note(c, s, u, base, 0)
+            self._since.note(c, s, u, base, k)
+        if self.params.trace_decay:
+            self._trace(c, t, r, u, e, achieved)
+
+    def _trace(self, c: Key, t: _Table, r: int, u: int, e: float, achieved: bool) -> None:
+        """Eligibility traces: the TD error e of this transition also moves the pairs of
+        the command's earlier transitions (since it was last performed), each by its
+        step size times e times its trace (gamma lambda)^age; then this pair joins the
+        traces (replacing: trace 1) and all decay by gamma lambda. A performed command
+        ends the episode: its traces are cleared (Eq. 6 cuts the return there)."""
+        traces = self._traces.setdefault(c, {})
+        for (rr, uu), z in traces.items():
+            if (rr, uu) != (r, u):
+                t.q[rr, uu] += self._step(int(t.counts[rr, uu]) - 1) * z * e
+        if achieved:
+            traces.clear()
+            return
+        decay = self.gamma * self.params.trace_decay
+        traces[(r, u)] = 1.0
+        for key in [k for k, z in traces.items() if z * decay < 1e-3]:
+            del traces[key]
+        for key in traces:
+            traces[key] *= decay
+
+    def _step(self, k: int) -> float:
+        p = self.params
+        return self.eta if p.eta_power == 0 else max(p.eta_min, self.eta / (1.0 + k) ** p.eta_power)
 
     def update(self, s: Key, u: int, w: Key, outcomes: Sequence[Outcome], commanded: Key | None = None) -> None:
         """One real transition ``s --u--> w`` judged for each command of ``outcomes``
@@ -274,16 +312,21 @@ class TDLearner:
             self._td(norm_key(command), s, u, float(r_t), w, bool(performed))
 
     def readapt(self) -> None:
-        """Restart the exploration schedule, keep the evaluations: every state's
-        exploration index ``n`` is back to 0 (Eq. 3's zeta at full scale), so a
-        changed body (a failed actuator) is explored afresh from what was learned.
-        (The paper's eta is fixed: there is no step-size schedule to restart.)"""
+        """Restart the exploration and step-size schedules, keep the evaluations: every
+        state's exploration index ``n`` and every pair's update count are back to 0
+        (Eq. 3's zeta at full scale, the first step size), so a changed body (a failed
+        actuator) is explored and learned afresh from what was learned."""
         for t in self._tables.values():
             t.visits[:] = 0
+            t.counts[:] = 0
+        self._traces.clear()
 
     # ---- sharing (services.abm.sharing) -------------------------------
     def track_learned(self) -> None:
         """Log every update from now on, for :meth:`export_learned`."""
+        if self.params.trace_decay:
+            raise ValueError("learner.trace_decay: sharing logs single updates; traces (trace_decay > 0) "
+                             "cannot be shared")
         if self._since is None:
             self._since = LearnedSince()
 
@@ -305,13 +348,15 @@ class TDLearner:
         one per robot in the run's fixed order, ``own`` the index of this learner's.
         ValueError on a malformed delta, before anything changed."""
         deltas = [delta_from_wire(e, self.n_actions, 0) for e in exports]
-        retention = step_retention(self.eta)
+        retention = step_retention(self.eta, self.params.eta_min, self.params.eta_power)
         for c, s, ds in group_rows(deltas, own):
             p = pool_row(ds, retention)
             t = self._table(norm_key(c))
             r = t.row(norm_key(s))
             for u, q in p.values.items():
                 t.q[r, u] = q
+            for u, k in p.added_counts.items():  # the step sizes go on from the group's updates
+                t.counts[r, u] += k
 
     # ---- introspection -------------------------------------------------
     def commands(self) -> list:
@@ -370,10 +415,12 @@ class TDLearner:
                 "states": [key_to_wire(s) for s in t.states],
                 "q": t.q[:n].astype("<f8").tobytes(),
                 "visits": t.visits[:n].astype("<i8").tobytes(),
+                "counts": t.counts[:n].astype("<i8").tobytes(),
             })
         d = {
             "format": STATE_FORMAT, "version": STATE_VERSION,
             "config": self.config(), "n_actions": self.n_actions, "seed": self.seed,
+            "traces": [[key_to_wire(c), [[r, u, z] for (r, u), z in tr.items()]] for c, tr in self._traces.items()],
             "rng": rng_state_to_wire(self.rng.bit_generator.state),
             "tables": tables,
             "stats": {"real_updates": self.real_updates},
@@ -386,7 +433,8 @@ class TDLearner:
         """Restore :meth:`state_dict` output. With ``strict`` the saved config and seed
         must equal this learner's; otherwise only ``n_actions`` must match and this
         learner's parameters are kept."""
-        check_saved(d, STATE_FORMAT, STATE_VERSION, self.config(), self.n_actions, self.seed, strict)
+        check_saved(d, STATE_FORMAT, STATE_VERSION, self.config(), self.n_actions, self.seed, strict,
+                    to_plain(TDParams()))
         tables: dict[Key, _Table] = {}
         for td in d["tables"]:
             t = _Table(self.n_actions, self.q_init)
@@ -401,12 +449,20 @@ class TDLearner:
             t.q[:n] = q.reshape(n, self.n_actions)
             t.visits = np.zeros(cap, dtype=np.int64)
             t.visits[:n] = v
+            t.counts = np.zeros((cap, self.n_actions), dtype=np.int64)
+            if "counts" in td:  # (absent in states saved before the step-size schedule: all 0)
+                k = np.frombuffer(td["counts"], dtype="<i8")
+                if k.size != n * self.n_actions:
+                    raise ValueError("table sizes do not match the number of states")
+                t.counts[:n] = k.reshape(n, self.n_actions)
             t.states = states
             t.index = {s: i for i, s in enumerate(states)}
             tables[key_from_wire(td["command"])] = t
         rng = np.random.Generator(np.random.PCG64())
         rng.bit_generator.state = rng_state_from_wire(d["rng"])
         self._tables, self.rng = tables, rng
+        self._traces = {key_from_wire(c): {(int(r), int(u)): float(z) for r, u, z in tr}
+                        for c, tr in d.get("traces", [])}
         self.real_updates = int(d["stats"]["real_updates"])
         self._allowed_cache.clear()
         load_since(self, d)

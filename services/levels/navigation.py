@@ -24,9 +24,11 @@ from typing import Literal
 from dacs_bus.params import param
 
 from ..abm.abm import ABMParams
+from ..abm.calibration import ShapingCalibration
 from ..abm.level import AdaptiveLevel
 from .progress import MODES, FaultyThresholds, LocomotionJudge, NetProgressJudge, Thresholds
 
+FORWARD = MODES.index("forward")
 SUBSTANCES = ("ground", "mud", "ice", "water", "sand", "food")
 
 
@@ -36,8 +38,16 @@ class NavigationParams(ABMParams):
     max_ticks: int = param(30, "the longest own transition, ticks", ge=1)
     below_steps: int = param(4, "an own transition ends once locomotion made this many steps", ge=1)
     sectors: int = param(8, "bearing sectors of the smell", ge=1)
-    near_m: float = param(0.6, "food nearer than this reads 'near', m", gt=0)
+    distance_bands_m: tuple[float, ...] = param((0.6,), "the smell's distance bands: their upper edges, m, "
+                                                "ascending ((0.6,): near or far)")
+    hysteresis: float = param(0.0, "a sector or distance band is left only this fraction of its width past its "
+                                   "edge (the gait's sway would flip the state at an edge)", ge=0, le=0.45)
     stall_ticks: int = param(12, "ticks without a locomotion step that read 'stalled'", ge=1)
+    calibrate_shaping: bool = param(False, "weigh the potential so that walking straight at the food costs "
+                                           "nothing net, measured on the gait as it is (services.abm.calibration)")
+    calibration_ticks: float = param(1000.0, "the calibration's memory: it forgets by 1 - 1 / this per tick "
+                                             "of walking at the food", ge=1)
+    substance_state: bool = param(True, "TEMP")
     R_wall: float = param(2.0, "-r_s per tick touching a wall", ge=0)
     R_fall: float = param(50.0, "-r_s on the tick the robot falls", ge=0)
     R_g: float = param(1.0, "Eq. 15 for locomotion: r_g = -R_g for a transition that made no step", ge=0)
@@ -45,12 +55,32 @@ class NavigationParams(ABMParams):
     faulty: FaultyThresholds = param(FaultyThresholds(), "the step thresholds while an actuator has failed")
 
 
-def smell_sector(bearing: float, distance: float, sectors: int) -> int:
-    """The bearing's sector, 0 centred straight ahead, counting counter-clockwise; -1: no food."""
+def smell_sector(bearing: float, distance: float, sectors: int, last: int | None = None, h: float = 0.0) -> int:
+    """The bearing's sector, 0 centred straight ahead, counting counter-clockwise; -1: no food.
+    With ``last`` (the sector read before) the reading stays in it until the bearing is
+    a fraction ``h`` of the sector's width past its edge."""
     if distance < 0:
         return -1
     width = 2 * math.pi / sectors
+    if last is not None and last >= 0:
+        off = (bearing - last * width + math.pi) % (2 * math.pi) - math.pi
+        if abs(off) < width * (0.5 + h):
+            return last
     return int(((bearing + width / 2) % (2 * math.pi)) // width) % sectors
+
+
+def distance_band(distance: float, edges: tuple[float, ...], last: int | None = None, h: float = 0.0) -> int:
+    """0 for the nearest band (below ``edges[0]``) up to ``len(edges)``; no food reads 0.
+    With ``last`` (the band read before) the reading stays in it until ``distance``
+    is a fraction ``h`` of the edge past it (edges are relative: log-spaced bands)."""
+    if distance < 0:
+        return 0
+    if last is not None and 0 <= last <= len(edges):
+        lo = edges[last - 1] * (1 - h) if last > 0 else 0.0
+        hi = edges[last] * (1 + h) if last < len(edges) else float("inf")
+        if lo <= distance < hi:
+            return last
+    return len(edges) - sum(distance < e for e in edges)
 
 
 class NavigationLevel(AdaptiveLevel):
@@ -63,13 +93,37 @@ class NavigationLevel(AdaptiveLevel):
         super().__init__(params, seed)
         self.judge = LocomotionJudge(self.cfg.R_g, NetProgressJudge(self.cfg.step, self.cfg.faulty))
         self.since_step = 0  # ticks since locomotion's last step (judged up to the last tick)
+        self.smell: tuple = (None, None)  # (sector, band) read at the last tick (hysteresis)
+        self.calibration = ShapingCalibration(self.cfg.shaping, forget=1.0 - 1.0 / self.cfg.calibration_ticks)
+        self.walking = False  # the move into this tick walked forward with the food ahead
 
     def observe(self, sense) -> tuple:
         sub = SUBSTANCES.index(sense.substance) if sense.substance in SUBSTANCES else len(SUBSTANCES)
-        near = 0 <= sense.food_distance < self.cfg.near_m
-        return (smell_sector(sense.food_bearing, sense.food_distance, self.cfg.sectors), int(near),
+        h, last = self.cfg.hysteresis, (None, None) if sense.reset else self.smell
+        self.smell = (smell_sector(sense.food_bearing, sense.food_distance, self.cfg.sectors, last[0], h),
+                      distance_band(sense.food_distance, self.cfg.distance_bands_m, last[1], h))
+        if not self.cfg.substance_state:
+            sub = 0
+        return (*self.smell,
                 int(bool(sense.wall_contact)), int(bool(sense.cliff_ahead)), sub,
                 int(self.since_step >= self.cfg.stall_ticks))
+
+    def step(self, inputs):
+        if self.cfg.readapt_on_fault and [list(f) for f in inputs.sense.faults] != self.abm.faults:
+            self.calibration.readapt()
+        walking = (self.smell[0] == 0 and self.abm.open is not None and self.abm.open.u == FORWARD
+                   and self.since_step < self.cfg.stall_ticks)
+        out = super().step(inputs)
+        self.walking = walking and self._judge_next is not None
+        return out
+
+    def learn(self, judgement):
+        if self.cfg.calibrate_shaping and self.walking and judgement is not None and not judgement.performed:
+            _, c, r_e, r_s = self._judge_next
+            before, after = judgement.potentials[c] if len(judgement.potentials) > c else (0.0, 0.0)
+            self.calibration.add(-self.weights.total(r_e, judgement.r_g, r_s), after - before)
+            self.abm.shaping = self.calibration.weight
+        return super().learn(judgement)
 
     def pain(self, sense) -> float:
         return -(self.cfg.R_wall if sense.wall_contact else 0.0) - (self.cfg.R_fall if sense.fell else 0.0)
@@ -84,9 +138,15 @@ class NavigationLevel(AdaptiveLevel):
                 "eaten": int(sense.food_eaten), "wall": bool(sense.wall_contact)}
 
     def state_dict(self) -> dict:
-        return {**super().state_dict(), "judge": self.judge.state_dict(), "since_step": self.since_step}
+        return {**super().state_dict(), "judge": self.judge.state_dict(), "since_step": self.since_step,
+                "smell": list(self.smell), "calibration": self.calibration.state_dict()}
 
     def load_state_dict(self, state: dict) -> None:
         super().load_state_dict(state)
         self.judge.load_state_dict(state["judge"])
         self.since_step = int(state["since_step"])
+        self.smell = tuple(state.get("smell", (None, None)))
+        if "calibration" in state:
+            self.calibration.load_state_dict(state["calibration"])
+        if self.cfg.calibrate_shaping:
+            self.abm.shaping = self.calibration.weight

@@ -259,3 +259,40 @@ def test_readapt_restarts_exploration_keeps_evaluations():
     assert L.visits(0, A) == 0 and (L.evaluations(0, A) == before).all()
     again = sum(L.act(0, A) != 3 for _ in range(2000)) / 2000   # eps back at 1/(1 + 0/50)
     assert again == pytest.approx(0.75, abs=0.04)
+
+
+def test_step_size_schedule_makes_a_running_mean_and_readapt_restarts_it():
+    """eta_power 1, eta 1: Q[s, u] is the mean of its TD targets; the floor eta_min holds
+    it to following a changed outcome; readapt restarts the count (the next step is eta)."""
+    L = greedy_learner(eta=1.0, eta_power=1.0, eta_min=0.0)
+    targets = [-4.0, -8.0, -3.0, -1.0]
+    for r in targets:
+        upd(L, 0, A, 1, r, B, True)
+    assert L.evaluations(0, A)[1] == pytest.approx(sum(targets) / len(targets))
+    floor = greedy_learner(eta=1.0, eta_power=1.0, eta_min=0.25)
+    for _ in range(50):
+        upd(floor, 0, A, 1, -4.0, B, True)
+    for _ in range(10):
+        upd(floor, 0, A, 1, -1.0, B, True)
+    assert floor.evaluations(0, A)[1] == pytest.approx(-1.0 - 3.0 * 0.75 ** 10)
+    floor.readapt()
+    upd(floor, 0, A, 1, -7.0, B, True)
+    assert floor.evaluations(0, A)[1] == pytest.approx(-7.0)  # the first step after readapt is eta = 1
+    blob = msgpack.unpackb(msgpack.packb(floor.state_dict(), use_bin_type=True), raw=False, strict_map_key=False)
+    again = TDLearner.from_state_dict(blob)
+    upd(again, 0, A, 1, -1.0, B, True)
+    upd(floor, 0, A, 1, -1.0, B, True)
+    assert again.evaluations(0, A)[1] == floor.evaluations(0, A)[1] == pytest.approx(-4.0)  # counts saved
+
+
+def test_a_state_saved_before_the_step_size_schedule_loads_with_the_papers_fixed_eta():
+    L = greedy_learner()
+    upd(L, 0, A, 1, -2.0, B, False)
+    d = L.state_dict()
+    for k in ("eta_power", "eta_min", "trace_decay"):
+        del d["config"][k]
+    for t in d["tables"]:
+        del t["counts"]
+    old = greedy_learner()
+    old.load_state_dict(d)  # strict: the missing parameters are taken as their defaults
+    assert np.array_equal(old.evaluations(0, A), L.evaluations(0, A))

@@ -39,7 +39,7 @@ def test_its_own_transition_ends_when_locomotion_makes_a_step():
 def test_smell_state_wall_and_fall_pain():
     nav = NavigationLevel({}, seed=0)
     s = Readings(food_bearing=math.radians(90), food_distance=0.3, wall_contact=True, substance="mud")
-    assert nav.observe(s) == (2, 1, 1, 0, 1, 0)  # 8 sectors of 45 degrees: 90 is the third
+    assert nav.observe(s) == (2, 0, 1, 0, 1, 0)  # 8 sectors of 45 degrees: 90 is the third; band 0: near
     assert nav.pain(s) == -2.0
     assert nav.pain(Readings(fell=True)) == -50.0
     assert nav.observe(Readings())[0] == -1  # no food in the world
@@ -106,3 +106,81 @@ def test_the_hand_written_navigator_steers_to_the_smell_and_the_random_one_is_se
         acts.append(h.step(Readings(food_bearing=2.0, food_distance=1.0), command=0, report_below=-1.0).action)
         h.learn(None)
     assert acts == [FORWARD, FORWARD, FORWARD, MODES.index("left")]
+
+
+def test_sector_and_band_readings_hold_until_past_the_edge():
+    from services.levels.navigation import distance_band, smell_sector
+
+    edges = (0.3, 0.6, 1.2)
+    assert [distance_band(d, edges) for d in (0.1, 0.3, 0.59, 0.61, 2.0, -1.0)] == [0, 1, 1, 2, 3, 0]
+    # 20% past the edge: band 1 (0.3..0.6) holds from 0.24 to 0.72
+    assert distance_band(0.7, edges, last=1, h=0.2) == 1 and distance_band(0.73, edges, last=1, h=0.2) == 2
+    assert distance_band(0.25, edges, last=1, h=0.2) == 1 and distance_band(0.23, edges, last=1, h=0.2) == 0
+    w = 45.0  # 8 sectors; sector 1 (45 deg) holds up to 22.5 + 9 deg past either edge
+    assert smell_sector(math.radians(70), 1.0, 8) == 2
+    assert smell_sector(math.radians(70), 1.0, 8, last=1, h=0.2) == 1
+    assert smell_sector(math.radians(45 + w * 0.7 + 1), 1.0, 8, last=1, h=0.2) == 2
+    assert smell_sector(math.radians(-20), 1.0, 8, last=0, h=0.2) == 0  # wraps round 0
+    assert smell_sector(math.radians(200), 1.0, 8, last=0, h=0.2) == 4
+    assert smell_sector(0.0, -1.0, 8, last=3, h=0.2) == -1  # no food
+
+
+def test_the_calibration_weighs_the_potential_by_the_gaits_cost_of_a_unit():
+    from services.abm.calibration import ShapingCalibration
+
+    cal = ShapingCalibration(prior=1.0, forget=0.99, min_ticks=20)
+    for _ in range(22):  # (forgetting) 20.0 ticks
+        cal.add(2.0, 0.8)
+    assert cal.weight == 1.0  # the prior until min_ticks
+    cal.add(2.0, 0.8)
+    assert cal.weight == pytest.approx(2.5)  # 2 per tick over 0.8 potential units per tick
+    for _ in range(600):  # the gait slows (a fault): the weight follows
+        cal.add(2.0, 0.4)
+    assert cal.weight == pytest.approx(5.0, rel=0.02)
+    for _ in range(600):
+        cal.add(2.0, -0.1)  # walking away: no gain; the weight stops at what it can tell
+    assert cal.weight == 1.0
+    again = ShapingCalibration(prior=1.0, forget=0.99, min_ticks=20)
+    again.load_state_dict(cal.state_dict())
+    assert again == cal
+
+
+def test_calibrated_shaping_makes_an_aliased_walk_cost_nothing_net_whatever_the_distance():
+    """The smell sector hides the distance. Walking at the food costs 2 a tick (locomotion's
+    report and the drive's r_g) and gains 0.8 of the drive's potential (-d / 1 cm) a tick.
+    With the potential's weight fixed at 1 the learner sees -1.2 a tick, so the aliased
+    state's cost to go is ~ -150 per metre it hides; calibrated, it sees ~0 a tick."""
+    class Walker(NavigationLevel):  # walks at the food (the test is about what the learner sees)
+        def allowed(self, state):
+            return [FORWARD]
+
+    def walk(calibrate: bool) -> list[float]:
+        nav = Walker({"max_ticks": 1, "shaping": 1.0, "calibrate_shaping": calibrate,
+                               "learner": {"gamma": 1.0}}, seed=1)
+        seen = []
+        update = nav.abm.learner.update
+        nav.abm.learner.update = lambda s, u, w, outs, commanded=None: (
+            seen.append(outs[0].r_t) if u == FORWARD and not outs[0].performed else None,
+            update(s, u, w, outs, commanded))
+        h = PluginHarness(nav, above=True, below=True)
+        t = 0
+        for start in (0.5, 2.5, 0.5, 2.5):  # metres to the food
+            d = start
+            h.step(Readings(food_bearing=0.0, food_distance=d), command=0 if t else None,
+                   report_below=-1.0 if t else None)
+            h.learn(None)
+            t += 1
+            while d > 0.0:
+                d2 = round(d - 0.008, 6)
+                eaten = d2 <= 0.0
+                h.step(Readings(motion=Motion(forward=0.008), food_bearing=0.0, food_distance=max(d2, 0.0),
+                                food_eaten=int(eaten)), command=0, report_below=-1.0)
+                h.learn(Judgement(r_g=0.0 if eaten else -1.0, performed=eaten, verdicts=(eaten,),
+                                  goals=(0.0 if eaten else -1.0,),
+                                  potentials=((-d / 0.01, 0.0 if eaten else -d2 / 0.01),)))
+                d, t = d2, t + 1
+        return seen[100:]  # after the calibration's first ticks
+
+    fixed, calibrated = walk(False), walk(True)
+    assert sum(fixed) / len(fixed) == pytest.approx(-1.2, abs=0.01)
+    assert abs(sum(calibrated) / len(calibrated)) < 0.02 and max(abs(x) for x in calibrated) < 0.1
