@@ -281,7 +281,7 @@ def policy_table(dep, robot, level, ckpt: Path) -> list[str]:
     plugin.load_state_dict(state["plugin"])
     rows = plugin.policy({})["policy"][plugin.commands[0]]
     rows.sort(key=lambda r: -r["visits"])
-    lines = ["| state (sector, near, wall, cliff, substance, stalled) | greedy | value | visits |", "|---|---|---|---|"]
+    lines = ["| state (sector, far, wall, cliff, stalled) | greedy | value | visits |", "|---|---|---|---|"]
     for r in rows[:24]:
         lines.append(f"| {tuple(r['state'])} | {plugin.actions[r['greedy']]} | {r['value']:.1f} | {r['visits']} |")
     if len(rows) > 24:

@@ -9,7 +9,7 @@ once per navigator over the same locomotion, world and seed:
 walk) and ``navigation_random``. Each run has the forage file's phases:
 intact, then severe (an actuator failure that makes a gait impossible).
 
-``--restore`` ticks (default 10,000) then follow with the severe phase's
+``--restore`` ticks (default 5,000) then follow with the severe phase's
 actuators restored (``restored`` in the JSON: the food rates and the learned
 navigator's recovery to 0.8 of its intact rate).
 
@@ -366,7 +366,7 @@ def _stuck_median(runs: list, ph: str) -> dict:
 
 def bench_forage(seeds: int = 3, first_seed: int = 1, ticks: int | None = None, pretrain: int = 8000,
                  late: float = 0.25, window: int = 4000, workers: int | None = None, keep: str | None = None,
-                 restore: int = 10000, scratch: bool = True, plot: Path | None = None,
+                 restore: int = 5000, scratch: bool = True, plot: Path | None = None,
                  plot_window_ticks: int = PLOT_WINDOW) -> dict:
     t0 = time.monotonic()
     workers = max(1, workers or os.cpu_count() or 1)
@@ -511,13 +511,13 @@ def register(sub) -> None:
                    lambda a: bench_forage(seeds=a.seeds, first_seed=a.first_seed, ticks=a.ticks,
                                           pretrain=a.pretrain, restore=a.restore, workers=a.workers,
                                           scratch=not a.skip_scratch, plot=a.plot,
-                                          plot_window_ticks=a.plot_window))
+                                          plot_window_ticks=a.plot_window, keep=a.keep))
     sp.add_argument("--seeds", type=int, default=3, help="number of seeds")
     sp.add_argument("--first-seed", type=int, default=1, help="seeds first-seed .. first-seed+seeds-1")
     sp.add_argument("--ticks", type=int, default=None, help="ticks per run")
     sp.add_argument("--pretrain", type=int, default=8000,
                     help="ticks of gait training (paper.toml's intact phase) before foraging")
-    sp.add_argument("--restore", type=int, default=10000,
+    sp.add_argument("--restore", type=int, default=5000,
                     help="ticks of a last phase with the severe phase's actuators restored (0: none)")
     sp.add_argument("--workers", type=int, default=None,
                     help="processes running the runs of all seeds (default: the CPU count)")
@@ -525,6 +525,8 @@ def register(sub) -> None:
                     help="no runs of the learned and the scripted navigator with locomotion learning from scratch")
     sp.add_argument("--plot", default=None, metavar="FILE.png",
                     help="draw the meal rates over time and the learned navigator's command shares into FILE.png")
+    sp.add_argument("--keep", default=None, metavar="DIR",
+                    help="keep every run's folder (traces, checkpoints, report) in DIR")
     sp.add_argument("--plot-window", type=int, default=PLOT_WINDOW, metavar="TICKS",
                     help=f"the trailing window of --plot's meal rates (default {PLOT_WINDOW}; "
                          "at most a quarter of the run)")

@@ -85,6 +85,11 @@ class HybridParams(TDParams):
     stick: float = param(0.0, "hysteresis: the greedy action changes only for one better by more than this",
                          ge=0.0)
 
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.trace_decay:
+            raise ValueError(f"trace_decay: expected 0 (the hybrid learner keeps no traces), got {self.trace_decay}")
+
 
 class _Rows:
     """Per command: joint rows (NaN = untried), their update counts, factored rows."""

@@ -69,10 +69,6 @@ class TDParams:
     gamma: float = param(0.9, "discount gamma of Eq. 4", ge=0.0, le=1.0)
     eta: float = param(0.5, "LMS step size eta of Eqs. 7-8 (HybridLearner: a pair's first step, see eta_power)",
                        gt=0.0, le=1.0)
-    eta_power: float = param(0.0, "step size per pair: max(eta_min, eta / (1 + k) ** eta_power), k the pair's "
-                                  "earlier updates (0: the paper's fixed eta; 1: a running mean of the TD targets)",
-                             ge=0.0)
-    eta_min: float = param(0.0, "the step size's floor (so that it follows a changed body)", ge=0.0, le=1.0)
     trace_decay: float = param(0.0, "lambda of eligibility traces (Watkins-Peng Q(lambda) without cuts): each TD "
                                     "error also updates the pairs of earlier transitions, weighted (gamma lambda)^age, "
                                     "until the command is performed (0: the paper's TD(0))", ge=0.0, le=1.0)
@@ -98,14 +94,13 @@ class PolicyEntry(NamedTuple):
 class _Table:
     """Sparse rows ``Q^c[s, :]`` of one command plus adaptation counts."""
 
-    __slots__ = ("index", "states", "q", "visits", "counts", "q_init")
+    __slots__ = ("index", "states", "q", "visits", "q_init")
 
     def __init__(self, n_actions: int, q_init: float):
         self.index: dict[Key, int] = {}
         self.states: list[Key] = []
         self.q = np.full((8, n_actions), q_init, dtype=np.float64)
         self.visits = np.zeros(8, dtype=np.int64)
-        self.counts = np.zeros((8, n_actions), dtype=np.int64)  # updates per pair (the step-size schedule)
         self.q_init = q_init
 
     def __len__(self) -> int:
@@ -119,7 +114,6 @@ class _Table:
                 grow = self.q.shape[0]
                 self.q = np.vstack([self.q, np.full((grow, self.q.shape[1]), self.q_init)])
                 self.visits = np.concatenate([self.visits, np.zeros(grow, dtype=np.int64)])
-                self.counts = np.vstack([self.counts, np.zeros((grow, self.q.shape[1]), dtype=np.int64)])
             self.index[s] = r
             self.states.append(s)
         return r
@@ -267,14 +261,13 @@ class TDLearner:
         r = t.row(s)
         q_virtual = 0.0 if achieved else self._vmax(c, w)          # Eq. 6 / Eq. 5
         q = t.q[r]
-        base, k = float(q[u]), int(t.counts[r, u])
+        base = float(q[u])
         e = self.gamma * q_virtual - base + r_t                       # Eq. 4
-        q[u] += self._step(k) * e                                     # Eqs. 7-8
-        t.counts[r, u] += 1
+        q[u] += self.eta * e                                          # Eqs. 7-8
         t.visits[r] += 1
         self.real_updates += 1
         if self._since is not None:
-            self._since.note(c, s, u, base, k)
+            self._since.note(c, s, u, base, 0)
         if self.params.trace_decay:
             self._trace(c, t, r, u, e, achieved)
 
@@ -287,7 +280,7 @@ class TDLearner:
         traces = self._traces.setdefault(c, {})
         for (rr, uu), z in traces.items():
             if (rr, uu) != (r, u):
-                t.q[rr, uu] += self._step(int(t.counts[rr, uu]) - 1) * z * e
+                t.q[rr, uu] += self.eta * z * e
         if achieved:
             traces.clear()
             return
@@ -297,10 +290,6 @@ class TDLearner:
             del traces[key]
         for key in traces:
             traces[key] *= decay
-
-    def _step(self, k: int) -> float:
-        p = self.params
-        return self.eta if p.eta_power == 0 else max(p.eta_min, self.eta / (1.0 + k) ** p.eta_power)
 
     def update(self, s: Key, u: int, w: Key, outcomes: Sequence[Outcome], commanded: Key | None = None) -> None:
         """One real transition ``s --u--> w`` judged for each command of ``outcomes``
@@ -312,13 +301,13 @@ class TDLearner:
             self._td(norm_key(command), s, u, float(r_t), w, bool(performed))
 
     def readapt(self) -> None:
-        """Restart the exploration and step-size schedules, keep the evaluations: every
-        state's exploration index ``n`` and every pair's update count are back to 0
-        (Eq. 3's zeta at full scale, the first step size), so a changed body (a failed
-        actuator) is explored and learned afresh from what was learned."""
+        """Restart the exploration schedule, keep the evaluations: every state's
+        exploration index ``n`` is back to 0 (Eq. 3's zeta at full scale), so a
+        changed body (a failed actuator) is explored afresh from what was learned;
+        the traces of the transitions before are dropped.
+        (The paper's eta is fixed: there is no step-size schedule to restart.)"""
         for t in self._tables.values():
             t.visits[:] = 0
-            t.counts[:] = 0
         self._traces.clear()
 
     # ---- sharing (services.abm.sharing) -------------------------------
@@ -348,15 +337,13 @@ class TDLearner:
         one per robot in the run's fixed order, ``own`` the index of this learner's.
         ValueError on a malformed delta, before anything changed."""
         deltas = [delta_from_wire(e, self.n_actions, 0) for e in exports]
-        retention = step_retention(self.eta, self.params.eta_min, self.params.eta_power)
+        retention = step_retention(self.eta)
         for c, s, ds in group_rows(deltas, own):
             p = pool_row(ds, retention)
             t = self._table(norm_key(c))
             r = t.row(norm_key(s))
             for u, q in p.values.items():
                 t.q[r, u] = q
-            for u, k in p.added_counts.items():  # the step sizes go on from the group's updates
-                t.counts[r, u] += k
 
     # ---- introspection -------------------------------------------------
     def commands(self) -> list:
@@ -415,7 +402,6 @@ class TDLearner:
                 "states": [key_to_wire(s) for s in t.states],
                 "q": t.q[:n].astype("<f8").tobytes(),
                 "visits": t.visits[:n].astype("<i8").tobytes(),
-                "counts": t.counts[:n].astype("<i8").tobytes(),
             })
         d = {
             "format": STATE_FORMAT, "version": STATE_VERSION,
@@ -449,12 +435,6 @@ class TDLearner:
             t.q[:n] = q.reshape(n, self.n_actions)
             t.visits = np.zeros(cap, dtype=np.int64)
             t.visits[:n] = v
-            t.counts = np.zeros((cap, self.n_actions), dtype=np.int64)
-            if "counts" in td:  # (absent in states saved before the step-size schedule: all 0)
-                k = np.frombuffer(td["counts"], dtype="<i8")
-                if k.size != n * self.n_actions:
-                    raise ValueError("table sizes do not match the number of states")
-                t.counts[:n] = k.reshape(n, self.n_actions)
             t.states = states
             t.index = {s: i for i, s in enumerate(states)}
             tables[key_from_wire(td["command"])] = t

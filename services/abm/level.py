@@ -1,7 +1,7 @@
 """An adaptive level: a level plugin built on one :class:`~services.abm.abm.ABM`.
 
 A new adaptive level says only what is its own (``services/levels/navigation.py``
-is the example, about 100 lines):
+is the example, about 150 lines):
 
 * ``commands``: what the level above may command it; ``actions``: what it
   sends down (the commands of the level below), or, at the bottom, the

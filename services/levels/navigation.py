@@ -1,12 +1,16 @@
-"""The navigation ABM: learns to forage over the locomotion ABM (an adaptive level, ~100 lines).
+"""The navigation ABM: learns to forage over the locomotion ABM (an adaptive level, ~150 lines).
 
 * Commands (from the hunger drive above): ``seek_food``.
 * Actions: the locomotion commands forward, backward, left, right.
 * State: the food smell quantized (``sectors`` bearing sectors, the first
-  centred straight ahead, and near or far), wall contact, cliff ahead, the
-  substance under the body, and *stalled*: locomotion has made no step for
-  ``stall_ticks`` (pushing against a slope's side or the mesa's face, which no
-  wall sensor feels); no food in the world reads sector -1.
+  centred straight ahead, and near or far), wall contact, cliff ahead, and
+  *stalled*: locomotion has made no step for ``stall_ticks`` (pushing against a
+  slope's side or the mesa's face, which no wall sensor feels); no food in the
+  world reads sector -1. A sector or the near/far edge is left only
+  ``hysteresis`` of its width past its edge: the gait's sway flipped the
+  state at an edge every tick or two, each flip ending a transition. (The
+  substance under the body is not in it: a patch of mud was a region of new
+  states learned from nothing, where the robot stayed.)
 * r_s: ``-R_wall`` on each tick touching a wall, ``-R_fall`` on the tick the
   robot falls; r_e: the locomotion level's reported cost; r_g: the hunger drive's.
 * Its own transitions end when the state changes, when locomotion has
@@ -14,6 +18,10 @@
 * It judges locomotion with the gait drive's net-progress judge
   (:class:`~services.levels.progress.LocomotionJudge`), so locomotion learns
   under it as it learned under the drive.
+* With ``calibrate_shaping`` the weight of the hunger drive's potential is
+  measured so that walking straight at the food costs nothing net
+  (:mod:`services.abm.calibration`): the cost to go of a sector is then the
+  same whatever distance it hides (docs/hierarchy.md has the measurements).
 """
 from __future__ import annotations
 
@@ -29,7 +37,6 @@ from ..abm.level import AdaptiveLevel
 from .progress import MODES, FaultyThresholds, LocomotionJudge, NetProgressJudge, Thresholds
 
 FORWARD = MODES.index("forward")
-SUBSTANCES = ("ground", "mud", "ice", "water", "sand", "food")
 
 
 @dataclass(frozen=True)
@@ -38,16 +45,12 @@ class NavigationParams(ABMParams):
     max_ticks: int = param(30, "the longest own transition, ticks", ge=1)
     below_steps: int = param(4, "an own transition ends once locomotion made this many steps", ge=1)
     sectors: int = param(8, "bearing sectors of the smell", ge=1)
-    distance_bands_m: tuple[float, ...] = param((0.6,), "the smell's distance bands: their upper edges, m, "
-                                                "ascending ((0.6,): near or far)")
-    hysteresis: float = param(0.0, "a sector or distance band is left only this fraction of its width past its "
-                                   "edge (the gait's sway would flip the state at an edge)", ge=0, le=0.45)
+    near_m: float = param(0.6, "food nearer than this reads 'near', m", gt=0)
+    hysteresis: float = param(0.2, "a smell sector (or near / far) is left only this fraction of its width past "
+                                   "its edge (the gait's sway would flip the state at an edge)", ge=0, le=0.45)
     stall_ticks: int = param(12, "ticks without a locomotion step that read 'stalled'", ge=1)
-    calibrate_shaping: bool = param(False, "weigh the potential so that walking straight at the food costs "
+    calibrate_shaping: bool = param(True, "weigh the potential so that walking straight at the food costs "
                                            "nothing net, measured on the gait as it is (services.abm.calibration)")
-    calibration_ticks: float = param(1000.0, "the calibration's memory: it forgets by 1 - 1 / this per tick "
-                                             "of walking at the food", ge=1)
-    substance_state: bool = param(True, "TEMP")
     R_wall: float = param(2.0, "-r_s per tick touching a wall", ge=0)
     R_fall: float = param(50.0, "-r_s on the tick the robot falls", ge=0)
     R_g: float = param(1.0, "Eq. 15 for locomotion: r_g = -R_g for a transition that made no step", ge=0)
@@ -94,18 +97,14 @@ class NavigationLevel(AdaptiveLevel):
         self.judge = LocomotionJudge(self.cfg.R_g, NetProgressJudge(self.cfg.step, self.cfg.faulty))
         self.since_step = 0  # ticks since locomotion's last step (judged up to the last tick)
         self.smell: tuple = (None, None)  # (sector, band) read at the last tick (hysteresis)
-        self.calibration = ShapingCalibration(self.cfg.shaping, forget=1.0 - 1.0 / self.cfg.calibration_ticks)
+        self.calibration = ShapingCalibration(self.cfg.shaping)
         self.walking = False  # the move into this tick walked forward with the food ahead
 
     def observe(self, sense) -> tuple:
-        sub = SUBSTANCES.index(sense.substance) if sense.substance in SUBSTANCES else len(SUBSTANCES)
         h, last = self.cfg.hysteresis, (None, None) if sense.reset else self.smell
         self.smell = (smell_sector(sense.food_bearing, sense.food_distance, self.cfg.sectors, last[0], h),
-                      distance_band(sense.food_distance, self.cfg.distance_bands_m, last[1], h))
-        if not self.cfg.substance_state:
-            sub = 0
-        return (*self.smell,
-                int(bool(sense.wall_contact)), int(bool(sense.cliff_ahead)), sub,
+                      distance_band(sense.food_distance, (self.cfg.near_m,), last[1], h))
+        return (*self.smell, int(bool(sense.wall_contact)), int(bool(sense.cliff_ahead)),
                 int(self.since_step >= self.cfg.stall_ticks))
 
     def step(self, inputs):

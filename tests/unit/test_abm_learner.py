@@ -261,38 +261,37 @@ def test_readapt_restarts_exploration_keeps_evaluations():
     assert again == pytest.approx(0.75, abs=0.04)
 
 
-def test_step_size_schedule_makes_a_running_mean_and_readapt_restarts_it():
-    """eta_power 1, eta 1: Q[s, u] is the mean of its TD targets; the floor eta_min holds
-    it to following a changed outcome; readapt restarts the count (the next step is eta)."""
-    L = greedy_learner(eta=1.0, eta_power=1.0, eta_min=0.0)
-    targets = [-4.0, -8.0, -3.0, -1.0]
-    for r in targets:
-        upd(L, 0, A, 1, r, B, True)
-    assert L.evaluations(0, A)[1] == pytest.approx(sum(targets) / len(targets))
-    floor = greedy_learner(eta=1.0, eta_power=1.0, eta_min=0.25)
-    for _ in range(50):
-        upd(floor, 0, A, 1, -4.0, B, True)
-    for _ in range(10):
-        upd(floor, 0, A, 1, -1.0, B, True)
-    assert floor.evaluations(0, A)[1] == pytest.approx(-1.0 - 3.0 * 0.75 ** 10)
-    floor.readapt()
-    upd(floor, 0, A, 1, -7.0, B, True)
-    assert floor.evaluations(0, A)[1] == pytest.approx(-7.0)  # the first step after readapt is eta = 1
-    blob = msgpack.unpackb(msgpack.packb(floor.state_dict(), use_bin_type=True), raw=False, strict_map_key=False)
+def test_eligibility_traces_carry_a_goal_back_along_the_path_and_end_there():
+    """A corridor A -> B -> C -> goal walked once: TD(0) moves only the last pair toward
+    the goal; with traces (lambda 1, gamma 1, eta 1) each pair on the path gets the
+    return that followed it (Monte Carlo), and a performed command clears the traces."""
+    def walk(lam):
+        L = greedy_learner(eta=1.0, gamma=1.0, q_init=0.0, trace_decay=lam)
+        upd(L, 0, "A", 0, -1.0, "B", False)
+        upd(L, 0, "B", 0, -1.0, "C", False)
+        upd(L, 0, "C", 0, -1.0, "D", True)
+        return L, [float(L.evaluations(0, s)[0]) for s in "ABC"]
+
+    assert walk(0.0)[1] == [-1.0, -1.0, -1.0]
+    L, q = walk(1.0)
+    assert q == [-3.0, -2.0, -1.0]
+    assert L._traces[0] == {}
+    upd(L, 0, "A", 1, -5.0, "B", False)  # a new episode: nothing before it moves
+    assert float(L.evaluations(0, "C")[0]) == -1.0
+    blob = msgpack.unpackb(msgpack.packb(L.state_dict(), use_bin_type=True), raw=False, strict_map_key=False)
     again = TDLearner.from_state_dict(blob)
-    upd(again, 0, A, 1, -1.0, B, True)
-    upd(floor, 0, A, 1, -1.0, B, True)
-    assert again.evaluations(0, A)[1] == floor.evaluations(0, A)[1] == pytest.approx(-4.0)  # counts saved
+    for x in (L, again):
+        upd(x, 0, "B", 1, -1.0, "C", True)
+    assert np.array_equal(again.evaluations(0, "A"), L.evaluations(0, "A"))  # the traces were saved
+    with pytest.raises(ValueError, match="trace_decay"):
+        L.track_learned()
 
 
-def test_a_state_saved_before_the_step_size_schedule_loads_with_the_papers_fixed_eta():
+def test_a_state_saved_before_the_traces_loads_with_none():
     L = greedy_learner()
     upd(L, 0, A, 1, -2.0, B, False)
     d = L.state_dict()
-    for k in ("eta_power", "eta_min", "trace_decay"):
-        del d["config"][k]
-    for t in d["tables"]:
-        del t["counts"]
+    del d["config"]["trace_decay"], d["traces"]
     old = greedy_learner()
     old.load_state_dict(d)  # strict: the missing parameters are taken as their defaults
     assert np.array_equal(old.evaluations(0, A), L.evaluations(0, A))

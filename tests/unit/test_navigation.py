@@ -39,14 +39,14 @@ def test_its_own_transition_ends_when_locomotion_makes_a_step():
 def test_smell_state_wall_and_fall_pain():
     nav = NavigationLevel({}, seed=0)
     s = Readings(food_bearing=math.radians(90), food_distance=0.3, wall_contact=True, substance="mud")
-    assert nav.observe(s) == (2, 0, 1, 0, 1, 0)  # 8 sectors of 45 degrees: 90 is the third; band 0: near
+    assert nav.observe(s) == (2, 0, 1, 0, 0)  # 8 sectors of 45 degrees: 90 is the third; band 0: near
     assert nav.pain(s) == -2.0
     assert nav.pain(Readings(fell=True)) == -50.0
     assert nav.observe(Readings())[0] == -1  # no food in the world
 
 
 def test_the_hunger_drive_judges_eating_and_sends_its_potential():
-    h = PluginHarness(HungerDrive({"shaping_m": 0.5}, seed=0))
+    h = PluginHarness(HungerDrive({"shaping_m": 0.5, "jump_m": 1.0}, seed=0))
     h.step(Readings(food_distance=1.0))
     out = h.step(Readings(food_distance=0.5))
     assert not out.performed_below and out.r_g_below == -1.0 and out.potentials_below == ((-2.0, -1.0),)
@@ -134,9 +134,16 @@ def test_the_calibration_weighs_the_potential_by_the_gaits_cost_of_a_unit():
     assert cal.weight == 1.0  # the prior until min_ticks
     cal.add(2.0, 0.8)
     assert cal.weight == pytest.approx(2.5)  # 2 per tick over 0.8 potential units per tick
-    for _ in range(600):  # the gait slows (a fault): the weight follows
+    for _ in range(600):  # the gait slows: the weight follows
         cal.add(2.0, 0.4)
     assert cal.weight == pytest.approx(5.0, rel=0.02)
+    fault = ShapingCalibration(prior=1.0, forget=0.999, min_ticks=20)
+    for _ in range(2000):
+        fault.add(2.0, 0.8)
+    fault.readapt()  # a fault: what was measured counts as 20 ticks
+    for _ in range(200):
+        fault.add(2.0, 0.4)
+    assert fault.weight == pytest.approx(2.0 * 220 / (0.8 * 20 + 0.4 * 200), rel=0.03)  # ~4.6, not ~2.9
     for _ in range(600):
         cal.add(2.0, -0.1)  # walking away: no gain; the weight stops at what it can tell
     assert cal.weight == 1.0
@@ -184,3 +191,15 @@ def test_calibrated_shaping_makes_an_aliased_walk_cost_nothing_net_whatever_the_
     fixed, calibrated = walk(False), walk(True)
     assert sum(fixed) / len(fixed) == pytest.approx(-1.2, abs=0.01)
     assert abs(sum(calibrated) / len(calibrated)) < 0.02 and max(abs(x) for x in calibrated) < 0.1
+
+
+def test_an_item_coming_back_nearer_is_no_progress_of_the_robots():
+    """A respawn makes the smell's distance jump; the drive's potential stays continuous
+    over it (what the navigation level sums per transition is the robot's own approach)."""
+    h = PluginHarness(HungerDrive({"shaping_m": 0.01}, seed=0))
+    pots = [h.step(Readings(food_distance=d)).potentials_below for d in (2.0, 1.99, 0.6, 0.59)]
+    assert pots[1:] == [((-200.0, -199.0),), ((-199.0, -199.0),), ((-199.0, -198.0),)]
+    assert [round(b - a, 6) for ((a, b),) in pots[1:]] == [1.0, 0.0, 1.0]  # 1 cm, the jump, 1 cm
+    out = h.step(Readings(food_distance=0.3, food_eaten=1))  # a meal ends the episode: Phi = 0 after it
+    assert out.performed_below and out.potentials_below == ((-198.0, 0.0),)
+    assert h.step(Readings(food_distance=0.29)).potentials_below[0] == pytest.approx((-30.0, -29.0))  # afresh
