@@ -129,11 +129,20 @@ class Service:
                 self.session = None
 
     def install_signal_handlers(self) -> None:
-        def _stop(signum, _frame):
+        """SIGTERM and SIGINT ask the service to stop. The handler runs in the main thread
+        between two bytecodes, possibly inside ``self.stopping.set()`` or a logging call,
+        whose (non-reentrant) locks that thread then holds: taking them again in the handler
+        hung a level for good (its main thread in ``Event.set`` in ``on_stop``, a second
+        SIGTERM waiting on the same lock; only SIGKILL ended it). So the handler takes no
+        lock: a thread of its own logs and sets the event once the main thread lets go."""
+        def _request(signum: int) -> None:
             log.info("%s: signal %d, stopping", self.name, signum)
             self.stopping.set()
+
+        def _stop(signum, _frame):
             # if stopping hangs, the log says where (the supervisor kills after its grace)
             faulthandler.dump_traceback_later(2.0, exit=False)
+            threading.Thread(target=_request, args=(signum,), name="dacs-stop", daemon=True).start()
 
         signal.signal(signal.SIGTERM, _stop)
         signal.signal(signal.SIGINT, _stop)
