@@ -16,7 +16,8 @@
   (default), epsilon-greedy, Boltzmann, greedy; decay in the adaptation count.
 - :mod:`.learner` — :class:`TDLearner` (options :class:`TDParams`): per-command
   ``Q^c[s,u]`` (Eq. 9), action choice (Eq. 3), TD error and LMS update
-  (Eqs. 4-8), the paper's rule; exact ``state_dict`` round trip.
+  (Eqs. 4-8), the paper's rule, optionally with eligibility traces; exact ``state_dict``
+  round trip.
 - :mod:`.classifier` — state classification (Eq. 2): :class:`IdealClassifier`,
   :class:`ART2A`; :func:`make_classifier`.
 - :mod:`.actions` — joint leg actions (Eqs. 11-12): :func:`encode_action`,
@@ -26,6 +27,8 @@
   for untried ones, decaying step size.
 - :mod:`.toy` — :class:`RingTask`, a cyclic-goal toy for tests and comparisons.
 - :mod:`.statekeys` — state/command keys and their msgpack form.
+- :mod:`.calibration` — :class:`ShapingCalibration`, the weight of a distance potential at
+  which walking straight to the goal costs nothing net (the navigation ABM's shaping).
 """
 from .actions import N_ACTIONS, decode_action, encode_action
 from .classifier import ART2A, IdealClassifier, make_classifier
