@@ -67,14 +67,15 @@ from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from multiprocessing import get_context
 from pathlib import Path
 
+from services.levels.progress import MODES
+
 from ..deployment import DeploymentError, load_deployment
 from .learn import median_ticks
 
 HERE = Path(__file__).resolve().parents[1]
 NAVIGATORS = ("navigation", "navigation_steer", "navigation_random")
 SHORT = {"navigation": "learned", "navigation_steer": "scripted", "navigation_random": "random"}
-#: the locomotion commands by index, the navigators' ``action`` (services.levels.progress.MODES)
-COMMANDS = ("forward", "backward", "left", "right")
+COMMANDS = MODES  #: the locomotion commands by index, the navigators' ``action``
 STUCK_TICKS = 1000   # a stuck episode: more than this many ticks without a meal ...
 STUCK_RADIUS_M = 0.5  # ... within this distance of where it began
 PLOT_WINDOW = 2000   # ticks of the rolling meal rate of the figures

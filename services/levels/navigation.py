@@ -108,6 +108,7 @@ class NavigationLevel(AdaptiveLevel):
                 int(self.since_step >= self.cfg.stall_ticks))
 
     def step(self, inputs):
+        # (not in on_faults: that runs on a checkpoint's load too, and a resumed run must continue exactly)
         if self.cfg.readapt_on_fault and [list(f) for f in inputs.sense.faults] != self.abm.faults:
             self.calibration.readapt()
         walking = (self.smell[0] == 0 and self.abm.open is not None and self.abm.open.u == FORWARD
