@@ -47,7 +47,7 @@ from . import keys
 from .codec import Cmd, Report, Sense, Share, Telemetry, encode
 from .config import BusConfig
 from .level_core import LevelCore
-from .plugin import LevelPlugin, load_plugin_class
+from .plugin import LevelPlugin, build_plugin
 from .service import Service
 from .stepper import REJECTABLE, Learned, LevelStepper, SharePlan, Stepped
 from .timing import mark
@@ -80,7 +80,7 @@ class LevelService(Service):
         super().__init__(f"{spec.robot}.{spec.level}", bus, robot=spec.robot, level=spec.level)
         self.spec = spec
         if plugin is None:
-            plugin = load_plugin_class(spec.plugin)(spec.params, spec.seed)
+            plugin = build_plugin(spec.plugin, spec.params, spec.seed)
         if plugin.bottom != (spec.below is None):
             raise ValueError(f"level {spec.level!r}: plugin {spec.plugin!r} has bottom={plugin.bottom} "
                              f"but below={spec.below!r}")

@@ -128,17 +128,19 @@ def to_plain(obj: Any) -> Any:
     return obj
 
 
-def describe(cls: type, prefix: str = "") -> list[dict]:
-    """One row per parameter: name, type, default, range or choices, help."""
+def describe(params: Any, prefix: str = "") -> list[dict]:
+    """One row per parameter of a parameter dataclass (or of an instance, whose values
+    are then the defaults shown): name, type, default, range or choices, help. A field
+    whose value is itself a parameter dataclass is listed by its fields, ``field.sub``."""
+    cls = params if isinstance(params, type) else type(params)
+    values = cls() if isinstance(params, type) else params
     rows = []
     hints = typing.get_type_hints(cls)
     for f in dataclasses.fields(cls):
-        tp = hints[f.name]
-        if dataclasses.is_dataclass(tp):
-            rows += describe(tp, prefix=f"{prefix}{f.name}.")
+        tp, default = hints[f.name], getattr(values, f.name)
+        if dataclasses.is_dataclass(default):
+            rows += describe(default, prefix=f"{prefix}{f.name}.")
             continue
-        default = f.default if f.default is not dataclasses.MISSING else (
-            f.default_factory() if f.default_factory is not dataclasses.MISSING else None)
         m = f.metadata
         allowed = (list(typing.get_args(tp)) if typing.get_origin(tp) is Literal else
                    list(m["choices"]) if m.get("choices") else _range_text(m).strip())

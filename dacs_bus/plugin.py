@@ -42,10 +42,12 @@ be the :attr:`~LevelPlugin.commands` of the level below it.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from importlib.metadata import entry_points
 from typing import Any, ClassVar
 
+from .params import parse
 from .readings import Readings
 
 ENTRY_POINT_GROUP = "dacs.levels"
@@ -90,8 +92,8 @@ class LevelOutputs:
 
 
 class LevelPlugin(ABC):
-    """What the runtime needs from a level. See ``services.levels.base`` for the
-    richer base classes (adaptive ABM level, fixed level) most plugins extend."""
+    """What the runtime needs from a level. ``services.abm.level.AdaptiveLevel`` is the
+    richer base class of a learning level (an ABM)."""
 
     #: names of the commands this level accepts from above (index = command id)
     commands: ClassVar[tuple[str, ...]] = ()
@@ -102,13 +104,15 @@ class LevelPlugin(ABC):
     adaptive: ClassVar[bool] = False
     #: True when the level's actions go to the world's actuators
     bottom: ClassVar[bool] = False
-    #: the plugin's declared parameters (a frozen dataclass; ``dacs params PLUGIN`` lists them)
+    #: the plugin's declared parameters (a frozen dataclass, ``dacs_bus.params``; ``dacs params
+    #: PLUGIN`` lists them); None: it takes none
     Params: ClassVar[type | None] = None
     #: columns of the per-tick telemetry row (the trace file's header)
     trace_fields: ClassVar[tuple[str, ...]] = ()
 
-    def __init__(self, params: dict, seed: int) -> None:
-        self.params = dict(params)
+    def __init__(self, params: Mapping | Any = None, seed: int = 0) -> None:
+        #: the parsed parameters (an instance of :attr:`Params`), None when it declares none
+        self.cfg = check_params(type(self), params)
         self.seed = int(seed)
 
     @abstractmethod
@@ -139,6 +143,23 @@ class PluginError(RuntimeError):
 
 def available_plugins() -> dict[str, Any]:
     return {ep.name: ep for ep in entry_points(group=ENTRY_POINT_GROUP)}
+
+
+def check_params(cls: type[LevelPlugin], params: Mapping | Any) -> Any:
+    """``params`` (a deployment's table, or already an instance of ``cls.Params``) as
+    ``cls.Params``; ValueError naming the field and what was expected. A plugin that
+    declares no ``Params`` takes an empty table only."""
+    if cls.Params is None:
+        if params:
+            raise ValueError(f"{sorted(params)[0]}: unknown parameter; {cls.__name__} takes none")
+        return None
+    return params if isinstance(params, cls.Params) else parse(cls.Params, params)
+
+
+def build_plugin(name: str, params: Mapping | Any, seed: int) -> LevelPlugin:
+    """The plugin registered as ``name``, its parameters parsed and handed over."""
+    cls = load_plugin_class(name)
+    return cls(check_params(cls, params), seed)
 
 
 def load_plugin_class(name: str) -> type[LevelPlugin]:

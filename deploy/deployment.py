@@ -16,7 +16,7 @@ from typing import Any
 
 from dacs_bus import keys
 from dacs_bus.config import DEFAULT_PORT
-from dacs_bus.plugin import PluginError, load_plugin_class
+from dacs_bus.plugin import PluginError, check_params, load_plugin_class
 
 from .hosts import check_host_field, parse_hosts
 
@@ -29,9 +29,10 @@ class DeploymentError(ValueError):
 
 @dataclass
 class RestartPolicy:
+    """What the supervisor does when a level process dies (``[restart]``, or per level)."""
     policy: str = "on-failure"
-    max_restarts: int = 3
-    backoff_s: float = 0.5
+    max_restarts: int = 5
+    backoff_s: float = 0.2
 
 
 @dataclass
@@ -236,7 +237,7 @@ def apply_set(dep: "Deployment", text: str) -> None:
                 raise DeploymentError(f"--set {text!r}: {k!r} is not a table")
         d[path[-1]] = value
         try:
-            load_plugin_class(lv.plugin)(lv.params, 0)
+            check_params(load_plugin_class(lv.plugin), lv.params)
         except (ValueError, TypeError, KeyError) as e:
             raise DeploymentError(f"--set {text!r}: not accepted by plugin {lv.plugin!r}: {e}") from None
 
@@ -296,13 +297,14 @@ def _kind_name(kind) -> str:
 
 
 def _restart(r: _Reader) -> RestartPolicy:
-    policy = r.get("policy", str, "on-failure")
+    default = RestartPolicy()
+    policy = r.get("policy", str, default.policy)
     if policy not in RESTART_POLICIES:
         r.fail("policy", f"one of {RESTART_POLICIES}", policy)
-    max_restarts = r.get("max_restarts", int, 3)
+    max_restarts = r.get("max_restarts", int, default.max_restarts)
     if max_restarts < 0:
         r.fail("max_restarts", "an integer >= 0", max_restarts)
-    backoff = float(r.get("backoff_s", (int, float), 0.5))
+    backoff = float(r.get("backoff_s", (int, float), default.backoff_s))
     if backoff < 0:
         r.fail("backoff_s", "a number >= 0", backoff)
     r.done()
@@ -327,7 +329,7 @@ def _check_plugin(r: _Reader, name: str, params: dict, bottom: bool) -> type:
         where = "the bottom level (first in the list)" if cls.bottom else "a level above the bottom"
         r.fail("plugin", f"a plugin fit for this place; {name!r} can only be {where}", name)
     try:
-        cls(params, 0)
+        check_params(cls, params)
     except (ValueError, TypeError, KeyError) as e:
         r.fail("params", f"parameters accepted by plugin {name!r}: {e}")
     return cls
@@ -414,7 +416,7 @@ def _collectives(top: _Reader, robots: list[RobotDecl]) -> list[CollectiveDecl]:
         except PluginError as e:
             cr.fail("plugin", f"an installed level plugin ({e})", plugin)
         try:
-            cls({**params, "robots": list(rnames)}, 0)
+            check_params(cls, {**params, "robots": list(rnames)})
         except (ValueError, TypeError, KeyError) as e:
             cr.fail("params", f"parameters accepted by plugin {plugin!r}: {e}")
         for rn in rnames:

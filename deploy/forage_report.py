@@ -270,11 +270,11 @@ def shares_table(phases: dict) -> list[str]:
 def policy_table(dep, robot, level, ckpt: Path) -> list[str]:
     """The navigation level's greedy command per visited state, from a checkpoint."""
     from dacs_bus.checkpoint import load_checkpoint
-    from dacs_bus.plugin import load_plugin_class
+    from dacs_bus.plugin import build_plugin
 
     if not ckpt.is_file():
         return [f"(no checkpoint {ckpt.name})"]
-    plugin = load_plugin_class(level.plugin)(level.params, dep.level_seed(robot.name, level))
+    plugin = build_plugin(level.plugin, level.params, dep.level_seed(robot.name, level))
     if not plugin.adaptive:
         return [f"(level {level.name} is not adaptive: plugin {level.plugin})"]
     state, _ = load_checkpoint(ckpt)

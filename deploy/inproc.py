@@ -21,7 +21,7 @@ from pathlib import Path
 from dacs_bus.codec import Sense
 from dacs_bus.level_core import LevelCore
 from dacs_bus.lockstep import faults_at, phase_at
-from dacs_bus.plugin import load_plugin_class
+from dacs_bus.plugin import build_plugin
 from dacs_bus.stepper import Learned, LevelStepper, SharePlan, Stepped
 
 from services.collective.runtime import build_collectives, step_inproc
@@ -37,7 +37,7 @@ def build_steppers(dep: Deployment, out: Path | None) -> dict[str, list[LevelSte
             raise ValueError(f"robot {robot.name}: an external controller needs the bus (dacs up)")
         names = [lv.name for lv in robot.levels]
         steppers[robot.name] = [
-            LevelStepper(LevelCore(load_plugin_class(lv.plugin)(lv.params, dep.level_seed(robot.name, lv)),
+            LevelStepper(LevelCore(build_plugin(lv.plugin, lv.params, dep.level_seed(robot.name, lv)),
                                    robot.name, lv.name, out, dep.checkpoint_every,
                                    init_from=dep.init_checkpoint(robot.name, lv.name)),
                          above=names[i + 1] if i + 1 < len(names) else dep.above_top(robot.name), below=names[i - 1] if i else None,

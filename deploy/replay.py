@@ -115,7 +115,7 @@ class _Slots:
 
 def _build_stepper(spec: dict, scan: Scan, tmp: str):
     from dacs_bus.level_core import LevelCore
-    from dacs_bus.plugin import load_plugin_class
+    from dacs_bus.plugin import build_plugin
     from dacs_bus.stepper import LevelStepper
 
     for k, what in (("share_every", "shares what it learns with other robots"),
@@ -131,7 +131,7 @@ def _build_stepper(spec: dict, scan: Scan, tmp: str):
         init = Path(tmp) / "init.ckpt"
         init.write_bytes(data)
     try:
-        plugin = load_plugin_class(spec["plugin"])(spec.get("params") or {}, spec["seed"])
+        plugin = build_plugin(spec["plugin"], spec.get("params") or {}, spec["seed"])
     except (ValueError, TypeError, KeyError) as e:
         raise ReplayError(f"level {spec['robot']}/{spec['level']}: plugin {spec['plugin']!r} refuses the "
                           f"params: {e}") from None

@@ -39,7 +39,7 @@ import numpy as np  # noqa: E402
 
 from dacs_bus.checkpoint import load_checkpoint  # noqa: E402
 from dacs_bus.lockstep import phase_at  # noqa: E402
-from dacs_bus.plugin import load_plugin_class  # noqa: E402
+from dacs_bus.plugin import build_plugin, load_plugin_class  # noqa: E402
 from services.abm.actions import decode_action  # noqa: E402
 from dacs_bus.readings import Readings  # noqa: E402
 from services.levels.gait_drive import MODES, GaitDriveLevel  # noqa: E402
@@ -124,7 +124,7 @@ def trace_cycles(dep: Deployment, traces: dict[str, list[dict]], wanted: dict[st
     missing = [name for name in robots if name not in traces]
     if missing:
         raise RuntimeError(f"no bottom-level trace of {', '.join(missing)}")
-    levels = {name: load_plugin_class(r.levels[0].plugin)(r.levels[0].params, dep.level_seed(name, r.levels[0]))
+    levels = {name: build_plugin(r.levels[0].plugin, r.levels[0].params, dep.level_seed(name, r.levels[0]))
               for name, r in robots.items()}  # their classify()
     spans, frames_at = {}, {}
     for name, keys in wanted.items():
@@ -195,7 +195,7 @@ def replay_cycle(dep: Deployment, ckpt: Path, command: int, faults: list[dict], 
     state, _ = load_checkpoint(ckpt)
     level.load_state_dict(state["plugin"])
     judge = robot.judge  # the level above locomotion judges its steps (the gait drive)
-    drive = load_plugin_class(judge.plugin)(judge.params, 0) if judge else GaitDriveLevel({}, 0)
+    drive = build_plugin(judge.plugin, judge.params, 0) if judge else GaitDriveLevel({}, 0)
     progress = getattr(drive, "judge", None)
     if not isinstance(progress, LocomotionJudge) or not hasattr(drive, "order"):
         raise RuntimeError(f"level {robot.name}.{judge.name} (plugin {judge.plugin!r}) above locomotion does not "

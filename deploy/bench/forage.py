@@ -55,6 +55,7 @@ command shares per phase.
 from __future__ import annotations
 
 import csv
+import dataclasses
 import math
 import os
 import statistics
@@ -67,7 +68,7 @@ from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from multiprocessing import get_context
 from pathlib import Path
 
-from services.levels.progress import MODES
+from services.levels.progress import MODES, JudgeParams
 
 from ..deployment import DeploymentError, load_deployment
 from .learn import median_ticks
@@ -272,7 +273,8 @@ def forage_deployment(nav: str, seed: int, ticks: int | None, restore: int, pre_
         dep.phases.append(PhaseDecl("restored", restore, [{**f, "disabled": False} for f in severe.faults]))
     lv = dep.robots[0].levels[1]
     if nav != lv.plugin:
-        lv.plugin, lv.params = nav, {k: v for k, v in lv.params.items() if k in ("faulty", "step", "R_g")}
+        judging = {f.name for f in dataclasses.fields(JudgeParams)}   # the same judge of locomotion
+        lv.plugin, lv.params = nav, {k: v for k, v in lv.params.items() if k in judging}
     dep = dep.with_overrides(seed=seed, ticks=ticks, init_from=pre_dir)
     if scratch:
         dep.phases = dep.phases[:1]

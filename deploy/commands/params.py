@@ -19,11 +19,7 @@ def cmd_params(args) -> int:
     except PluginError as e:
         print(f"error: {e}", file=sys.stderr)
         return 1
-    rows = describe(cls.Params) if getattr(cls, "Params", None) is not None else []
-    kind = next((r["default"] for r in rows if r["name"] == "learner_kind"), None)
-    if kind is not None:  # an ABM: its learner's parameters too
-        from services.abm.protocol import LEARNERS
-        rows += describe(LEARNERS[kind][1], prefix="learner.")
+    rows = describe(cls.Params) if cls.Params is not None else []
     if args.json:
         print(json.dumps(rows, default=str))
         return 0

@@ -8,8 +8,9 @@
   :class:`AdaptiveLevel`, a level plugin built on one ABM.
 - :mod:`.costs` — cost per performed step and the convergence criterion.
 - :mod:`.protocol` — :class:`Learner`, what an ABM calls on its learner (``act``,
-  ``greedy``, ``update`` with :class:`Outcome` s, ``readapt``, ...); the registry
-  :data:`LEARNERS` and :func:`make_learner`.
+  ``greedy``, ``update`` with :class:`Outcome` s, ``readapt``, ...).
+- :mod:`.learners` — the registry :data:`LEARNERS` by ``learner_kind``,
+  :func:`learner_params` (a ``learner`` table parsed), :func:`make_learner`.
 - :mod:`.reinforcement` — Eq. 1 total reinforcement ``r_t = a_e r_e + a_g r_g + a_s r_s``
   (:class:`ReinforcementWeights`, :func:`total_reinforcement`), Eq. 15 ``r_g``.
 - :mod:`.exploration` — the exploration term zeta of Eq. 3: random bonus
@@ -35,11 +36,12 @@ from .classifier import ART2A, IdealClassifier, make_classifier
 from .exploration import make_exploration
 from .hybrid import HybridLearner, HybridParams
 from .learner import TDLearner, TDParams
-from .protocol import LEARNERS, Learner, Outcome, make_learner
+from .learners import LEARNERS, learner_params, make_learner
+from .protocol import Learner, Outcome
 from .reinforcement import ReinforcementWeights, goal_reinforcement, total_reinforcement
 
 __all__ = [
     "N_ACTIONS", "decode_action", "encode_action", "HybridLearner", "HybridParams", "ART2A", "IdealClassifier",
     "make_classifier", "make_exploration", "TDLearner", "TDParams", "LEARNERS", "Learner", "Outcome",
-    "make_learner", "ReinforcementWeights", "goal_reinforcement", "total_reinforcement",
+    "learner_params", "make_learner", "ReinforcementWeights", "goal_reinforcement", "total_reinforcement",
 ]

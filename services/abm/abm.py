@@ -46,14 +46,16 @@ unchanged; applied per tick instead, a multi-tick transition would collect
 """
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable, Sequence
+import dataclasses
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
 from dacs_bus.params import param
 
 from .classifier import make_classifier
-from .protocol import Outcome, make_learner
+from .learners import learner_params, make_learner
+from .protocol import Outcome
 from .reinforcement import ReinforcementWeights
 from .sharing import same_faults
 from .statekeys import key_from_wire, key_to_wire
@@ -69,7 +71,8 @@ class ABMParams:
     learner_kind: Literal["hybrid", "td"] = param(
         "td", "'td': the paper's rule (Eqs. 3-8); 'hybrid': the joint table with a learned per-leg prior "
         "for untried actions (625 leg actions only)")
-    learner: dict = param({}, "the learner's parameters, learner.* below")
+    learner: Mapping | Any = param({}, "the learner's parameters (learner.* below); a table changes the keys "
+                                        "it names of the level's defaults (those of another learner_kind's own)")
     classifier: Literal["ideal", "art2a"] = param("ideal", "state classification (Eq. 2)")
     learn_all_commands: bool = param(True, "learn every command's evaluations from each transition, where "
                                            "the judge gives a verdict for each")
@@ -80,6 +83,16 @@ class ABMParams:
     readapt_on_fault: bool = param(False, "when the faults reading changes, restart the learner's "
                                           "step-size and exploration schedules, keeping its evaluations")
     frozen: bool = param(False, "act greedily on the learned evaluations and learn nothing")
+
+    def __post_init__(self) -> None:
+        """``learner`` parsed into ``learner_kind``'s parameter dataclass, over the level's
+        own defaults (its ``learner`` field's default) when it uses its default kind."""
+        fields = {f.name: f for f in dataclasses.fields(self)}
+        table, default = self.learner, fields["learner"].default_factory()
+        if isinstance(table, Mapping):
+            mine = self.learner_kind == fields["learner_kind"].default
+            table = {**default, **table} if mine else {} if table == default else table
+        object.__setattr__(self, "learner", learner_params(self.learner_kind, table))
 
 
 @dataclass

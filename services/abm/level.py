@@ -23,7 +23,6 @@ from __future__ import annotations
 
 from typing import Any, ClassVar
 
-from dacs_bus.params import parse
 from dacs_bus.plugin import Judgement, LevelInputs, LevelOutputs, LevelPlugin
 
 from .abm import ABM, ABMParams
@@ -47,7 +46,6 @@ class AdaptiveLevel(LevelPlugin):
 
     def __init__(self, params: dict, seed: int) -> None:
         super().__init__(params, seed)
-        self.cfg = parse(self.Params, params)
         abm: ABMParams = self.cfg
         self.abm = ABM(abm, n_commands=len(self.commands), n_actions=self.n_actions(), seed=seed,
                        allowed_fn=self.allowed, mirror_fn=self.mirrors)

@@ -1,6 +1,6 @@
 """What an Adaptive Behaviour Module calls on its learner: the :class:`Learner`
-protocol, the :class:`Outcome` of a judged transition, and the registry of
-learners (:data:`LEARNERS`, :func:`make_learner`).
+protocol and the :class:`Outcome` of a judged transition (the learners register in
+:mod:`services.abm.learners`).
 
 Equation numbers refer to Digney & Gupta 1993 (docs/paper.md). The ABM owns Eq. 1:
 it sums ``r_t = a_e r_e + a_g r_g + a_s r_s`` (in that order) per judged
@@ -10,19 +10,15 @@ keeps one evaluation function ``Q^c`` per command ``c`` (Eq. 9) and learns it
 by TD (Eqs. 3-8); its options are one frozen parameter dataclass
 (:class:`~services.abm.learner.TDParams`,
 :class:`~services.abm.hybrid.HybridParams`), parsed from a deployment's
-``learner = {...}`` table by :func:`make_learner`.
+``learner = {...}`` table by :func:`services.abm.learners.learner_params`.
 """
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any, NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
 
-from dacs_bus.params import parse
-
-from .hybrid import HybridLearner, HybridParams
-from .learner import TDLearner, TDParams
 from .statekeys import Key
 
 
@@ -123,22 +119,4 @@ class Learner(Protocol):
         ...
 
 
-LEARNERS: dict[str, tuple[type, type]] = {"td": (TDLearner, TDParams), "hybrid": (HybridLearner, HybridParams)}
-"""``learner_kind`` -> (learner class, its parameter dataclass)."""
-
-
-def make_learner(kind: str, params: Mapping | Any, *, n_actions: int, seed: int,
-                 allowed_fn: Callable[[Key], Any] | None = None) -> Learner:
-    """The learner ``kind`` (a key of :data:`LEARNERS`) with ``params`` (a table,
-    checked by :func:`dacs_bus.params.parse` with errors prefixed ``learner.``, or
-    the parameter dataclass itself)."""
-    try:
-        cls, pcls = LEARNERS[kind]
-    except (KeyError, TypeError):
-        raise ValueError(f"learner_kind: expected one of {sorted(LEARNERS)}, got {kind!r}") from None
-    if not isinstance(params, pcls):
-        params = parse(pcls, params, prefix="learner.")
-    return cls(params, n_actions=n_actions, seed=seed, allowed_fn=allowed_fn)
-
-
-__all__ = ["Learner", "Outcome", "LEARNERS", "make_learner"]
+__all__ = ["Learner", "Outcome"]

@@ -17,7 +17,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import NamedTuple
 
-from dacs_bus.params import param, parse
+from dacs_bus.params import param
 from dacs_bus.plugin import LevelInputs, LevelOutputs, LevelPlugin
 from dacs_bus.readings import Readings
 
@@ -62,7 +62,6 @@ class CollectiveForaging(LevelPlugin):
 
     def __init__(self, params: dict, seed: int) -> None:
         super().__init__(params, seed)
-        self.cfg = parse(self.Params, params)
         self.robots = list(self.cfg.robots)
         self.held: list[str | None] = [None] * len(self.cfg.patches)
         self.target: dict[str, int | None] = {r: None for r in self.robots}

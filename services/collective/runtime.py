@@ -25,7 +25,7 @@ from dacs_bus import keys
 from dacs_bus.codec import Cmd, Sense, Telemetry, encode
 from dacs_bus.config import BusConfig
 from dacs_bus.level_core import LevelCore
-from dacs_bus.plugin import LevelInputs, load_plugin_class
+from dacs_bus.plugin import LevelInputs, build_plugin
 from dacs_bus.service import Service
 from dacs_bus.stepper import REJECTABLE, readings_of
 
@@ -114,7 +114,7 @@ class TeamCore(LevelCore):
 def build_collective(decl, out: str | Path | None, checkpoint_every: int, seed: int,
                      reject_inputs: bool = False) -> CollectiveStepper:
     """The stepper of a deployment's collective (``deploy.deployment.CollectiveDecl``)."""
-    plugin = load_plugin_class(decl.plugin)({**decl.params, "robots": list(decl.robots)}, seed)
+    plugin = build_plugin(decl.plugin, {**decl.params, "robots": list(decl.robots)}, seed)
     core = TeamCore(plugin, ROBOT_CHUNK, decl.name, out, checkpoint_every)
     return CollectiveStepper(core, decl.robots, reject_inputs=reject_inputs)
 

@@ -17,20 +17,16 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from dacs_bus.params import param, parse
+from dacs_bus.params import param
 from dacs_bus.plugin import LevelInputs, LevelOutputs, LevelPlugin
 
-from .progress import MODES, FaultyThresholds, LocomotionJudge, NetProgressJudge, Thresholds
+from .progress import MODES, JudgeParams
 
 
 @dataclass(frozen=True)
-class GaitDriveParams:
+class GaitDriveParams(JudgeParams):
     order: tuple[str, ...] = param(MODES, "the modes in turn", choices=MODES)
     period_ticks: int = param(200, "ticks each mode is in force", ge=1)
-    R_g: float = param(1.0, "Eq. 15: r_g = -R_g for a transition that performed no step", ge=0)
-    step: Thresholds = param(Thresholds(), "what makes a step of each mode")
-    faulty: FaultyThresholds = param(FaultyThresholds(), "the step thresholds while an actuator has failed "
-                                                         "(a lame body may veer more), e.g. {yaw_tol_rad = 0.2}")
 
     def __post_init__(self) -> None:
         if not self.order:
@@ -46,9 +42,8 @@ class GaitDriveLevel(LevelPlugin):
 
     def __init__(self, params: dict, seed: int) -> None:
         super().__init__(params, seed)
-        self.cfg = parse(self.Params, params)
         self.order = [MODES.index(m) for m in self.cfg.order]
-        self.judge = LocomotionJudge(self.cfg.R_g, NetProgressJudge(self.cfg.step, self.cfg.faulty))
+        self.judge = self.cfg.locomotion_judge()
         self.last: tuple[int, int] | None = None  # (tick, mode in force then)
 
     def scheduled(self, tick: int) -> int:

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from dacs_bus.params import param, parse
+from dacs_bus.params import param
 from dacs_bus.plugin import Judgement, LevelInputs, LevelOutputs, LevelPlugin
 from dacs_bus.readings import Readings
 
@@ -30,6 +30,14 @@ from .scripted import check_script
 class GaitScriptParams(BodyCosts):
     gaits: dict = param({}, "per mode, its cycle of frames (4 leg commands each)")
 
+    def __post_init__(self) -> None:
+        gaits = self.gaits
+        if set(gaits) != set(MODES):
+            raise ValueError(f"gaits: expected a table with a cycle of frames for each of {list(MODES)}, "
+                             f"got {sorted(gaits)}")
+        for m in MODES:
+            check_script(gaits[m], f"gaits.{m}")
+
 
 class GaitScriptLevel(LevelPlugin):
     Params = GaitScriptParams
@@ -39,18 +47,7 @@ class GaitScriptLevel(LevelPlugin):
 
     def __init__(self, params: dict, seed: int) -> None:
         super().__init__(params, seed)
-        p = parse(self.Params, params)
-        gaits = p.gaits
-        if not isinstance(gaits, dict) or set(gaits) != set(MODES):
-            raise ValueError(f"gaits: expected a table with a cycle of frames for each of {list(MODES)}, "
-                             f"got {sorted(gaits) if isinstance(gaits, dict) else gaits!r}")
-        self.gaits = {}
-        for m in MODES:
-            try:
-                self.gaits[MODES.index(m)] = check_script(gaits[m])
-            except ValueError as e:
-                raise ValueError(f"gaits.{m}: {e}".replace("params.script", "frames")) from None
-        self.p = p
+        self.gaits = {MODES.index(m): check_script(self.cfg.gaits[m]) for m in MODES}
         self.command, self.frame = None, 0
         self.steps = StepCounter()
         self.recent = RecentCosts(SHORT)
@@ -65,7 +62,7 @@ class GaitScriptLevel(LevelPlugin):
         command = 0 if inputs.command is None else int(inputs.command)
         if command not in self.gaits:
             raise ValueError(f"command {command} not in 0..{len(MODES) - 1}")
-        r_e, r_s = self.p.effort(sense), self.p.pain(sense)
+        r_e, r_s = self.cfg.effort(sense), self.cfg.pain(sense)
         # the transition into this tick was made under the previous tick's command
         fresh = self.command is None or sense.reset
         self._pending = None if fresh else (inputs.tick, self.command, r_e, r_s)

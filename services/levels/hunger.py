@@ -16,15 +16,16 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from dacs_bus.params import param, parse
+from dacs_bus.params import param
 from dacs_bus.plugin import LevelInputs, LevelOutputs, LevelPlugin
 
 
 @dataclass(frozen=True)
 class HungerParams:
     R_g: float = param(1.0, "Eq. 15: r_g = -R_g for a tick without food", ge=0)
-    shaping_m: float = param(0.02, "the potential's length scale, m: Phi = -distance / shaping_m (0.02: an "
-                                          "approach of 2 cm is worth one tick of hunger)", gt=0)
+    shaping_m: float = param(0.01, "the potential's length scale, m: Phi = -distance / shaping_m (0.01: an "
+                                          "approach of 1 cm is worth one tick of hunger, before the "
+                                          "navigation level's weight)", gt=0)
     jump_m: float = param(0.1, "a change of the smell's distance larger than this in one tick is not the "
                                "robot's doing (an item came back nearer): no potential difference for it", gt=0)
 
@@ -37,7 +38,6 @@ class HungerDrive(LevelPlugin):
 
     def __init__(self, params: dict, seed: int) -> None:
         super().__init__(params, seed)
-        self.cfg = parse(self.Params, params)
         self.last: int | None = None
         self.phi = 0.0
         self.offset = 0.0  # added to the potential since a jump of the smell's distance (continuity)

@@ -29,8 +29,9 @@
 from __future__ import annotations
 
 import itertools
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 
@@ -50,7 +51,8 @@ class BodyCosts:
     R_low: float = param(1.0, "Eq. 16: -r_e of an easy tick", ge=0)
     R_high: float = param(2.0, "Eq. 16: -r_e of a difficult tick", ge=0)
     R_s: float = param(4.0, "Eq. 17: -r_s while the belly touches", ge=0)
-    difficult_work_j: float = param(0.5, "Eq. 16: a tick is difficult above this actuator work, J", ge=0)
+    difficult_work_j: float = param(0.35, "Eq. 16: a tick is difficult above this actuator work, J (0.35: "
+                                          "the trot's swing costs R_high, its stance R_low; docs/locomotion.md)", ge=0)
 
     def effort(self, sense) -> float:
         """r_e (Eq. 16): -R_high when the tick's actuator work exceeded difficult_work_j, else -R_low."""
@@ -65,14 +67,21 @@ class BodyCosts:
 class LocomotionParams(BodyCosts, ABMParams):
     learner_kind: Literal["hybrid", "td"] = param("hybrid", "'hybrid': the joint table with a learned per-leg "
                                                             "prior for untried actions; 'td': the paper's rule")
-    state_features: Literal["paper", "contact", "posture"] = param("paper", "the per-leg readings in the state")
-    prune_equivalent: bool = param(False, "evaluate only actions without redundant leg commands")
-    prune_faulty: bool = param(False, "a command to a failed actuator counts as redundant")
-    mask_faulty: bool = param(False, "a failed actuator's position is not part of the state")
-    symmetry: str | tuple[str, ...] = param("none", "learn from mirror images while intact: none, all, "
-                                                    "or a list of lr, fb, rot")
+    learner: Mapping | Any = param(
+        {"gamma": 0.95, "eta": 0.5, "eta_power": 1.0, "eta_min": 0.1, "stick": 0.5, "q_init": -8.0},
+        "the learner's parameters (learner.* below); a table changes the keys it names")
+    state_features: Literal["paper", "contact", "posture"] = param("posture", "the per-leg readings in the state")
+    prune_equivalent: bool = param(True, "evaluate only actions without redundant leg commands")
+    prune_faulty: bool = param(True, "a command to a failed actuator counts as redundant")
+    mask_faulty: bool = param(True, "a failed actuator's position is not part of the state")
+    symmetry: str | tuple[str, ...] = param("all", "learn from mirror images while intact: none, all, "
+                                                   "or a list of lr, fb, rot")
+    shaping: float = param(1.0, "weight of the judge's shaping potentials (0: off)", ge=0)
+    readapt_on_fault: bool = param(True, "when the faults reading changes, restart the learner's step-size and "
+                                         "exploration schedules, keeping its evaluations")
 
     def __post_init__(self) -> None:
+        super().__post_init__()
         parse_mirrors(self.symmetry)  # raises on a bad name
         ideal = self.classifier == "ideal"
         if self.prune_equivalent and not ideal:

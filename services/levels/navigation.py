@@ -26,22 +26,30 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
 from dacs_bus.params import param
 
 from ..abm.abm import ABMParams
 from ..abm.calibration import ShapingCalibration
 from ..abm.level import AdaptiveLevel
-from .progress import MODES, FaultyThresholds, LocomotionJudge, NetProgressJudge, Thresholds
+from .progress import MODES, JudgeParams
 
 FORWARD = MODES.index("forward")
 
 
 @dataclass(frozen=True)
-class NavigationParams(ABMParams):
+class NavigationParams(JudgeParams, ABMParams):
     learner_kind: Literal["td"] = param("td", "the paper's rule (4 actions)")
+    learner: Mapping | Any = param(
+        {"gamma": 1.0, "eta": 0.5, "q_init": -20.0, "trace_decay": 0.8},
+        "the learner's parameters (learner.* below): gamma 1, the cost to the next meal undiscounted (a meal "
+        "ends the episode, Eq. 6); traces carry a meal back along the path walked to it")
+    shaping: float = param(1.0, "weight of the hunger drive's potential (-distance / 1 cm) until calibrated", ge=0)
+    readapt_on_fault: bool = param(True, "when the faults reading changes, restart the learner's schedules and "
+                                         "the shaping's calibration (it follows the lame gait)")
     max_ticks: int = param(30, "the longest own transition, ticks", ge=1)
     below_steps: int = param(4, "an own transition ends once locomotion made this many steps", ge=1)
     sectors: int = param(8, "bearing sectors of the smell", ge=1)
@@ -53,9 +61,6 @@ class NavigationParams(ABMParams):
                                            "nothing net, measured on the gait as it is (services.abm.calibration)")
     R_wall: float = param(2.0, "-r_s per tick touching a wall", ge=0)
     R_fall: float = param(50.0, "-r_s on the tick the robot falls", ge=0)
-    R_g: float = param(1.0, "Eq. 15 for locomotion: r_g = -R_g for a transition that made no step", ge=0)
-    step: Thresholds = param(Thresholds(), "what makes a locomotion step (as the gait drive's)")
-    faulty: FaultyThresholds = param(FaultyThresholds(), "the step thresholds while an actuator has failed")
 
 
 def smell_sector(bearing: float, distance: float, sectors: int, last: int | None = None, h: float = 0.0) -> int:
@@ -94,7 +99,7 @@ class NavigationLevel(AdaptiveLevel):
 
     def __init__(self, params: dict, seed: int) -> None:
         super().__init__(params, seed)
-        self.judge = LocomotionJudge(self.cfg.R_g, NetProgressJudge(self.cfg.step, self.cfg.faulty))
+        self.judge = self.cfg.locomotion_judge()
         self.since_step = 0  # ticks since locomotion's last step (judged up to the last tick)
         self.smell: tuple = (None, None)  # (sector, band) read at the last tick (hysteresis)
         self.calibration = ShapingCalibration(self.cfg.shaping)

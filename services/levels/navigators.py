@@ -16,20 +16,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dacs_bus.params import param, parse
+from dacs_bus.params import param
 from dacs_bus.plugin import LevelInputs, LevelOutputs, LevelPlugin
 
 from ..abm.learner import rng_state_from_wire, rng_state_to_wire
-from .progress import MODES, FaultyThresholds, LocomotionJudge, NetProgressJudge, Thresholds
+from .progress import MODES, JudgeParams
 
 
 @dataclass(frozen=True)
-class NavigatorParams:
+class NavigatorParams(JudgeParams):
     max_ticks: int = param(20, "the longest a decision is kept, ticks", ge=1)
     ahead_deg: float = param(25.0, "steer: food within this of straight ahead means forward", gt=0)
-    R_g: float = param(1.0, "Eq. 15 for locomotion", ge=0)
-    step: Thresholds = param(Thresholds(), "what makes a locomotion step")
-    faulty: FaultyThresholds = param(FaultyThresholds(), "the step thresholds while an actuator has failed")
 
 
 class _Navigator(LevelPlugin):
@@ -40,8 +37,7 @@ class _Navigator(LevelPlugin):
 
     def __init__(self, params: dict, seed: int) -> None:
         super().__init__(params, seed)
-        self.cfg = parse(self.Params, params)
-        self.judge = LocomotionJudge(self.cfg.R_g, NetProgressJudge(self.cfg.step, self.cfg.faulty))
+        self.judge = self.cfg.locomotion_judge()
         self.rng = np.random.Generator(np.random.PCG64(seed))
         self.down: list = []  # [(tick, action)] of the last two ticks
         self.since = 0

@@ -113,6 +113,20 @@ class NetProgressJudge:
         self.acc = [[float(x) for x in a] for a in state["acc"]]
 
 
+@dataclass(frozen=True)
+class JudgeParams:
+    """The settings of a level that judges locomotion by net progress (Eq. 15): the gait
+    drive, the navigation ABM and the hand-written navigators extend these."""
+    R_g: float = param(1.0, "Eq. 15: r_g = -R_g for a transition that performed no step of the mode", ge=0)
+    step: Thresholds = param(Thresholds(), "what makes a step of each mode")
+    faulty: FaultyThresholds = param(FaultyThresholds(yaw_tol_rad=0.2), "the step thresholds while an actuator "
+                                     "has failed (a lame body veers more; 0.2 rad measured, docs/learning.md)")
+
+    def locomotion_judge(self) -> "LocomotionJudge":
+        """A fresh judge with these settings."""
+        return LocomotionJudge(self.R_g, NetProgressJudge(self.step, self.faulty))
+
+
 @dataclass
 class LocomotionJudge:
     """A level above locomotion judges it with this: each tick, the verdict on the

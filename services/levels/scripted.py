@@ -10,6 +10,9 @@
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
+from dacs_bus.params import param
 from dacs_bus.plugin import LevelInputs, LevelOutputs, LevelPlugin
 
 from .gait_drive import MODES
@@ -25,23 +28,39 @@ DEFAULT_SCRIPT = [
 ]
 
 
-def check_script(script) -> list[list[int]]:
-    if not isinstance(script, list) or not script:
-        raise ValueError("params.script: expected a non-empty list of 4-int actions")
+def check_script(script, name: str = "script") -> list[list[int]]:
+    if not isinstance(script, (list, tuple)) or not script:
+        raise ValueError(f"{name}: expected a non-empty list of 4-int actions")
     for i, a in enumerate(script):
-        if not (isinstance(a, list) and len(a) == 4 and all(isinstance(x, int) and 0 <= x <= 4 for x in a)):
-            raise ValueError(f"params.script[{i}]: expected 4 ints in 0..4, got {a!r}")
+        if not (isinstance(a, (list, tuple)) and len(a) == 4 and all(isinstance(x, int) and 0 <= x <= 4 for x in a)):
+            raise ValueError(f"{name}[{i}]: expected 4 ints in 0..4, got {a!r}")
     return [list(a) for a in script]
 
 
+@dataclass(frozen=True)
+class ScriptedParams:
+    script: tuple = param(DEFAULT_SCRIPT, "the cycle of actions, 4 leg commands each (0 hold, 1 v_ex, 2 v_rt, "
+                                         "3 h_ex, 4 h_rt)")
+
+    def __post_init__(self) -> None:
+        check_script(self.script)
+
+
+@dataclass(frozen=True)
+class FixedCommandParams:
+    command: int = param(0, "the command it always gives, an index into forward, backward, left, right",
+                         ge=0, le=len(MODES) - 1)
+
+
 class ScriptedController(LevelPlugin):
+    Params = ScriptedParams
     commands = MODES  # accepted, and ignored
     bottom = True
     trace_fields = ("command", "action", "forward", "yaw", "belly")
 
     def __init__(self, params: dict, seed: int) -> None:
         super().__init__(params, seed)
-        self.script = check_script(params.get("script", DEFAULT_SCRIPT))
+        self.script = check_script(self.cfg.script)
         self.n = 0
 
     def step(self, inputs: LevelInputs) -> LevelOutputs:
@@ -62,17 +81,14 @@ class ScriptedController(LevelPlugin):
 
 
 class FixedCommander(LevelPlugin):
+    Params = FixedCommandParams
     commands = ()
     actions = MODES
     trace_fields = ("command", "report_below")
 
     def __init__(self, params: dict, seed: int) -> None:
         super().__init__(params, seed)
-        self.command = params.get("command", 0)
-        if isinstance(self.command, bool) or not isinstance(self.command, int) \
-                or not 0 <= self.command < len(self.actions):
-            raise ValueError(f"params.command: expected an int in 0..{len(self.actions) - 1} (an index into "
-                             f"{list(self.actions)}), got {self.command!r}")
+        self.command = self.cfg.command
 
     def step(self, inputs: LevelInputs) -> LevelOutputs:
         rb = inputs.report_below

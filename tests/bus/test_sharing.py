@@ -53,7 +53,7 @@ def two_robots(tmp_path: Path, ticks: int) -> Path:
     """collective_shared.toml cut to r0 and r1, intact, exchanging every 10 ticks; a dead
     level is restarted only after the run (backoff), so it stays dead."""
     text = SHARED.read_text()
-    head = text[:text.index("[[phases]]")].replace("backoff_s = 0.2", "backoff_s = 600")
+    head = text[:text.index("[[phases]]")] + "[restart]\nbackoff_s = 600\n\n"
     robots = text[text.index("[[robots]]"):text.index('[[robots]]\nname = "r2"')]
     f = tmp_path / "two.toml"
     f.write_text(head + f'[[phases]]\nname = "intact"\nticks = {ticks}\n\n' + robots

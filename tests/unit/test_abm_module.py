@@ -6,7 +6,8 @@ import pytest
 
 from dacs_bus.params import parse
 from services.abm.abm import ABM, ABMParams
-from services.abm.protocol import Outcome, make_learner
+from services.abm.learners import make_learner
+from services.abm.protocol import Outcome
 from services.levels.navigation import smell_sector
 
 

@@ -21,7 +21,7 @@ def test_sets_copy_and_name_bad_levels():
     loco = {lv.name: lv for lv in new.robots[0].levels}
     assert loco["locomotion"].params["learner"]["gamma"] == 0.5
     assert loco["gait"].params["period_ticks"] == 50
-    assert dep.robots[0].levels[0].params["learner"]["gamma"] == 0.95   # the original is untouched
+    assert "learner" not in dep.robots[0].levels[0].params   # the original is untouched
     with pytest.raises(DeploymentError, match="no level 'nav'"):
         dep.with_overrides(sets=["nav.x=1"])
     # a value the level does not accept stops before any run, naming the override

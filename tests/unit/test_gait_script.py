@@ -50,7 +50,7 @@ def test_resumes_where_it_was():
 @pytest.mark.parametrize("gaits, match", [
     (None, "gaits: expected a table"),
     ({"forward": [[0, 0, 0, 0]]}, "gaits: expected a table"),
-    ({**GAITS, "left": [[0, 0, 9, 0]]}, r"gaits.left: frames\[0\]: expected 4 ints in 0..4"),
+    ({**GAITS, "left": [[0, 0, 9, 0]]}, r"gaits.left\[0\]: expected 4 ints in 0..4"),
 ])
 def test_bad_gaits_are_named(gaits, match):
     with pytest.raises(ValueError, match=match):

@@ -226,11 +226,11 @@ def test_prune_faulty_drops_the_moves_of_a_failed_actuator():
         lv.learn(judged((False,) * 4, FWD))
     assert len(lv.abm.learner._allowed(w)) == 54
     # without prune_faulty a failed actuator's moves stay
-    plain = LocomotionLevel({"state_features": "posture", "prune_equivalent": True}, 0)
+    plain = LocomotionLevel({"prune_faulty": False}, 0)
     plain.step(LevelInputs(tick=0, phase=0, sense=sense(faults=LAME), command=0))
     assert len(plain.abm.learner._allowed(w)) == 81
     with pytest.raises(ValueError, match="prune_faulty: needs prune_equivalent"):
-        LocomotionLevel({"prune_faulty": True}, 0)
+        LocomotionLevel({"prune_equivalent": False}, 0)
 
 
 def test_locomotion_reinforcements_eqs_16_17():
@@ -238,8 +238,8 @@ def test_locomotion_reinforcements_eqs_16_17():
     assert (lv.effort(sense(work=0.1)), lv.pain(sense(work=0.1))) == (-1.0, 0.0)
     assert (lv.effort(sense(work=0.5)), lv.pain(sense(work=0.5))) == (-2.0, 0.0)
     assert (lv.effort(sense(work=0.1, belly=True)), lv.pain(sense(work=0.1, belly=True))) == (-1.0, -4.0)
-    costs = LocomotionLevel({"R_low": 0.5, "R_high": 3.0, "R_s": 6.0}, 0).cfg  # BodyCosts, default 0.5 J
-    assert (costs.effort(sense(work=0.5)), costs.effort(sense(work=0.51)), costs.pain(sense(belly=True))) == \
+    costs = LocomotionLevel({"R_low": 0.5, "R_high": 3.0, "R_s": 6.0}, 0).cfg  # BodyCosts, default 0.35 J
+    assert (costs.effort(sense(work=0.35)), costs.effort(sense(work=0.36)), costs.pain(sense(belly=True))) == \
         (-0.5, -3.0, -6.0)
     with pytest.raises(ValueError, match="R_x: unknown parameter"):
         LocomotionLevel({"R_x": 1}, 0)
@@ -248,7 +248,7 @@ def test_locomotion_reinforcements_eqs_16_17():
 
 
 def test_locomotion_step_reports_cost_and_resumes_identically():
-    a = LocomotionLevel({"state_features": "contact", "prune_equivalent": True}, 7)
+    a = LocomotionLevel({"state_features": "contact", "mask_faulty": False}, 7)
     outs = []
     rows = []
     for t in range(5):
@@ -257,7 +257,7 @@ def test_locomotion_step_reports_cost_and_resumes_identically():
     assert a.abm.learner.visits(1, quantized_state(sense(), "contact")) > 0  # learn() did update
     assert outs[1].report == -2.0 and rows[1]["r_t"] == -3.0 and rows[1]["judged"] == 0
     assert outs[0].telemetry["judged"] == -1 and "judged" not in rows[0]  # no transition into tick 0
-    b = LocomotionLevel({"state_features": "contact", "prune_equivalent": True}, 7)
+    b = LocomotionLevel({"state_features": "contact", "mask_faulty": False}, 7)
     b.load_state_dict(a.state_dict())
     j = judged((True, False, True, False), FWD)
     acts = []

@@ -95,7 +95,7 @@ def _judged(verdicts, commanded=0):
 
 def test_locomotion_learns_mirror_images_only_while_intact():
     def run(faults, symmetry="all"):
-        lv = LocomotionLevel({"symmetry": symmetry, "state_features": "contact", "prune_equivalent": True}, seed=3)
+        lv = LocomotionLevel({"symmetry": symmetry, "state_features": "contact", "mask_faulty": False}, seed=3)
         for t in range(2):
             lv.step(LevelInputs(tick=t, phase=0, sense=_sense([1, 1, 1, -1], faults), command=0))
             lv.learn(_judged((True, False, False, False)))
@@ -116,7 +116,8 @@ def test_parse_mirrors():
     with pytest.raises(ValueError, match="symmetry"):
         parse_mirrors("diagonal")
     with pytest.raises(ValueError, match="symmetry"):
-        LocomotionLevel({"symmetry": "all", "classifier": "art2a"}, seed=0)
+        LocomotionLevel({"symmetry": "all", "classifier": "art2a", "prune_equivalent": False,
+                         "prune_faulty": False}, seed=0)
 
 
 def test_readapt_on_fault_once_per_change_and_resumes():
@@ -152,7 +153,7 @@ def test_readapt_on_fault_once_per_change_and_resumes():
 
 @pytest.mark.parametrize("learner_kind", ["td", "hybrid"])
 def test_locomotion_steps_without_pruning(learner_kind):
-    lv = LocomotionLevel({"state_features": "posture", "learner_kind": learner_kind}, seed=0)
+    lv = LocomotionLevel({"prune_equivalent": False, "prune_faulty": False, "learner_kind": learner_kind}, seed=0)
     for t in range(3):
         out = lv.step(LevelInputs(tick=t, phase=0, sense=_sense([1, 1, 1, -1]), command=0))
         lv.learn(_judged((False,) * 4))
@@ -166,7 +167,7 @@ def test_mask_faulty_hides_a_failed_actuators_position():
     for h in (1, -1):   # leg1's horizontal actuator failed: its position no longer tells states apart
         crippled = _sense([1, h, 1, -1], [(1, "h")])
         assert lv.classify(crippled) == (1, 1, 1, 1, 1, 1, 1, -1)
-    plain = LocomotionLevel({"state_features": "posture"}, seed=0)
+    plain = LocomotionLevel({"mask_faulty": False}, seed=0)
     assert plain.classify(_sense([1, -1, 1, -1], [(1, "h")])) == (1, 1, 1, -1, 1, 1, 1, -1)
 
 

@@ -1,0 +1,41 @@
+"""The shipped deployments run on the code's defaults (the measured settings); the
+paper's literal rule is one preset, deploy/paper_rule.toml."""
+import csv
+from pathlib import Path
+
+from dacs_bus.checkpoint import load_checkpoint
+from dacs_bus.params import parse
+from deploy.deployment import load_deployment
+from deploy.inproc import run_inproc
+from services.levels.locomotion import LocomotionParams
+
+DEPLOY = Path(__file__).resolve().parents[2] / "deploy"
+
+
+def _levels(dep):
+    return [lv for r in dep.robots for lv in r.levels]
+
+
+def test_no_shipped_deployment_repeats_the_defaults():
+    for f in sorted(DEPLOY.glob("*.toml")):
+        dep = load_deployment(f)
+        for lv in _levels(dep):
+            if lv.plugin == "locomotion" and f.name != "paper_rule.toml":
+                assert lv.params == {}, f"{f.name}: {lv.name} repeats settings: {lv.params}"
+        assert len(f.read_text().splitlines()) <= 60, f"{f.name} is long"
+
+
+def test_the_paper_rule_preset_runs_the_papers_td_rule(tmp_path):
+    dep = load_deployment(DEPLOY / "paper_rule.toml")
+    loco = next(lv for lv in _levels(dep) if lv.name == "locomotion")
+    cfg, default = parse(LocomotionParams, loco.params), parse(LocomotionParams, {})
+    assert (cfg.learner_kind, cfg.state_features, cfg.symmetry, cfg.shaping) == ("td", "paper", "none", 0.0)
+    assert (default.learner_kind, default.state_features, default.symmetry) == ("hybrid", "posture", "all")
+    out = tmp_path / "run"
+    run_inproc(dep.with_overrides(ticks=240), out)
+    learner = load_checkpoint(out / "checkpoints" / "r0.locomotion.ckpt")[0]["plugin"]["abm"]["learner"]
+    assert learner["format"] == "dacs.abm.TDLearner" and learner["config"]["gamma"] == 0.9
+    rows = list(csv.DictReader(open(out / "trace" / "r0.locomotion.csv")))
+    assert len(rows) == 240 and all(len(r["state"].split()) == 16 for r in rows)  # Eq. 18: 4 readings a leg
+    actions = {r["action"] for r in rows}
+    assert len(actions) > 20   # unpruned: every joint action may be tried
