@@ -290,20 +290,11 @@ class Service:
             return None
 
 
-def open_client(connect: str | None = None, timeout: float = 3.0, credentials=None, role: str = "tool") -> zenoh.Session:
-    """A tool's session (``dacs ps``, tests): a *client* of the router, so it sees
-    every token and queryable through the router at once (a peer would first
-    have to link to every other peer); returns once the router is reached.
-
-    Credentials as :func:`deploy.security.find_credential` finds them: ``credentials``
-    (a file), ``$DACS_CREDENTIALS``, or the ``role`` credential of this user's run on
-    that port: "tool" (reads), "drive" (may drive, when the run made one) or an
-    external controller's, "<robot>.<level>"."""
-    from deploy.security import client_bus  # the run's credentials are the deployment's business
-
-    from .config import default_endpoint
-
-    bus = client_bus(connect or default_endpoint(), credentials, role, timeout)
+def open_session(bus: BusConfig, timeout: float = 3.0) -> zenoh.Session:
+    """A tool's session (``dacs ps``, tests) on ``bus``, a *client* of the router, so it
+    sees every token and queryable through the router at once (a peer would first have
+    to link to every other peer); returns once the router is reached. With credentials,
+    ``bus`` comes from :func:`deploy.security.client_bus`."""
     try:
         s = zenoh.open(bus.to_zenoh())
     except Exception as e:
@@ -312,6 +303,6 @@ def open_client(connect: str | None = None, timeout: float = 3.0, credentials=No
     while not list(s.info.routers_zid()):
         if time.monotonic() > deadline:
             s.close()
-            raise ConnectionError(f"no Zenoh router reachable at {connect or default_endpoint()}")
+            raise ConnectionError(f"no Zenoh router reachable at {', '.join(bus.connect)}")
         time.sleep(0.02)
     return s

@@ -14,7 +14,7 @@
 * ``summary.json`` and ``report.md``: per phase food eaten, falls and
   wall-contact ticks per 1,000 ticks, over the phase and over its last quarter,
   the command shares and the stuck episodes (more than 1,000 ticks without a
-  meal within 0.5 m: :func:`deploy.bench.forage.stuck_stretches`).
+  meal within 0.5 m: :func:`deploy.forage_measures.stuck_stretches`).
 
 It reads the top level's trace (the hunger drive: meals, falls, position) and
 the navigation level's (its r_t, wall contact); the levels are found by place:
@@ -33,7 +33,7 @@ import matplotlib.patches as mpatches  # noqa: E402
 import matplotlib.pyplot as plt  # noqa: E402
 
 from .analysis import read_trace  # noqa: E402
-from .bench.forage import COMMANDS, PLOT_WINDOW, command_shares, plot_window, rolling_rate, stuck_episodes  # noqa: E402
+from .forage_measures import COMMANDS, PLOT_WINDOW, command_shares, plot_window, rolling_rate, stuck_episodes  # noqa: E402
 from .reporting import Report  # noqa: E402
 
 EARLY = 2000  # ticks of a phase shown as "early" and as "late"

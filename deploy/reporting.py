@@ -52,10 +52,9 @@ from __future__ import annotations
 from abc import ABC, abstractmethod
 from importlib.metadata import entry_points
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, ClassVar
+from typing import Any, ClassVar
 
-if TYPE_CHECKING:  # deployment.py imports this module
-    from .deployment import Deployment
+Deployment = Any  # a deploy.deployment.Deployment (that module imports this one: no import back)
 
 ENTRY_POINT_GROUP = "dacs.reports"
 

@@ -490,3 +490,15 @@ def client_bus(endpoint: str, credentials: str | Path | None = None, role: str =
     cred = load_credential(path)
     check_credential(cred)
     return dataclasses.replace(secure_bus(bus, cred, None), connect_timeout_ms=int(timeout_s * 1000))
+
+
+def open_client(connect: str | None = None, timeout: float = 3.0, credentials=None, role: str = TOOL):
+    """A tool's Zenoh session, a client of the router at ``connect`` (default: this
+    machine's run), with the credential :func:`find_credential` finds: ``credentials``
+    (a file), ``$DACS_CREDENTIALS``, or the ``role`` credential of this user's run on
+    that port: "tool" (reads), "drive" (may drive, when the run made one) or an
+    external controller's, "<robot>.<level>"."""
+    from dacs_bus.config import default_endpoint
+    from dacs_bus.service import open_session
+
+    return open_session(client_bus(connect or default_endpoint(), credentials, role, timeout), timeout)

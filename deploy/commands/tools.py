@@ -6,8 +6,7 @@ import sys
 
 
 def _session(connect: str | None):
-    from dacs_bus.service import open_client
-    from deploy.security import CredentialError
+    from deploy.security import CredentialError, open_client
 
     try:
         return open_client(connect)

@@ -97,7 +97,7 @@ def cmd_top(args) -> int:
     import zenoh
     from rich.console import Console
 
-    from dacs_bus.service import open_client
+    from deploy.security import open_client
 
     from ..security import CredentialError
     from ..top import TopModel, render

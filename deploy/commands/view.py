@@ -88,7 +88,7 @@ def cmd_view(args) -> int:
 
     from dacs_bus import keys
     from dacs_bus.codec import CodecError, Sense, Telemetry, decode
-    from dacs_bus.service import open_client
+    from deploy.security import open_client
 
     from ..security import CredentialError
     from ..viewer import FLUSH_S, RerunLog

@@ -33,7 +33,8 @@ import zenoh
 from dacs_bus import keys
 from dacs_bus.codec import Act, CodecError, Done, Reset, Sense, decode, encode, encoding_for_key
 from dacs_bus.readings import Readings
-from dacs_bus.service import RateLimitedLog, open_client
+from dacs_bus.service import RateLimitedLog
+from ..security import open_client
 
 log = logging.getLogger("dacs")
 HOLD = [0, 0, 0, 0]

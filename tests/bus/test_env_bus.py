@@ -7,7 +7,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 from dacs_bus import keys
-from dacs_bus.service import open_client
+from deploy.security import open_client
 from deploy.envs import LocomotionEnv
 from deploy.envs.bus import WorldGone
 

@@ -15,7 +15,7 @@ from mcap.writer import Writer
 
 from dacs_bus.codec import Act, decode, encode, parse_encoding
 from dacs_bus.config import router_config
-from dacs_bus.service import open_client
+from deploy.security import open_client
 from deploy.netutil import free_port
 from deploy.recording import Scan, read_messages
 from deploy.replay import replay_level

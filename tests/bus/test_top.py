@@ -10,7 +10,7 @@ import msgpack
 import pytest
 
 from dacs_bus import keys
-from dacs_bus.service import open_client
+from deploy.security import open_client
 
 from .conftest import Up, dacs, pid_alive, wait_for
 

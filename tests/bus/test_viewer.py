@@ -15,7 +15,7 @@ import pytest
 
 from dacs_bus import keys
 from dacs_bus.codec import Sense, decode
-from dacs_bus.service import open_client
+from deploy.security import open_client
 
 from .conftest import DACS, Up, wait_for
 

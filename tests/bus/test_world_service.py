@@ -12,7 +12,7 @@ import pytest
 
 from dacs_bus import keys
 from dacs_bus.codec import Act, Fault, Sense, decode, encode
-from dacs_bus.service import open_client
+from deploy.security import open_client
 
 from .conftest import HERE, wait_for
 

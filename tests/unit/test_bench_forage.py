@@ -9,8 +9,9 @@ from pathlib import Path
 import matplotlib.image as mpimg
 import pytest
 
-from deploy.bench.forage import (COMMANDS, bench_forage, command_shares, lost_mode, plot_forage, plot_window,
-                                 rolling_rate, stuck_episodes, stuck_stretches)
+from deploy.bench.forage import bench_forage, lost_mode, plot_forage
+from deploy.forage_measures import (COMMANDS, command_shares, plot_window, rolling_rate, stuck_episodes,
+                                    stuck_stretches)
 from deploy.deployment import PhaseDecl, load_deployment
 from deploy.forage_report import ForageReport, fault_note, shares_table
 
