@@ -119,6 +119,16 @@ def parse(cls: type[T], params: Mapping | None, prefix: str = "") -> T:
         raise ValueError(f"{prefix}{e}" if prefix else str(e)) from None
 
 
+def validate(obj: Any) -> None:
+    """Check every field of a frozen parameter dataclass against its declared type,
+    range and choices, ints declared float becoming floats; ValueError naming the
+    field. For ``__post_init__``, so that a dataclass built directly is checked as
+    :func:`parse` checks a table."""
+    hints = typing.get_type_hints(type(obj))
+    for f in dataclasses.fields(obj):
+        object.__setattr__(obj, f.name, _check(f.name, hints[f.name], getattr(obj, f.name), f.metadata))
+
+
 def to_plain(obj: Any) -> Any:
     """A parameter dataclass as TOML/msgpack-able plain data."""
     if dataclasses.is_dataclass(obj):

@@ -17,10 +17,6 @@ default: a body at rest that senses nothing) and ``dataclasses.replace``::
 
     Readings(motion=Motion(forward=0.01), belly_contact=True)
 
-Compatibility path (to be removed once the plugins use attributes): a
-:class:`Readings` also answers ``sense["motion"]``, ``sense.get("faults")``
-and ``"reset" in sense`` with the wire-style values (lists, as the map
-carried them), so a plugin written against the map keeps working.
 """
 from __future__ import annotations
 
@@ -140,7 +136,6 @@ class Readings:
             else:
                 kw[k] = conv(v, k)
         kw["extra"] = extra
-        kw["_wire"] = d
         r = object.__new__(cls)  # the fields are checked: no __init__ (a frozen one is slow)
         r.__dict__.update(kw)
         return r
@@ -171,35 +166,6 @@ class Readings:
             d["food_eaten_items"] = list(self.food_eaten_items)
         d.update(self.extra)
         return d
-
-    # --- the compatibility path (see the module docstring): mapping access, wire-style values
-
-    def _wire_map(self) -> Mapping[str, Any]:
-        try:
-            return object.__getattribute__(self, "_wire")
-        except AttributeError:
-            w = self.to_wire()
-            object.__setattr__(self, "_wire", w)
-            return w
-
-    def __getitem__(self, key: str) -> Any:
-        """Compatibility path, to be removed: ``sense["motion"]`` -> the wire-style value."""
-        w = self._wire_map()
-        if key in w:
-            return w[key]
-        if key in _DEFAULT_WIRE:
-            return _DEFAULT_WIRE[key]
-        raise KeyError(key)
-
-    def get(self, key: str, default: Any = None) -> Any:
-        """Compatibility path, to be removed: ``sense.get("faults")``."""
-        try:
-            return self[key]
-        except KeyError:
-            return default
-
-    def __contains__(self, key: object) -> bool:
-        return key in self._wire_map() or key in _DEFAULT_WIRE
 
 
 # --- converters of the wire values: each returns the typed value or raises ReadingsError
@@ -355,4 +321,3 @@ REQUIRED = ("force", "force_q", "pos", "pos_q", "belly_force", "belly_contact", 
 NAVIGATION = ("food_bearing", "food_distance", "food_eaten", "food_eaten_total", "fell", "falls_total")
 assert set(_FROM_WIRE) == {f.name for f in fields(Readings)} - {"extra"}
 _DEFAULTS = {f.name: f.default for f in fields(Readings) if f.name != "extra"}
-_DEFAULT_WIRE = {k: v for k, v in Readings().to_wire().items() if k not in REQUIRED}

@@ -13,8 +13,8 @@
   :func:`learner_params` (a ``learner`` table parsed), :func:`make_learner`.
 - :mod:`.reinforcement` — Eq. 1 total reinforcement ``r_t = a_e r_e + a_g r_g + a_s r_s``
   (:class:`ReinforcementWeights`, :func:`total_reinforcement`), Eq. 15 ``r_g``.
-- :mod:`.exploration` — the exploration term zeta of Eq. 3: random bonus
-  (default), epsilon-greedy, Boltzmann, greedy; decay in the adaptation count.
+- :mod:`.exploration` — the exploration term zeta of Eq. 3: a random bonus that
+  decays in the adaptation count.
 - :mod:`.learner` — :class:`TDLearner` (options :class:`TDParams`): per-command
   ``Q^c[s,u]`` (Eq. 9), action choice (Eq. 3), TD error and LMS update
   (Eqs. 4-8), the paper's rule, optionally with eligibility traces; exact ``state_dict``
@@ -33,7 +33,7 @@
 """
 from .actions import N_ACTIONS, decode_action, encode_action
 from .classifier import ART2A, IdealClassifier, make_classifier
-from .exploration import make_exploration
+from .exploration import ExplorationParams, RandomBonus
 from .hybrid import HybridLearner, HybridParams
 from .learner import TDLearner, TDParams
 from .learners import LEARNERS, learner_params, make_learner
@@ -42,6 +42,6 @@ from .reinforcement import ReinforcementWeights, goal_reinforcement, total_reinf
 
 __all__ = [
     "N_ACTIONS", "decode_action", "encode_action", "HybridLearner", "HybridParams", "ART2A", "IdealClassifier",
-    "make_classifier", "make_exploration", "TDLearner", "TDParams", "LEARNERS", "Learner", "Outcome",
+    "make_classifier", "ExplorationParams", "RandomBonus", "TDLearner", "TDParams", "LEARNERS", "Learner", "Outcome",
     "learner_params", "make_learner", "ReinforcementWeights", "goal_reinforcement", "total_reinforcement",
 ]

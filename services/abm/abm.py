@@ -61,7 +61,7 @@ from .sharing import same_faults
 from .statekeys import key_from_wire, key_to_wire
 
 STATE_FORMAT, STATE_VERSION = "dacs.abm.ABM", 1
-Mirror = Callable[[Any, int, Any, tuple, int], Iterable[tuple]]
+Mirror = Callable[[Any, int, Any, tuple], Iterable[tuple]]
 
 
 @dataclass(frozen=True)
@@ -218,13 +218,10 @@ class ABM:
                              for c in range(self.n_commands))
         else:
             outcomes = (Outcome(o.command, wt.total(o.r_e, o.r_g[0], o.r_s), o.performed[0]),)
-        self.learner.update(o.s, o.u, self.w, outcomes, commanded=o.command)
+        self.learner.update(o.s, o.u, self.w, outcomes)
         if self.mirror_fn is not None and every:
-            for s, u, w, outs, cm in self.mirror_fn(o.s, o.u, self.w, outcomes, o.command):
-                self.learner.update(s, u, w, outs, commanded=cm)
-
-    def readapt(self) -> None:
-        self.learner.readapt()
+            for s, u, w, outs in self.mirror_fn(o.s, o.u, self.w, outcomes):
+                self.learner.update(s, u, w, outs)
 
     # ---- sharing with other robots (services.abm.sharing) ----------------
     def share_enable(self) -> None:

@@ -33,17 +33,14 @@ Equations (paper Eqs. 3-8, with S in place of Q where a value is read):
   TD targets (the stochastic-approximation rate, for outcomes that vary
   because the quantized state hides the exact pose).
 * factored: ``e_f = r_t + gamma Q_virtual - F^c(s, u*)`` and
-  ``f^c[s, leg, a_leg] += eta_f e_f / 4`` for each leg (semi-gradient LMS on
+  ``f^c[s, leg, a_leg] += eta e_f / 4`` for each leg (semi-gradient LMS on
   the additive model).
 
 What differs from the paper: the factored prior for untried pairs, the
-per-pair decaying step size, the hysteresis ``stick``, and the exploration
-index ``n`` (``count``): ``"updates"`` counts every update of (c, s) as
-TDLearner does (with several judged commands, one per command and
-transition), ``"commanded"`` only those made while c was commanded (the
-action was chosen for c), so exploration of c in s decays with c's own use
-of s. (Options measured and removed: docs/learning.md, "Options removed from
-the code".)
+per-pair decaying step size and the hysteresis ``stick``; the exploration
+index ``n`` counts every update of (c, s) as TDLearner does (with several
+judged commands, one per command and transition). (Options measured and
+removed: docs/learning.md, "Options removed from the code".)
 
 All randomness comes from one seeded PCG64 generator kept in
 :meth:`state_dict`; restoring continues identically.
@@ -58,7 +55,7 @@ import numpy as np
 
 from dacs_bus.params import param, to_plain
 
-from .exploration import make_exploration
+from .exploration import RandomBonus
 from .learner import TDParams, check_saved, load_since, rng_state_from_wire, rng_state_to_wire
 from .sharing import LearnedSince, delta_from_wire, delta_to_wire, group_rows, pool_row, step_retention
 from .statekeys import Key, find_row, key_from_wire, key_to_wire, norm_key
@@ -68,7 +65,6 @@ if TYPE_CHECKING:
 
 STATE_FORMAT = "dacs.abm.HybridLearner"
 STATE_VERSION = 2
-COUNTS = ("updates", "commanded")
 N_LEGS, N_OPTIONS = 4, 5
 
 
@@ -79,9 +75,6 @@ class HybridParams(TDParams):
     eta_min: float = param(0.0, "floor under a pair's decaying step size", ge=0.0, le=1.0)
     eta_power: float = param(0.0, "a pair's step size is eta / (1 + k) ** eta_power after k updates (0: fixed eta)",
                              ge=0.0)
-    eta_f: float | None = param(None, "step size of the factored prior's LMS update (default: eta)", ge=0.0, le=1.0)
-    count: str = param("updates", "what the exploration index n counts: every update of (c, s), or only "
-                       "those of transitions made while c was commanded", choices=COUNTS)
     stick: float = param(0.0, "hysteresis: the greedy action changes only for one better by more than this",
                          ge=0.0)
 
@@ -138,11 +131,7 @@ class HybridLearner:
             raise ValueError(f"HybridLearner factors {N_LEGS} legs x {N_OPTIONS} options: n_actions must be 625")
         self.params = params
         self.n_actions = n_actions
-        self.gamma, self.eta, self.q_init = params.gamma, params.eta, params.q_init
-        self.eta_min, self.eta_power = params.eta_min, params.eta_power
-        self.eta_f = params.eta if params.eta_f is None else params.eta_f
-        self.exploration = make_exploration(params.exploration, **params.exploration_params)
-        self.count, self.stick = params.count, params.stick
+        self.exploration = RandomBonus(params.exploration)
         self.seed = int(seed)
         self.allowed_fn = allowed_fn
         self._allowed_cache: dict[Key, np.ndarray] = {}
@@ -155,6 +144,10 @@ class HybridLearner:
 
     def config(self) -> dict:
         return to_plain(self.params)
+
+    @property
+    def gamma(self) -> float:
+        return self.params.gamma
 
     # ---- helpers -------------------------------------------------------
     def _allowed(self, s: Key) -> np.ndarray:
@@ -172,7 +165,7 @@ class HybridLearner:
     def _table(self, c: Key) -> _Rows:
         t = self._tables.get(c)
         if t is None:
-            t = self._tables[c] = _Rows(self.n_actions, self.q_init / N_LEGS)
+            t = self._tables[c] = _Rows(self.n_actions, self.params.q_init / N_LEGS)
         return t
 
     def _fsum(self, qf: np.ndarray, u) -> np.ndarray | float:
@@ -190,7 +183,7 @@ class HybridLearner:
         t = self._tables.get(c)
         r = None if t is None else t.index.get(w)
         if r is None:
-            return self.q_init
+            return self.params.q_init
         return float(self._scores(t, r, self._allowed(w)).max())
 
     # ---- Eq. 3 ---------------------------------------------------------
@@ -210,22 +203,22 @@ class HybridLearner:
         among ties), so the greedy action changes only when another one is better
         by more than ``stick``."""
         sc = self._scores(t, r, idx)
-        if self.stick > 0.0:
+        if self.params.stick > 0.0:
             inc = int(t.inc[r])
             if inc >= 0:
                 pos = np.flatnonzero(idx == inc)
                 if pos.size:
-                    sc[pos[0]] += self.stick
+                    sc[pos[0]] += self.params.stick
             t.inc[r] = int(idx[int(np.argmax(sc))])
         return sc
 
     # ---- Eqs. 4-8 ------------------------------------------------------
-    def _td(self, c: Key, s: Key, u: int, r_t: float, w: Key, achieved: bool, count: bool) -> None:
+    def _td(self, c: Key, s: Key, u: int, r_t: float, w: Key, achieved: bool) -> None:
         if not 0 <= u < self.n_actions:
             raise ValueError(f"action {u} not in 0..{self.n_actions - 1}")
         t = self._table(c)
         r = t.row(s)
-        g = 0.0 if achieved else self.gamma                                    # Eq. 6: 0 once c was achieved
+        g = 0.0 if achieved else self.params.gamma                                    # Eq. 6: 0 once c was achieved
         target = r_t + (g * self._vmax(c, w) if g else 0.0)                    # Eqs. 4-6
         f = float(self._fsum(t.qf[r], u))
         cur = t.qj[r, u]
@@ -233,30 +226,25 @@ class HybridLearner:
             cur = f
         e = target - cur                                                       # Eq. 4
         k = int(t.kj[r, u])
-        eta = max(self.eta_min, self.eta / (1.0 + k) ** self.eta_power) if self.eta_power else self.eta
+        p = self.params
+        eta = max(p.eta_min, p.eta / (1.0 + k) ** p.eta_power) if p.eta_power else p.eta
         t.qj[r, u] = cur + eta * e                                             # Eqs. 7-8
         t.kj[r, u] = k + 1
-        step = self.eta_f * (target - f) / N_LEGS                              # factored LMS
+        step = self.params.eta * (target - f) / N_LEGS                              # factored LMS
         for leg in range(N_LEGS):
             t.qf[r, leg, self._digits[leg][u]] += step
-        if count:
-            t.visits[r] += 1
+        t.visits[r] += 1
         self.real_updates += 1
         if self._since is not None:
             self._since.note(c, s, u, cur, k)
 
-    def update(self, s: Key, u: int, w: Key, outcomes: Sequence[Outcome], commanded: Key | None = None) -> None:
+    def update(self, s: Key, u: int, w: Key, outcomes: Sequence[Outcome]) -> None:
         """One real transition ``s --u--> w`` judged for each command of ``outcomes``
         (``(command, r_t, performed)``, in order): Eqs. 4-8 with ``r_t`` (Eq. 1) and
-        ``Q_virtual = 0`` if performed (Eq. 6). ``commanded`` (the command the action
-        was chosen for) matters with ``count="commanded"``: only its update counts in
-        the exploration index (None: every update counts)."""
+        ``Q_virtual = 0`` if performed (Eq. 6)."""
         s, w, u = norm_key(s), norm_key(w), int(u)
-        cm = None if commanded is None else norm_key(commanded)
         for command, r_t, performed in outcomes:
-            c = norm_key(command)
-            self._td(c, s, u, float(r_t), w, bool(performed),
-                     self.count == "updates" or cm is None or c == cm)
+            self._td(norm_key(command), s, u, float(r_t), w, bool(performed))
 
     def readapt(self) -> None:
         """Restart the schedules, keep the evaluations: every pair's step size is
@@ -302,7 +290,7 @@ class HybridLearner:
         anything changed."""
         n_f = N_LEGS * N_OPTIONS
         deltas = [delta_from_wire(e, self.n_actions, n_f) for e in exports]
-        retention = step_retention(self.eta, self.eta_min, self.eta_power)
+        retention = step_retention(self.params.eta, self.params.eta_min, self.params.eta_power)
         for c, s, ds in group_rows(deltas, own):
             p = pool_row(ds, retention)
             t = self._table(norm_key(c))
@@ -322,7 +310,7 @@ class HybridLearner:
         """``S^c(s, :)`` for all 625 actions (q_init if the state is unvisited)."""
         t, r = find_row(self._tables, command, state)
         if r is None:
-            return np.full(self.n_actions, self.q_init)
+            return np.full(self.n_actions, self.params.q_init)
         return self._scores(t, r)
 
     def visits(self, command: Key, state: Key) -> int:
@@ -339,12 +327,12 @@ class HybridLearner:
         s = norm_key(state)
         q = self.evaluations(command, s)
         idx = self._allowed(s)
-        if self.stick > 0.0:
+        if self.params.stick > 0.0:
             t = self._tables.get(norm_key(command))
             r = None if t is None else t.index.get(s)
             inc = -1 if r is None else int(t.inc[r])
             if inc >= 0:
-                q[inc] += self.stick
+                q[inc] += self.params.stick
         return int(idx[int(np.argmax(q[idx]))])
 
     def value(self, command: Key, state: Key) -> float:
@@ -382,7 +370,7 @@ class HybridLearner:
         for td in d["tables"]:
             states = [key_from_wire(s) for s in td["states"]]
             n = len(states)
-            t = _Rows(self.n_actions, self.q_init / N_LEGS)
+            t = _Rows(self.n_actions, self.params.q_init / N_LEGS)
             qj = np.frombuffer(td["qj"], dtype="<f8").astype(np.float64)
             kj = np.frombuffer(td["kj"], dtype="<i8").astype(np.int64)
             qf = np.frombuffer(td["qf"], dtype="<f8").astype(np.float64)
@@ -395,7 +383,7 @@ class HybridLearner:
             t.qj[:n] = qj.reshape(n, self.n_actions)
             t.kj = np.zeros((cap, self.n_actions), dtype=np.int64)
             t.kj[:n] = kj.reshape(n, self.n_actions)
-            t.qf = np.full((cap, N_LEGS, N_OPTIONS), self.q_init / N_LEGS)
+            t.qf = np.full((cap, N_LEGS, N_OPTIONS), self.params.q_init / N_LEGS)
             t.qf[:n] = qf.reshape(n, N_LEGS, N_OPTIONS)
             t.visits = np.zeros(cap, dtype=np.int64)
             t.visits[:n] = v

@@ -31,15 +31,14 @@ never stopped.
 from __future__ import annotations
 
 import dataclasses
-import typing
 from collections.abc import Callable, Mapping, Sequence
 from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
-from dacs_bus.params import _check, param, to_plain
+from dacs_bus.params import param, to_plain, validate
 
-from .exploration import STRATEGIES, make_exploration
+from .exploration import ExplorationParams, RandomBonus
 from .sharing import LearnedSince, delta_from_wire, delta_to_wire, group_rows, pool_row, step_retention
 from .statekeys import Key, find_row, key_from_wire, key_to_wire, norm_key
 
@@ -50,16 +49,6 @@ STATE_FORMAT = "dacs.abm.TDLearner"
 STATE_VERSION = 2
 
 Allowed = np.ndarray | Sequence[int] | None
-
-
-def check_params(obj) -> None:
-    """Check every field of a parameter dataclass against its declared type,
-    range and choices (:func:`dacs_bus.params.param`), ints declared float
-    becoming floats; ValueError naming the field. For ``__post_init__``, so that
-    a dataclass built directly is checked as :func:`dacs_bus.params.parse` checks."""
-    hints = typing.get_type_hints(type(obj))
-    for f in dataclasses.fields(obj):
-        object.__setattr__(obj, f.name, _check(f.name, hints[f.name], getattr(obj, f.name), f.metadata))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -73,16 +62,11 @@ class TDParams:
                                     "error also updates the pairs of earlier transitions, weighted (gamma lambda)^age, "
                                     "until the command is performed (0: the paper's TD(0))", ge=0.0, le=1.0)
     q_init: float = param(-8.0, "initial evaluation of every (state, action) pair")
-    exploration: str = param("random_bonus", "the exploration term zeta of Eq. 3 (services.abm.exploration)",
-                             choices=tuple(STRATEGIES))
-    exploration_params: dict = param({}, "the exploration's parameters, e.g. {z0 = 1.0, n0 = 10.0}")
+    exploration: ExplorationParams = param(ExplorationParams(), "zeta of Eq. 3: a random bonus "
+                                           "U(0, z0 / (1 + n / n0)) per action (services.abm.exploration)")
 
     def __post_init__(self) -> None:
-        check_params(self)
-        try:
-            make_exploration(self.exploration, **self.exploration_params)
-        except (TypeError, ValueError) as e:
-            raise ValueError(f"exploration_params: {e} (exploration {self.exploration!r})") from None
+        validate(self)
 
 
 class PolicyEntry(NamedTuple):
@@ -140,6 +124,24 @@ def rng_state_from_wire(state: dict) -> dict:
     return conv(state)
 
 
+# options a saved config may name that no learner has any more, at the value that is now the rule
+_RETIRED = {"eta_f": None, "count": "updates"}
+
+
+def saved_config(config: Mapping[str, Any]) -> dict:
+    """A saved learner config in the present layout: the exploration of a state saved
+    as ``exploration = "random_bonus"`` with ``exploration_params`` becomes its table;
+    retired options at the value that is now the rule are dropped (other values stay,
+    and differ from any present config)."""
+    c = dict(config)
+    if isinstance(c.get("exploration"), str) and c["exploration"] == "random_bonus":
+        c["exploration"] = {**to_plain(ExplorationParams()), **c.pop("exploration_params", {})}
+    for k, v in _RETIRED.items():
+        if k in c and c[k] == v:
+            del c[k]
+    return c
+
+
 def check_saved(d: Mapping[str, Any], fmt: str, version: int, config: dict, n_actions: int, seed: int,
                 strict: bool, defaults: Mapping[str, Any] | None = None) -> None:
     """Refuse a saved learner state of another format or version, of another
@@ -150,7 +152,7 @@ def check_saved(d: Mapping[str, Any], fmt: str, version: int, config: dict, n_ac
     if d["n_actions"] != n_actions:
         raise ValueError(f"n_actions differs from the saved state (saved {d['n_actions']}, here {n_actions})")
     if strict:
-        saved, mine = {**(defaults or {}), **d["config"], "seed": d["seed"]}, {**config, "seed": seed}
+        saved, mine = {**(defaults or {}), **saved_config(d["config"]), "seed": d["seed"]}, {**config, "seed": seed}
         diff = sorted(k for k in set(saved) | set(mine) if saved.get(k) != mine.get(k))
         if diff:
             raise ValueError("config differs from the saved one in: " + ", ".join(
@@ -183,8 +185,7 @@ class TDLearner:
             raise ValueError("n_actions must be >= 1")
         self.params = params
         self.n_actions = int(n_actions)
-        self.gamma, self.eta, self.q_init = params.gamma, params.eta, params.q_init
-        self.exploration = make_exploration(params.exploration, **params.exploration_params)
+        self.exploration = RandomBonus(params.exploration)
         self.seed = int(seed)
         self.allowed_fn = allowed_fn
         self._allowed_cache: dict[Key, np.ndarray | None] = {}
@@ -198,6 +199,10 @@ class TDLearner:
     # ---- configuration -------------------------------------------------
     def config(self) -> dict:
         return to_plain(self.params)
+
+    @property
+    def gamma(self) -> float:
+        return self.params.gamma
 
     def forget_allowed(self) -> None:
         """Forget cached ``allowed_fn`` results (call when the function changed)."""
@@ -228,7 +233,7 @@ class TDLearner:
     def _table(self, c: Key) -> _Table:
         t = self._tables.get(c)
         if t is None:
-            t = self._tables[c] = _Table(self.n_actions, self.q_init)
+            t = self._tables[c] = _Table(self.n_actions, self.params.q_init)
         return t
 
     def _row_max(self, q: np.ndarray, allowed: np.ndarray | None) -> float:
@@ -239,7 +244,7 @@ class TDLearner:
         t = self._tables.get(c)
         r = None if t is None else t.index.get(w)
         if r is None:
-            return self.q_init
+            return self.params.q_init
         return self._row_max(t.q[r], self._allowed(w))
 
     # ---- Eq. 3 ---------------------------------------------------------
@@ -262,8 +267,8 @@ class TDLearner:
         q_virtual = 0.0 if achieved else self._vmax(c, w)          # Eq. 6 / Eq. 5
         q = t.q[r]
         base = float(q[u])
-        e = self.gamma * q_virtual - base + r_t                       # Eq. 4
-        q[u] += self.eta * e                                          # Eqs. 7-8
+        e = self.params.gamma * q_virtual - base + r_t                       # Eq. 4
+        q[u] += self.params.eta * e                                          # Eqs. 7-8
         t.visits[r] += 1
         self.real_updates += 1
         if self._since is not None:
@@ -280,22 +285,21 @@ class TDLearner:
         traces = self._traces.setdefault(c, {})
         for (rr, uu), z in traces.items():
             if (rr, uu) != (r, u):
-                t.q[rr, uu] += self.eta * z * e
+                t.q[rr, uu] += self.params.eta * z * e
         if achieved:
             traces.clear()
             return
-        decay = self.gamma * self.params.trace_decay
+        decay = self.params.gamma * self.params.trace_decay
         traces[(r, u)] = 1.0
         for key in [k for k, z in traces.items() if z * decay < 1e-3]:
             del traces[key]
         for key in traces:
             traces[key] *= decay
 
-    def update(self, s: Key, u: int, w: Key, outcomes: Sequence[Outcome], commanded: Key | None = None) -> None:
+    def update(self, s: Key, u: int, w: Key, outcomes: Sequence[Outcome]) -> None:
         """One real transition ``s --u--> w`` judged for each command of ``outcomes``
         (``(command, r_t, performed)``, in order): Eqs. 4-8 on ``Q^c`` with ``r_t``
-        (Eq. 1) and ``Q_virtual = 0`` if performed (Eq. 6). ``commanded`` is not used
-        here (every update counts in the exploration index)."""
+        (Eq. 1) and ``Q_virtual = 0`` if performed (Eq. 6)."""
         s, w, u = norm_key(s), norm_key(w), int(u)
         for command, r_t, performed in outcomes:
             self._td(norm_key(command), s, u, float(r_t), w, bool(performed))
@@ -337,7 +341,7 @@ class TDLearner:
         one per robot in the run's fixed order, ``own`` the index of this learner's.
         ValueError on a malformed delta, before anything changed."""
         deltas = [delta_from_wire(e, self.n_actions, 0) for e in exports]
-        retention = step_retention(self.eta)
+        retention = step_retention(self.params.eta)
         for c, s, ds in group_rows(deltas, own):
             p = pool_row(ds, retention)
             t = self._table(norm_key(c))
@@ -353,7 +357,7 @@ class TDLearner:
         """A copy of ``Q^c[s, :]`` (all ``q_init`` if unvisited)."""
         t, r = find_row(self._tables, command, state)
         if r is None:
-            return np.full(self.n_actions, self.q_init)
+            return np.full(self.n_actions, self.params.q_init)
         return t.q[r].copy()
 
     def visits(self, command: Key, state: Key) -> int:
@@ -423,7 +427,7 @@ class TDLearner:
                     to_plain(TDParams()))
         tables: dict[Key, _Table] = {}
         for td in d["tables"]:
-            t = _Table(self.n_actions, self.q_init)
+            t = _Table(self.n_actions, self.params.q_init)
             states = [key_from_wire(s) for s in td["states"]]
             n = len(states)
             q = np.frombuffer(td["q"], dtype="<f8").astype(np.float64)
@@ -431,7 +435,7 @@ class TDLearner:
             if q.size != n * self.n_actions or v.size != n:
                 raise ValueError("table sizes do not match the number of states")
             cap = max(8, n)
-            t.q = np.full((cap, self.n_actions), self.q_init)
+            t.q = np.full((cap, self.n_actions), self.params.q_init)
             t.q[:n] = q.reshape(n, self.n_actions)
             t.visits = np.zeros(cap, dtype=np.int64)
             t.visits[:n] = v

@@ -82,8 +82,8 @@ class AdaptiveLevel(LevelPlugin):
         """The actions allowed in ``state`` (None: all)."""
         return None
 
-    def mirrors(self, s, u, w, outcomes, commanded):
-        """Further transitions to learn from, mirror images of this one: (s, u, w, outcomes, commanded)."""
+    def mirrors(self, s, u, w, outcomes):
+        """Further transitions to learn from, mirror images of this one: (s, u, w, outcomes)."""
         return ()
 
     def output(self, u: int) -> Any:

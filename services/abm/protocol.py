@@ -56,13 +56,11 @@ class Learner(Protocol):
         uses no randomness."""
         ...
 
-    def update(self, s: Key, u: int, w: Key, outcomes: Sequence[Outcome], commanded: Key | None = None) -> None:
+    def update(self, s: Key, u: int, w: Key, outcomes: Sequence[Outcome]) -> None:
         """One real transition ``s --u--> w`` judged for one or several commands:
         Eqs. 4-8 on each ``outcome.command``'s ``Q^c`` in order, with ``outcome.r_t``
         and ``Q_virtual = 0`` when ``outcome.performed`` (Eq. 6), else
-        ``max_u Q^c[w, u]`` (Eq. 5). ``commanded``: the command the action was chosen
-        for (HybridLearner's ``count="commanded"`` counts only its update in the
-        exploration index; None: all count)."""
+        ``max_u Q^c[w, u]`` (Eq. 5); each counts in (command, s)'s exploration index."""
         ...
 
     def readapt(self) -> None:

@@ -104,7 +104,7 @@ def run_ring(task: RingTask, learner, ticks: int, commands=(FORWARD,), switch_ev
         r_e, r_s = -1.0, 0.0
         judged = commands if shared else (c,)
         learner.update((s,), u, (w,), [Outcome(cc, UNIT.total(r_e, goal_reinforcement(ach[cc]), r_s), ach[cc])
-                                       for cc in judged], commanded=c)
+                                       for cc in judged])
         cost += -(r_e + r_s + (0.0 if ach[c] else -1.0))
         sign = -1 if (c == BACKWARD and task.goal == "step") else 1
         progress += sign * (((w - s + 1) % task.n_states) - 1)

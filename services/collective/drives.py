@@ -10,13 +10,10 @@ navigation_steer does.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
-
-from dacs_bus.params import param
 from dacs_bus.plugin import LevelInputs, LevelOutputs
 
 from ..levels.hunger import HungerDrive, HungerParams
-from ..levels.navigators import NavigatorParams, SteerNavigator
+from ..levels.navigators import SteerNavigator
 from .targets import ITEM_COMMANDS, SEEK_FOOD, retarget
 
 
@@ -40,21 +37,17 @@ class ItemHunger(HungerDrive):
         return super().potential(getattr(self, "_target", sense))
 
 
-@dataclass(frozen=True)
-class ItemSteerParams(NavigatorParams):
-    wait_m: float = param(0.5, "an eaten target item: walk to its place until this near, then wait there "
-                               "turning (out of the way of its return), m", ge=0)
+WAIT_M = 0.5  # an eaten target item: walk to its place until this near, then wait there turning (out of its way)
 
 
 class ItemSteerNavigator(SteerNavigator):
     """``navigation_steer_items``: the hand-written navigator (turn toward the target,
     then walk), steering by the commanded item."""
 
-    Params = ItemSteerParams
     commands = ITEM_COMMANDS
 
     def __init__(self, params: dict, seed: int) -> None:
-        super().__init__(params, seed)  # parses ItemSteerParams (the class's Params)
+        super().__init__(params, seed)
         self._command = SEEK_FOOD
 
     def step(self, inputs: LevelInputs) -> LevelOutputs:
@@ -62,7 +55,7 @@ class ItemSteerNavigator(SteerNavigator):
         return super().step(inputs)
 
     def choose(self, sense) -> int:
-        return super().choose(retarget(sense, self._command, self.cfg.wait_m))
+        return super().choose(retarget(sense, self._command, WAIT_M))
 
 
 __all__ = ["ItemHunger", "ItemSteerNavigator", "HungerParams"]

@@ -175,7 +175,7 @@ class LocomotionLevel(AdaptiveLevel):
         failed = frozenset((int(leg), str(d)) for leg, d in self.abm.faults) if self.cfg.prune_faulty else frozenset()
         return effective_actions(state, failed)
 
-    def mirrors(self, s, u, w, outcomes, commanded):
+    def mirrors(self, s, u, w, outcomes):
         if self.abm.faults:  # a crippled body is not symmetric
             return
         f = self.cfg.state_features
@@ -184,7 +184,7 @@ class LocomotionLevel(AdaptiveLevel):
         for m in self.mirror_names:
             rm, dm = mirror_values(r_t, m), mirror_values(done, m)
             yield (mirror_state(s, m, f), mirror_action(u, m), mirror_state(w, m, f),
-                   tuple(Outcome(c, rm[c], bool(dm[c])) for c in range(len(MODES))), mirror_mode(commanded, m))
+                   tuple(Outcome(c, rm[c], bool(dm[c])) for c in range(len(MODES))))
 
     def output(self, u: int) -> list[int]:
         return list(decode_action(u))

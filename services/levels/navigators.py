@@ -1,7 +1,7 @@
 """Fixed navigators to measure the navigation ABM against (same commands, same judge).
 
 * ``navigation_steer``: the hand-written one: turn toward the smell until
-  the food lies within ``ahead_deg`` of straight ahead, then walk forward;
+  the food lies within 25 degrees of straight ahead, then walk forward;
   back off a wall; with no food in the world, turn left.
 * ``navigation_random``: a uniformly random locomotion command per decision.
 
@@ -26,7 +26,9 @@ from .progress import MODES, JudgeParams
 @dataclass(frozen=True)
 class NavigatorParams(JudgeParams):
     max_ticks: int = param(20, "the longest a decision is kept, ticks", ge=1)
-    ahead_deg: float = param(25.0, "steer: food within this of straight ahead means forward", gt=0)
+
+
+AHEAD_DEG = 25.0  # steer: food within this of straight ahead means forward
 
 
 class _Navigator(LevelPlugin):
@@ -78,7 +80,7 @@ class SteerNavigator(_Navigator):
         if sense.food_distance < 0:
             return MODES.index("left")
         b = math.degrees(sense.food_bearing)
-        if abs(b) <= self.cfg.ahead_deg:
+        if abs(b) <= AHEAD_DEG:
             return MODES.index("forward")
         return MODES.index("left") if b > 0 else MODES.index("right")
 

@@ -8,8 +8,8 @@ transition performs a step of
 
 * forward:  when ``sum dx >= forward_min_m`` and ``|sum dyaw| <= yaw_tol_rad``
 * backward: when ``sum dx <= -forward_min_m`` and ``|sum dyaw| <= yaw_tol_rad``
-* left:     when ``sum dyaw >= yaw_min_rad`` (counter-clockwise) and ``|sum dx| <= turn_dx_tol_m``
-* right:    when ``sum dyaw <= -yaw_min_rad`` and ``|sum dx| <= turn_dx_tol_m``
+* left:     when ``sum dyaw >= yaw_min_rad`` (counter-clockwise) and ``|sum dx| <= 3 cm``
+* right:    when ``sum dyaw <= -yaw_min_rad`` and ``|sum dx| <= 3 cm``
 
 then that mode's sums restart. Going the wrong way leaves a debt, so rocking
 back and forth earns nothing (judging single transitions instead was fooled
@@ -35,6 +35,7 @@ from dacs_bus.plugin import Judgement
 from ..abm.reinforcement import goal_reinforcement
 
 MODES = ("forward", "backward", "left", "right")
+TURN_DX_TOL_M = 0.03  # how far a turn step may translate, m (the same for a lame body)
 
 
 @dataclass(frozen=True)
@@ -44,7 +45,6 @@ class Thresholds:
     yaw_tol_rad: float = param(0.1, "how far a straight step may veer, rad (a trot veers up to ~2 deg a cycle; "
                                "0.05 lost many real steps, measured)", ge=0)
     yaw_min_rad: float = param(0.05, "net yaw that makes a turn step, rad", ge=0)
-    turn_dx_tol_m: float = param(0.03, "how far a turn step may translate, m", ge=0)
 
 
 @dataclass(frozen=True)
@@ -54,7 +54,6 @@ class FaultyThresholds:
     forward_min_m: float | None = param(None, "as forward_min_m, for a lame body", ge=0)
     yaw_tol_rad: float | None = param(None, "as yaw_tol_rad, for a lame body", ge=0)
     yaw_min_rad: float | None = param(None, "as yaw_min_rad, for a lame body", ge=0)
-    turn_dx_tol_m: float | None = param(None, "as turn_dx_tol_m, for a lame body", ge=0)
 
     def over(self, base: Thresholds) -> Thresholds:
         return replace(base, **{k: v for k, v in vars(self).items() if v is not None})
@@ -95,7 +94,7 @@ class NetProgressJudge:
             sign = -1.0 if m in (1, 3) else 1.0
             along, across = (dx, dyaw) if straight else (dyaw, dx)
             minimum = self.step_minimum(m, faulty)
-            tol = th.yaw_tol_rad if straight else th.turn_dx_tol_m
+            tol = th.yaw_tol_rad if straight else TURN_DX_TOL_M
             a[0] += sign * along
             a[1] += across
             if abs(a[1]) > tol:

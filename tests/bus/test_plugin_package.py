@@ -31,7 +31,7 @@ class Waggle(LevelPlugin):
         self.n += 1
         action = [2 if self.n % 2 else 1, 0, 0, 0]
         return LevelOutputs(action=action, report=-1.0,
-                            telemetry={"n": self.n, "belly": inputs.sense["belly_contact"]})
+                            telemetry={"n": self.n, "belly": inputs.sense.belly_contact})
 
     def state_dict(self):
         return {"n": self.n}

@@ -14,7 +14,7 @@ def hybrid(seed=0, allowed_fn=None, **kw):
 
 def upd(L, c, s, u, r_t, w, performed):
     """One transition judged for one command (the commanded one)."""
-    L.update(s, u, w, [Outcome(c, r_t, performed)], commanded=c)
+    L.update(s, u, w, [Outcome(c, r_t, performed)])
 
 
 def test_first_update_uses_factored_prior_then_joint():
@@ -26,7 +26,7 @@ def test_first_update_uses_factored_prior_then_joint():
     target = -2.0 + 0.9 * -8.0                        # -9.2; Eq. 4 with S(s,u) = F = -8
     q = L.evaluations(0, s)
     assert q[u] == pytest.approx(-8.0 + 0.5 * (target + 8.0))     # Eqs. 7-8: -8.6
-    # factored: each leg term moved by eta_f * e_f / 4 -> an untried action sharing
+    # factored: each leg term moved by eta * e_f / 4 -> an untried action sharing
     # legs 0 and 1 with u moved by half of that
     df = 0.5 * (target + 8.0) / 4
     u2 = encode_action((1, 2, 0, 0))
@@ -45,19 +45,14 @@ def test_decaying_eta_is_running_mean():
     assert L.evaluations(0, (0,))[7] == pytest.approx(-2.0)
 
 
-def test_update_counts_commanded_and_max_over_allowed():
+def test_every_judged_command_counts_and_max_over_allowed():
     allowed = lambda s: np.array([0, 1, 2])
-    L = hybrid(allowed_fn=allowed, count="commanded", q_init=-8.0)
+    L = hybrid(allowed_fn=allowed, q_init=-8.0)
     upd(L, 1, (5,), 2, 0.0, (6,), True)                               # Q^1[(5,),2] = -8 + .5*8 = -4
-    L.update((4,), 0, (5,), [Outcome(0, -1.0, True), Outcome(1, -2.0, False)], commanded=0)
+    L.update((4,), 0, (5,), [Outcome(0, -1.0, True), Outcome(1, -2.0, False)])
     e1 = -2.0 + 0.9 * -4.0 - -8.0                                      # Eq. 5 max over allowed of (5,)
     assert L.evaluations(1, (4,))[0] == pytest.approx(-8.0 + 0.5 * e1)
-    assert L.visits(0, (4,)) == 1 and L.visits(1, (4,)) == 0
-    L.update((4,), 0, (5,), [Outcome(0, -1.0, True), Outcome(1, -2.0, False)])   # None: all count
-    assert L.visits(0, (4,)) == 2 and L.visits(1, (4,)) == 1
-    u = hybrid(q_init=-8.0)                                            # "updates": every update counts
-    u.update((4,), 0, (5,), [Outcome(0, -1.0, True), Outcome(1, -2.0, False)], commanded=0)
-    assert u.visits(0, (4,)) == 1 and u.visits(1, (4,)) == 1
+    assert L.visits(0, (4,)) == 1 and L.visits(1, (4,)) == 1
 
 
 def _drive(L, n, start=0):
@@ -72,7 +67,7 @@ def _drive(L, n, start=0):
 
 
 def test_state_dict_round_trip_continues_identically():
-    kw = dict(seed=3, eta_power=0.5, eta_min=0.05, stick=0.3, count="commanded")
+    kw = dict(seed=3, eta_power=0.5, eta_min=0.05, stick=0.3, exploration={"z0": 2.0, "n0": 5.0})
     a = hybrid(**kw)
     s = _drive(a, 200)
     wire = msgpack.packb(a.state_dict())

@@ -16,7 +16,7 @@ def td(n_actions=4, seed=0, allowed_fn=None, **kw):
 
 
 def greedy_learner(**kw):
-    return td(exploration="greedy", **kw)
+    return td(exploration={"z0": 0.0}, **kw)
 
 
 def upd(L, c, s, u, r_t, w, performed):
@@ -47,7 +47,7 @@ def test_eq4_eq5_uses_best_evaluation_of_next_state():
 
 
 def test_eq4_self_loop_and_custom_gamma_eta_qinit():
-    L = td(3, gamma=0.5, eta=0.25, q_init=-2.0, exploration="greedy")
+    L = td(3, gamma=0.5, eta=0.25, q_init=-2.0, exploration={"z0": 0.0})
     upd(L, "c", A, 0, -1.0, A, False)         # e = 0.5*-2 - (-2) - 1 = 0
     assert L.evaluations("c", A)[0] == pytest.approx(-2.0)
     upd(L, "c", A, 1, -3.0, A, False)         # e = 0.5*-2 + 2 - 3 = -2 -> Q = -2.5
@@ -76,12 +76,15 @@ def test_eq3_zeta_zero_argmax_and_seeded_tie_break():
 
 
 def test_act_afresh_explores_as_in_an_unvisited_state():
-    L = td(seed=0, exploration="epsilon_greedy")               # eps = 1/(1 + n/50)
+    L = td(seed=0, q_init=-1.5)                 # the others 0.5 behind: within the first bonus
     for _ in range(5000):
         upd(L, 0, A, 3, -1.0, B, True)
-    assert sum(L.act(0, A) != 3 for _ in range(2000)) / 2000 < 0.02
-    afresh = sum(L.act(0, A, afresh=True) != 3 for _ in range(2000)) / 2000
-    assert afresh == pytest.approx(0.75, abs=0.04) and L.visits(0, A) == 5000
+    assert _others_chosen(L) == 0.0
+    assert _others_chosen_afresh(L) > 0.1 and L.visits(0, A) == 5000
+
+
+def _others_chosen_afresh(L, n=2000):
+    return sum(L.act(0, A, afresh=True) != 3 for _ in range(n)) / n
 
 
 def test_act_allowed_mask_and_list():
@@ -96,7 +99,7 @@ def test_act_allowed_mask_and_list():
 
 def test_allowed_fn_restricts_act_and_max_of_eq5():
     # only action 0 is allowed in B; Q[B,0] = -10 while the (never allowed) others stay -8
-    L = td(3, exploration="greedy", allowed_fn=lambda s: [0] if s == B else [0, 1, 2])
+    L = td(3, exploration={"z0": 0.0}, allowed_fn=lambda s: [0] if s == B else [0, 1, 2])
     upd(L, 0, B, 0, -10.0, C, True)            # Q[B,0] = -8 + 0.5*(-10+8) = -9
     assert L.act(0, B) == 0
     upd(L, 0, A, 1, -1.0, B, False)            # Q_virtual = -9, not -8
@@ -105,7 +108,7 @@ def test_allowed_fn_restricts_act_and_max_of_eq5():
 
 def test_forget_allowed_rereads_allowed_fn():
     only = [[0]]
-    L = td(3, exploration="greedy", allowed_fn=lambda s: only[0])
+    L = td(3, exploration={"z0": 0.0}, allowed_fn=lambda s: only[0])
     assert L.act(0, A) == 0
     only[0] = [2]
     assert L.act(0, A) == 0                    # cached
@@ -185,8 +188,7 @@ def drive(task, L, s, ticks, shared):
         w = task.step(s, u)
         ach = task.achieved(s, w)
         judged = (0, 1) if shared else (c,)
-        L.update((s,), u, (w,), [Outcome(cc, -1.0 + (0.0 if ach[cc] else -1.0), ach[cc]) for cc in judged],
-                 commanded=c)
+        L.update((s,), u, (w,), [Outcome(cc, -1.0 + (0.0 if ach[cc] else -1.0), ach[cc]) for cc in judged])
         trace.append(u)
         s = w
     return trace, s
@@ -202,8 +204,8 @@ def same_learned_state(L1, L2):
 
 @pytest.mark.parametrize("kw,shared", [
     ({}, False),
-    ({"exploration": "epsilon_greedy"}, True),
-    ({"exploration": "boltzmann"}, True),
+    ({"exploration": {"z0": 3.0, "n0": 20.0}}, True),
+    ({"q_init": 0.0, "trace_decay": 0.5}, True),
 ])
 def test_state_dict_round_trip_continues_identically(kw, shared):
     task = RingTask(6, 8, goal="step", slip=0.1, seed=3)
@@ -238,27 +240,33 @@ def test_load_rejects_foreign_state():
         td(gamma=0.5).load_state_dict(d)
 
 
+def _others_chosen(L, n=2000):
+    return sum(L.act(0, A) != 3 for _ in range(n)) / n
+
+
 def test_exploration_decays_with_adaptation_count():
-    L = td(seed=0, exploration="epsilon_greedy")   # eps = 1/(1 + n/50)
+    """The bonus U(0, z0 / (1 + n / n0)) lets actions within its scale of the best
+    compete: action 3 leads by 0.25 after one update, and by the visits' decay its lead
+    decides alone."""
+    L = td(seed=0, q_init=-1.5)
     upd(L, 0, A, 3, -1.0, B, True)
-    early = sum(L.act(0, A) != 3 for _ in range(2000)) / 2000
+    assert L.exploration.scale(L.visits(0, A)) == pytest.approx(1 / 1.1)
+    early = _others_chosen(L)
     for _ in range(5000):
         upd(L, 0, A, 3, -1.0, B, True)
-    late = sum(L.act(0, A) != 3 for _ in range(2000)) / 2000
-    assert L.visits(0, A) == 5001
-    assert early == pytest.approx(0.75 / (1 + 1 / 50), abs=0.04)
-    assert late < 0.02
+    assert L.visits(0, A) == 5001 and L.evaluations(0, A)[3] == pytest.approx(-1.0)
+    assert early > 0.3 and _others_chosen(L) == 0.0
 
 
 def test_readapt_restarts_exploration_keeps_evaluations():
-    L = td(seed=0, exploration="epsilon_greedy")
+    L = td(seed=0, q_init=-1.5)
     for _ in range(5000):
         upd(L, 0, A, 3, -1.0, B, True)
     before = L.evaluations(0, A)
+    assert _others_chosen(L) == 0.0
     L.readapt()
     assert L.visits(0, A) == 0 and (L.evaluations(0, A) == before).all()
-    again = sum(L.act(0, A) != 3 for _ in range(2000)) / 2000   # eps back at 1/(1 + 0/50)
-    assert again == pytest.approx(0.75, abs=0.04)
+    assert _others_chosen(L) > 0.1   # the bonus back at z0: a lead of 0.5 is within it
 
 
 def test_eligibility_traces_carry_a_goal_back_along_the_path_and_end_there():
@@ -295,3 +303,17 @@ def test_a_state_saved_before_the_traces_loads_with_none():
     old = greedy_learner()
     old.load_state_dict(d)  # strict: the missing parameters are taken as their defaults
     assert np.array_equal(old.evaluations(0, A), L.evaluations(0, A))
+
+
+def test_a_state_saved_with_the_exploration_by_name_loads_as_its_table():
+    L = td(seed=0)
+    upd(L, 0, A, 3, -1.0, B, True)
+    d = L.state_dict()
+    old = {k: v for k, v in d["config"].items() if k != "exploration"}
+    d["config"] = {**old, "exploration": "random_bonus", "exploration_params": {"n0": 10.0}}
+    again = td(seed=0)
+    again.load_state_dict(d)
+    assert np.array_equal(again.evaluations(0, A), L.evaluations(0, A))
+    d["config"] = {**old, "exploration": "epsilon_greedy", "exploration_params": {}}
+    with pytest.raises(ValueError, match="exploration"):
+        td(seed=0).load_state_dict(d)

@@ -28,7 +28,7 @@ def test_one_tick_transitions_are_the_papers_rule():
         assert u == ur
         a.judged(-1.0, False)
         if prev is not None:
-            ref.update(prev[0], prev[1], w, (Outcome(0, -2.0, False),), commanded=0)
+            ref.update(prev[0], prev[1], w, (Outcome(0, -2.0, False),))
         prev = (w, ur)
     for s in states:
         assert np.array_equal(a.learner.evaluations(0, s), ref.evaluations(0, s))

@@ -25,7 +25,7 @@ def test_a_scripted_update_sequence_gives_the_known_q(L):
     # paper's fixed-eta rule on tried pairs, and its factored prior starts at q_init
     L.update((0,), 7, (1,), [Outcome(0, -2.0, False)])     # -8 + .5 (0.9*-8 + 8 - 2) = -8.6
     assert L.evaluations(0, (0,))[7] == pytest.approx(-8.6)
-    L.update((1,), 3, (2,), [Outcome(0, -1.0, True), Outcome(1, -2.0, False)], commanded=0)
+    L.update((1,), 3, (2,), [Outcome(0, -1.0, True), Outcome(1, -2.0, False)])
     assert L.evaluations(0, (1,))[3] == pytest.approx(-4.5)           # Eq. 6: -8 + .5 (-1 + 8)
     assert L.evaluations(1, (1,))[3] == pytest.approx(-8.6)           # Eq. 5 on an unvisited w
     L.update((0,), 7, (1,), [Outcome(0, -2.0, False)])     # e = 0.9*-4.5 + 8.6 - 2 = 2.55
@@ -44,20 +44,20 @@ def test_params_are_frozen_and_config_is_their_plain_form():
     L = HybridLearner(p, n_actions=625, seed=1)
     assert L.config() == to_plain(p) and L.config()["stick"] == 0.5
     assert TDLearner(TDParams(gamma=1), n_actions=4, seed=0).config()["gamma"] == 1.0   # int -> float
-    assert {r["name"] for r in describe(HybridParams)} >= {"gamma", "eta", "eta_min", "count", "stick"}
+    assert {r["name"] for r in describe(HybridParams)} >= {"gamma", "eta", "eta_min", "stick", "exploration.z0"}
 
 
 @pytest.mark.parametrize("cls,bad,field", [
     (TDParams, {"gamma": 1.5}, "gamma"),
     (TDParams, {"eta": 0.0}, "eta"),
     (TDParams, {"eta": "fast"}, "eta"),
-    (TDParams, {"exploration": "softmaxx"}, "exploration"),
-    (TDParams, {"exploration_params": {"eps0": 0.5}}, "exploration_params"),   # not random_bonus's
-    (TDParams, {"exploration": "epsilon_greedy", "exploration_params": {"eps0": 2.0}}, "exploration_params"),
+    (TDParams, {"exploration": "epsilon_greedy"}, "exploration"),   # a table of z0, n0
+    (TDParams, {"exploration": {"z0": -1.0}}, r"exploration\.z0"),
+    (TDParams, {"exploration": {"eps0": 0.5}}, r"exploration\.eps0"),   # removed: unknown
     (HybridParams, {"eta_min": -0.1}, "eta_min"),
     (HybridParams, {"eta_power": -1.0}, "eta_power"),
-    (HybridParams, {"eta_f": 1.5}, "eta_f"),
-    (HybridParams, {"count": "transitions"}, "count"),
+    (HybridParams, {"eta_f": 0.5}, "eta_f"),           # removed
+    (HybridParams, {"count": "updates"}, "count"),       # removed
     (HybridParams, {"stick": -0.5}, "stick"),
     (HybridParams, {"bonus": 1.0}, "bonus"),          # removed: an unknown parameter
     (TDParams, {"method": "dyna"}, "method"),
@@ -65,7 +65,7 @@ def test_params_are_frozen_and_config_is_their_plain_form():
 def test_params_reject_bad_values_naming_the_field(cls, bad, field):
     with pytest.raises(ValueError, match=rf"^learner\.{field}:"):
         parse(cls, bad, prefix="learner.")
-    if field not in ("bonus", "method"):
+    if field not in ("bonus", "method", "eta_f", "count", r"exploration\.eps0"):
         with pytest.raises(ValueError, match=rf"^{field}:"):
             cls(**bad)                                 # built directly: checked the same
 
@@ -74,7 +74,7 @@ def test_make_learner():
     L = make_learner("hybrid", {"gamma": 0.95, "stick": 0.5}, n_actions=625, seed=3, allowed_fn=None)
     assert isinstance(L, HybridLearner) and L.params == HybridParams(gamma=0.95, stick=0.5) and L.seed == 3
     T = make_learner("td", TDParams(eta=0.25), n_actions=8, seed=0, allowed_fn=lambda s: [0, 1])
-    assert isinstance(T, TDLearner) and T.eta == 0.25 and T.act(0, (0,)) in (0, 1)
+    assert isinstance(T, TDLearner) and T.params.eta == 0.25 and T.act(0, (0,)) in (0, 1)
     assert set(LEARNERS) == {"td", "hybrid"}
     with pytest.raises(ValueError, match=r"learner_kind: expected one of \['hybrid', 'td'\], got 'plan'"):
         make_learner("plan", {}, n_actions=625, seed=0, allowed_fn=None)

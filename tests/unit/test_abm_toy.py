@@ -8,11 +8,12 @@ from services.abm.learner import TDLearner, TDParams
 from services.abm.toy import BACKWARD, FORWARD, RingTask, run_ring
 
 
-def learn(goal, commands, shared, seed, ticks=6000, exploration="epsilon_greedy"):
-    # epsilon-greedy: the 'step' ring has forward/back loops that the default
-    # random bonus does not escape (see services.abm.exploration)
+def learn(goal, commands, shared, seed, ticks=6000, q_init=0.0):
+    # q_init 0, no dearer than a step: the 'step' ring has forward/back loops that a
+    # pessimistic start (-8) does not escape, its untried actions looking worse than any
+    # tried one (services.abm.exploration)
     task = RingTask(6, 8, goal=goal, seed=seed)
-    L = TDLearner(TDParams(exploration=exploration), n_actions=8, seed=seed)
+    L = TDLearner(TDParams(q_init=q_init), n_actions=8, seed=seed)
     run = run_ring(task, L, ticks, commands=commands, switch_every=2 if len(commands) > 1 else 0,
                    shared=shared)
     return task, L, run
@@ -30,7 +31,7 @@ def test_learns_the_cycle(goal, commands, shared):
             opt = task.optimal_lap_cost()
             assert len(costs) >= 25
             assert np.mean(costs[:3]) > np.mean(costs[-20:])            # improved
-            # converged (exploration has decayed to eps = 1/(1 + n/50) ~ 0.05)
+            # converged (the bonus has decayed below the gap to the next best action)
             assert np.median(costs[-20:]) == opt
             assert greedy_lap_cost(task, L, c) == opt                   # the policy itself
 
@@ -65,18 +66,10 @@ def test_shared_judgement_speeds_up_learning_two_commands():
     assert ticks(True) < ticks(False)
 
 
-def test_default_exploration_solves_sparse_goal_ring():
+def test_the_pessimistic_default_solves_the_sparse_goal_ring():
     for seed in (0, 1):
-        task, L, run = learn("lap", (FORWARD, BACKWARD), True, seed, 3000, exploration="random_bonus")
-        assert L.exploration.name == "random_bonus"
+        task, L, run = learn("lap", (FORWARD, BACKWARD), True, seed, 3000, q_init=-8.0)
         for c in (FORWARD, BACKWARD):
             assert run.cycle_since[c] is not None
             assert greedy_lap_cost(task, L, c) == task.optimal_lap_cost()
             assert np.median(run.lap_costs[c][-20:]) == task.optimal_lap_cost()
-
-
-def test_default_exploration_can_lock_into_a_loop():
-    """Documents the trap: with the random bonus the 'step' ring's greedy policy
-    does not form both cycles (seed 0), epsilon-greedy does (test above)."""
-    task, L, run = learn("step", (FORWARD, BACKWARD), True, 0, 3000, exploration="random_bonus")
-    assert None in run.cycle_since.values()

@@ -166,9 +166,9 @@ def test_calibrated_shaping_makes_an_aliased_walk_cost_nothing_net_whatever_the_
                                "learner": {"gamma": 1.0}}, seed=1)
         seen = []
         update = nav.abm.learner.update
-        nav.abm.learner.update = lambda s, u, w, outs, commanded=None: (
+        nav.abm.learner.update = lambda s, u, w, outs: (
             seen.append(outs[0].r_t) if u == FORWARD and not outs[0].performed else None,
-            update(s, u, w, outs, commanded))
+            update(s, u, w, outs))
         h = PluginHarness(nav, above=True, below=True)
         t = 0
         for start in (0.5, 2.5, 0.5, 2.5):  # metres to the food

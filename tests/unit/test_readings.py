@@ -95,13 +95,3 @@ def test_tests_make_their_own_readings():
     assert moved.motion.yaw == 0.1 and moved.belly_contact
     with pytest.raises(dataclasses.FrozenInstanceError):
         r.work = 1.0  # type: ignore[misc]
-
-
-def test_mapping_access_is_the_compatibility_path_with_wire_values():
-    r = Readings.from_wire(WIRE)
-    assert r["motion"] == [0.012, -0.001, 0.05] and r["faults"] == [[0, "h"]]
-    assert r.get("reset", True) is False and r.get("nope", 7) == 7 and "motion" in r
-    with pytest.raises(KeyError):
-        r["nope"]
-    own = Readings(motion=Motion(forward=0.01))
-    assert own["motion"] == [0.01, 0.0, 0.0] and own["force_q"] == [[0, 0]] * 4

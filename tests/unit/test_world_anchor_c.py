@@ -76,8 +76,18 @@ def spec(tmp_path_factory):
 
 
 def test_the_c_model_runs_here(spec):
+    """Bound to this PyBullet client, and the feet it keeps are the ones standing: after a
+    tick on the ground every foot of both robots has an anchor in the C state."""
+    import pybullet
+
     with Simulation(spec, robots=("r0", "r1"), seed=1) as sim:
         assert sim._anchor_c is not None, "world/_anchor.c was not built or could not bind to PyBullet"
+        assert sim._anchor_c.num_bodies() == pybullet.getNumBodies(physicsClientId=sim.client)
+        sim.step({"r0": [0, 0, 0, 0], "r1": [0, 0, 0, 0]})
+        assert len(sim._c_feet) == 2
+        for feet in sim._c_feet:
+            anchors, _ = feet.state()
+            assert len(anchors) == 4 and all(a is not None for a in anchors), anchors
 
 
 def test_the_c_model_gives_the_python_models_readings_bit_for_bit(spec):
