@@ -36,7 +36,7 @@ same way in a unit test.
 
 Plugins are classes registered under the entry point group ``dacs.levels``
 and constructed as ``cls(params: dict, seed: int)``. A deployment is checked
-at load (``deploy.deployment``): a level's :attr:`~LevelPlugin.actions` must
+at load (``deploy.run.deployment``): a level's :attr:`~LevelPlugin.actions` must
 be the :attr:`~LevelPlugin.commands` of the level below it.
 """
 from __future__ import annotations

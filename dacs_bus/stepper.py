@@ -39,7 +39,7 @@ what Zenoh delivers with :meth:`~LevelStepper.put`, calls
 :meth:`~LevelStepper.advance` while it makes progress and publishes the
 messages it returns; the only wait that needs a clock, for a report that is
 overdue, is the runtime's: it then tells ``advance`` to go on without it. The
-in-process runner (``deploy.inproc``) passes the very same message objects
+in-process runner (``deploy.run.inproc``) passes the very same message objects
 between the steppers of a robot's levels in memory, and the test harness
 (``dacs_bus.harness``) calls :meth:`~LevelStepper.step` and
 :meth:`~LevelStepper.learn` directly.

@@ -6,11 +6,11 @@ import argparse
 import logging
 import sys
 
-from .deployment import DeploymentError
+from deploy.run.deployment import DeploymentError
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from .commands import register_all
+    from deploy.commands import register_all
 
     p = argparse.ArgumentParser(prog="dacs", description="Distributed Adaptive Control System")
     p.add_argument("--log-level", default="WARNING")

@@ -12,7 +12,7 @@ opposite directions (left turn: right legs toward the rear, left legs toward the
 They start cleanly from the start pose (:data:`world.sim.START_H`: legs 0, 2 rear, legs
 1, 3 front, all feet down). Use them as scripted controllers: ``GAITS[name][t % 4]``.
 
-Measured per cycle on flat ground (``python -m world.bench --gaits`` and headings 0-75
+Measured per cycle on flat ground (``python -m deploy.bench.physics --gaits`` and headings 0-75
 deg): forward 8.1-8.4 cm, backward 8.1-8.3 cm, left turn +39 to +44 deg, right turn -39
 to -43 deg; a push frame moves the body 4.2-4.4 cm; the belly never touches. (With
 Bullet's friction cone and friction 1.0, world/flat_cone.toml: 7.7-9.6 cm, 19-55 deg.)

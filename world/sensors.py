@@ -53,7 +53,7 @@ plain dict per robot (msgpack-able); keys and units:
   start readings, ``fallen`` False), or ``Simulation.reset(..., mark=True)`` came before
   the step. A level skips learning the transition into a tick with ``reset``.
 
-Work, ``python -m world.bench --work`` (default parameters, flat ground, from the start
+Work, ``python -m deploy.bench.physics --work`` (default parameters, flat ground, from the start
 pose; J per tick):
 
 * one or two legs moving in the air: swing one leg 0.030, swing a diagonal pair 0.041,

@@ -1,6 +1,6 @@
 """Cost per performed step of a learner run through ``dacs/Locomotion-v0``.
 
-The ABM's figure comes from its trace (``deploy.analysis``); a baseline has no
+The ABM's figure comes from its trace (``deploy.reports.analysis``); a baseline has no
 trace, so its steps are counted from the environment's ``info`` with the very
 counter the ABM's steps come from (:class:`services.abm.costs.StepCounter`): a
 step's cost is the sum of the paper's r_t cost (-r_t, Eq. 1) over the ticks
@@ -16,7 +16,7 @@ Figures, over the performed steps in order (x_i at tick t_i):
   of the ABM's converged cost (or below it);
 * ``best()``: the lowest such rolling mean, and the tick it was reached;
 * ``final()``: the mean of the last max(20, ceil(n / 5)) costs, the rule of
-  the ABM's ``final_cost_per_step`` (``deploy.analysis.summarize``);
+  the ABM's ``final_cost_per_step`` (``deploy.reports.analysis.summarize``);
 * ``converged_at()``: the convergence tick of the ABM's criterion
   (:func:`services.abm.costs.converged_at`) applied to the baseline's own costs.
 """

@@ -20,7 +20,7 @@ import numpy as np
 
 from services.abm.actions import decode_action, encode_action
 
-from .measure import StepCosts
+from deploy.baselines.measure import StepCosts
 
 
 class FlatActions(gym.ActionWrapper):

@@ -15,7 +15,7 @@ Uniformly random leg commands in the same environment are the reference
 The ABM: ``deploy/paper.toml``'s intact phase, in-process, with the gait
 drive commanding forward only (``gait.order = ["forward"]``), for as many
 ticks as the baselines' budget and the same seed; its convergence tick and
-converged (final) cost per performed step are ``deploy.analysis``'s.
+converged (final) cost per performed step are ``deploy.reports.analysis``'s.
 
 The measure (:mod:`deploy.baselines.measure`): a baseline's cost per
 performed step while it learns, from the environment's ``info``; the first
@@ -33,7 +33,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from ..deployment import DeploymentError, load_deployment
+from deploy.run.deployment import DeploymentError, load_deployment
 
 PAPER = Path(__file__).resolve().parents[1] / "paper.toml"
 ALGOS = ("ppo", "dqn")
@@ -69,8 +69,8 @@ def abm_deployment(ticks: int, seed: int):
 
 def run_abm(ticks: int, seed: int, progress: bool = True) -> dict:
     """The ABM's forward gait: ticks to converge (from the run's start) and converged cost."""
-    from ..analysis import analyse, read_trace
-    from ..inproc import run_inproc
+    from deploy.reports.analysis import analyse, read_trace
+    from deploy.run.inproc import run_inproc
 
     dep = abm_deployment(ticks, seed)
     with tempfile.TemporaryDirectory() as tmp:
@@ -98,7 +98,7 @@ def make_env(seed: int):
 def run_baseline(algo: str, ticks: int, seed: int, target: float | None, progress: bool = True) -> dict:
     """One learner (``ppo``, ``dqn``, or ``random``: uniform random leg commands, the
     reference) for ``ticks`` ticks on the forward gait; its figures against ``target``."""
-    from ..baselines.wrappers import FlatActions, StepCostMonitor
+    from deploy.baselines.wrappers import FlatActions, StepCostMonitor
 
     t0 = time.monotonic()
 
@@ -179,7 +179,7 @@ def _run(a) -> dict:
 
 
 def register(sub) -> None:
-    from . import add_bench
+    from deploy.bench import add_bench
 
     sp = add_bench(sub, "baselines", "Stable-Baselines3 PPO and DQN against the locomotion ABM on the forward gait "
                                      f"(needs {EXTRA})", _run)

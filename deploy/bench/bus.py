@@ -13,7 +13,7 @@ raw, ...), so the two samples see the same load: on a shared 2-core machine
 the load changes within seconds, and two back-to-back phases gave ratios from
 0.6 to 5 for the same code.
 
-The cost of security (``deploy/security.py``), in the same alternation: *tls*,
+The cost of security (``deploy/security/__init__.py``), in the same alternation: *tls*,
 the dacs pair on mutual-TLS links (its own router, no ACL); *auth*, as ``dacs up``
 runs: mutual TLS and the run's ACL in every session (peers linking directly);
 *routed*, the alternative of confining at the router alone: mutual TLS, both
@@ -40,7 +40,7 @@ from dacs_bus.config import BusConfig, router_config
 from dacs_bus.readings import Readings
 from dacs_bus.service import Service
 
-from ..netutil import free_port, stop_peer
+from deploy.run.netutil import free_port, stop_peer
 
 # a full, valid set (a level rejects incomplete readings, and the reject path is cheaper)
 READINGS = Readings(force=((1.0, 0.0),) * 4, force_q=((1, 0),) * 4, pos=((0.01, 0.01),) * 4, work=0.5).to_wire()
@@ -100,7 +100,7 @@ class _Dacs:
         bus = BusConfig(mode=mode, connect=[f"tcp/127.0.0.1:{port}"])
         child_bus, own_bus, credential = bus, bus, None
         if creds is not None:
-            from .. import security
+            from deploy import security
 
             acl_file = creds.acl_file if acl and mode == "peer" else None
             credential = str(creds.service("bench.ctl"))
@@ -109,7 +109,7 @@ class _Dacs:
         spec = {"kind": "level", "name": "bench.ctl", "bus": child_bus.to_dict(), "log_level": "WARNING",
                 "level": {"robot": "bench", "level": "ctl", "plugin": "scripted", "params": {}, "seed": 0},
                 "credential": credential}
-        self.child = subprocess.Popen([sys.executable, "-m", "deploy.launch", json.dumps(spec)])
+        self.child = subprocess.Popen([sys.executable, "-m", "deploy.run.launch", json.dumps(spec)])
         self.svc = Service("bench.world", own_bus)
         self.svc.open()
         self.svc.subscribe(keys.act("bench"), Act)
@@ -169,11 +169,11 @@ class _Raw:
 
 
 def _bench_credentials(folder):
-    """A secured run of the bench's two services (deploy/security.py): bench.world puts
+    """A secured run of the bench's two services (deploy/security/__init__.py): bench.world puts
     sense, bench.ctl (the bottom level of robot "bench") puts act."""
     from types import SimpleNamespace
 
-    from .. import security
+    from deploy import security
 
     plans = [SimpleNamespace(name="bench.ctl", kind="level", alive_key=keys.alive("bench", "ctl"),
                              spec={"level": {"robot": "bench", "level": "ctl", "below": None}}),
@@ -187,7 +187,7 @@ def _open_routers(creds) -> tuple[list, list, dict]:
     of its own (the routed pair crosses it, as a supervisor's); (sessions, processes, ports)."""
     import dataclasses
 
-    from .. import security
+    from deploy import security
 
     ports = {k: free_port() for k in ("plain", "tls", "acl", "routed")}
     tls = dataclasses.replace(security.secure_bus(router_config(ports["tls"]), creds.router, None),
@@ -252,8 +252,8 @@ def bench_bus(n: int = 2000, warmup: int = 200, secure: bool = True) -> dict:
 SUPERVISOR = r"""
 import sys
 from pathlib import Path
-from deploy.deployment import load_deployment
-from deploy.supervisor import Supervisor
+from deploy.run.deployment import load_deployment
+from deploy.run.supervisor import Supervisor
 dep = load_deployment(sys.argv[1]).with_overrides(seed=int(sys.argv[2]), ticks=int(sys.argv[3]))
 sys.exit(Supervisor(dep, Path(sys.argv[4]), port=int(sys.argv[5]), progress=False, secure=sys.argv[6] == "1").run())
 """
@@ -301,7 +301,7 @@ def _run(a) -> dict:
 
 
 def register(sub) -> None:
-    from . import add_bench
+    from deploy.bench import add_bench
 
     sp = add_bench(sub, "bus", "bus round trip: dacs services against bare zenoh-python, and secured",
                    _run)

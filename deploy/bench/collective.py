@@ -6,7 +6,7 @@ from which it has learned its four gaits: its cost per step over them (each gait
 rolling mean, averaged) stays within 10% of the *level* of its seed, what a robot learning
 alone typically ends at (:func:`learned_ticks`); None if it never gets there for good. A figure over robots and seeds is their median, a None ranking
 after every tick (``bench learn``'s ``median_ticks``). ``strict`` holds the same figures by
-the main job's convergence criterion (``deploy.analysis``: within 10% of the robot's *own*
+the main job's convergence criterion (``deploy.reports.analysis``: within 10% of the robot's *own*
 final cost), which compares a run only with its own end: a gait whose cost still falls late
 in the phase "converges" late however fast it learned (docs/collective.md).
 
@@ -54,8 +54,8 @@ from concurrent.futures import ProcessPoolExecutor
 from multiprocessing import get_context
 from pathlib import Path
 
-from ..deployment import DeploymentError, PhaseDecl, SharingDecl, load_deployment
-from .learn import PAPER, median_ticks
+from deploy.run.deployment import DeploymentError, PhaseDecl, SharingDecl, load_deployment
+from deploy.bench.learn import PAPER, median_ticks
 
 ROOT = Path(__file__).resolve().parents[2]
 KS = (2, 4)
@@ -104,8 +104,8 @@ def _converged(dep, out: Path) -> tuple[dict, dict, dict, dict]:
     ``[ticks, costs]``."""
     import csv
 
-    from ..analysis import analyse
-    from .learn import cost_curve, schedule_window
+    from deploy.reports.analysis import analyse
+    from deploy.bench.learn import cost_curve, schedule_window
 
     conv, gaits, curves, series = {}, {}, {}, {}
     last = len(dep.phases) - 1
@@ -130,7 +130,7 @@ def _converged(dep, out: Path) -> tuple[dict, dict, dict, dict]:
 
 def _job(args) -> dict:
     kind, seed, ticks, every, extra = args
-    from ..inproc import run_inproc
+    from deploy.run.inproc import run_inproc
 
     if kind == "alone":
         dep = alone(extra, seed, ticks)
@@ -157,10 +157,10 @@ def _ratio(a, b) -> float | None:
 # ---- scale -------------------------------------------------------------------
 
 def _scale(ticks: int, every: int) -> dict:
-    from ..inproc import run_inproc
-    from ..netutil import free_port
-    from ..supervisor import Supervisor
-    from .world import _physics
+    from deploy.run.inproc import run_inproc
+    from deploy.run.netutil import free_port
+    from deploy.run.supervisor import Supervisor
+    from deploy.bench.world import _physics
 
     out = {"ticks": ticks, "bus_us_per_robot_tick": {}, "bus_physics_us_per_robot_tick": {},
            "inproc_us_per_robot_tick": {}, "physics_us_per_robot_tick": {}}
@@ -377,7 +377,7 @@ def bench_collective(seeds: int = 3, first_seed: int = 1, ticks: int | None = No
     res["collective_food_rate_ratio"] = None
     if not skip_food:
         try:
-            from .collective_food import food_rate_ratio
+            from deploy.bench.collective_food import food_rate_ratio
         except ImportError:
             res["collective_food"] = "deploy/bench/collective_food.py is not installed"
         else:
@@ -397,7 +397,7 @@ def _run(a) -> dict:
 
 
 def register(sub) -> None:
-    from . import add_bench
+    from deploy.bench import add_bench
 
     sp = add_bench(sub, "collective", "robots sharing what they learn: ticks to converge alone and shared, "
                                       "a newcomer against from scratch, the cost of 1-8 robots", _run)

@@ -25,7 +25,7 @@ from concurrent.futures import ProcessPoolExecutor
 from multiprocessing import get_context
 from pathlib import Path
 
-from ..deployment import load_deployment
+from deploy.run.deployment import load_deployment
 
 HERE = Path(__file__).resolve().parents[1]
 FILE = HERE / "collective_forage.toml"
@@ -88,7 +88,7 @@ def _pretrain(args) -> str:
     """Both robots learn their gaits side by side under the gait drive (``deploy/collective.toml``'s
     intact phase, r0 and r1 with the seeds they have in the forage runs)."""
     seed, ticks, out_root = args
-    from ..inproc import run_inproc
+    from deploy.run.inproc import run_inproc
 
     dep = load_deployment(HERE / "collective.toml")
     dep.phases = dep.phases[:1]
@@ -103,7 +103,7 @@ def _pretrain(args) -> str:
 
 def _forage(args) -> dict:
     seed, with_level, ticks, init, out_root = args
-    from ..inproc import run_inproc
+    from deploy.run.inproc import run_inproc
 
     dep = load_deployment(FILE)
     patches = [list(p) for p in dep.collectives[0].params["patches"]]
@@ -165,7 +165,7 @@ def food_rate_ratio(seeds: int, first_seed: int = 1, ticks: int | None = None, p
 
 
 def register(sub) -> None:
-    from . import add_bench
+    from deploy.bench import add_bench
 
     sp = add_bench(sub, "collective_food", "collective foraging: the collective level against the same robots alone",
                    lambda a: food_rate_ratio(a.seeds, a.first_seed, ticks=a.ticks, pretrain=a.pretrain,

@@ -30,7 +30,7 @@ food eaten, falls and wall-contact ticks per 1,000 ticks over the last
 before); ``command_shares``: the share of those late ticks each locomotion
 command was in force (the navigator's ``action``; :func:`command_shares`);
 ``stuck_episodes``: stretches of more than 1,000 ticks without a meal in
-which the body stayed within 0.5 m (:func:`deploy.forage_measures.stuck_stretches`); ``ticks_to_90``:
+which the body stayed within 0.5 m (:func:`deploy.reports.forage_measures.stuck_stretches`); ``ticks_to_90``:
 the first tick (from the phase's start) at which
 the learned navigator's food rate over the last ``window`` ticks reaches 90%
 of the hand-written one's late rate; after the severe fault,
@@ -39,7 +39,7 @@ rate is back at 0.8 of the learned navigator's intact late rate. The JSON's
 top-level figures are medians over seeds; ``runs`` has each seed's.
 
 The command the severe fault removes (``severe.lost_command``) is measured,
-once per bench run, by :mod:`world.fault_survey` on the severe phase's faults:
+once per bench run, by :mod:`deploy.bench.fault_survey` on the severe phase's faults:
 the scripted trot whose rate falls most relative to the intact robot's (1.5 s of
 physics alone, 2-3 s beside the runs), in the survey's world,
 ``world/flat_anchor_no_traction.toml``, whose physics the forage world has (in the
@@ -69,9 +69,9 @@ from pathlib import Path
 
 from services.levels.progress import JudgeParams
 
-from ..deployment import DeploymentError, load_deployment
-from ..forage_measures import PLOT_WINDOW, command_shares, plot_window, rolling_first, stuck_episodes
-from .learn import median_ticks
+from deploy.run.deployment import DeploymentError, load_deployment
+from deploy.reports.forage_measures import PLOT_WINDOW, command_shares, plot_window, rolling_first, stuck_episodes
+from deploy.bench.learn import median_ticks
 
 HERE = Path(__file__).resolve().parents[1]
 NAVIGATORS = ("navigation", "navigation_steer", "navigation_random")
@@ -98,9 +98,9 @@ def severe_faults(dep, robot: str = "r0") -> list[tuple[int, str]]:
 
 def lost_command(dep) -> dict:
     """``{"command", "ratios", "faults", "seconds"}``: which scripted trot the severe
-    phase's faults take away (:mod:`world.fault_survey`, the intact robot and that
+    phase's faults take away (:mod:`deploy.bench.fault_survey`, the intact robot and that
     fault set only; :func:`lost_mode` of the modes' ratios to intact)."""
-    from world.fault_survey import MODES, label, survey
+    from deploy.bench.fault_survey import MODES, label, survey
 
     faults = severe_faults(dep)
     t0 = time.monotonic()
@@ -155,7 +155,7 @@ def forage_deployment(nav: str, seed: int, ticks: int | None, restore: int, pre_
     """forage.toml with navigator ``nav`` (and a ``restored`` phase of ``restore``
     ticks), ``--ticks`` scaling the phases; ``scratch``: its intact phase only, as
     long as in the full run."""
-    from ..deployment import PhaseDecl
+    from deploy.run.deployment import PhaseDecl
 
     dep = load_deployment(HERE / "forage.toml")
     if restore:  # a last phase with the severe phase's actuators restored
@@ -173,7 +173,7 @@ def forage_deployment(nav: str, seed: int, ticks: int | None, restore: int, pre_
 
 def _forage(args) -> dict:
     seed, nav, ticks, pre_dir, late, out_root, restore, scratch = args
-    from ..inproc import run_inproc
+    from deploy.run.inproc import run_inproc
 
     t0 = time.monotonic()
     dep = forage_deployment(nav, seed, ticks, restore, pre_dir, scratch)
@@ -185,7 +185,7 @@ def _forage(args) -> dict:
 
 def _pretrain(args) -> dict:
     seed, ticks, out_root = args
-    from ..inproc import run_inproc
+    from deploy.run.inproc import run_inproc
 
     t0 = time.monotonic()
     dep = load_deployment(HERE / "paper.toml")
@@ -349,7 +349,7 @@ def bench_forage(seeds: int = 3, first_seed: int = 1, ticks: int | None = None, 
                           "ratio": round(a / b, 3) if b else None}
     out["runs"] = runs
     if plot is not None:
-        from ..forage_report import fault_note
+        from deploy.reports.forage import fault_note
 
         w = plot_window(base.ticks, plot_window_ticks)
         plot_forage(out, {n: [next(r["eaten_ticks"] for r in full if r["seed"] == s and r["navigator"] == n)
@@ -375,7 +375,7 @@ def plot_forage(result: dict, eaten: dict[str, list[list[int]]], phases: list[tu
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from ..forage_report import draw_command_shares, draw_meal_rate
+    from deploy.reports.forage import draw_command_shares, draw_meal_rate
 
     runs, lost = result["runs"], result["severe"]["lost_command"]
     fig, (ax, bx) = plt.subplots(1, 2, figsize=(14, 4.8), gridspec_kw={"width_ratios": [2, 1]})
@@ -398,7 +398,7 @@ def plot_forage(result: dict, eaten: dict[str, list[list[int]]], phases: list[tu
 
 
 def register(sub) -> None:
-    from . import add_bench
+    from deploy.bench import add_bench
 
     sp = add_bench(sub, "forage", "the navigation ABM against a random and a hand-written navigator",
                    lambda a: bench_forage(seeds=a.seeds, first_seed=a.first_seed, ticks=a.ticks,

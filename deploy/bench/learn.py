@@ -39,7 +39,7 @@ from concurrent.futures import ProcessPoolExecutor
 from multiprocessing import get_context
 from pathlib import Path
 
-from ..deployment import DeploymentError, load_deployment
+from deploy.run.deployment import DeploymentError, load_deployment
 
 PAPER = Path(__file__).resolve().parents[1] / "paper.toml"
 
@@ -91,7 +91,7 @@ def plot_curves(result: dict, path: Path) -> None:
     import matplotlib.pyplot as plt
     import numpy as np
 
-    from ..report import COLOURS
+    from deploy.reports.paper import COLOURS
 
     names = list(result["phases"])
     fig, axes = plt.subplots(1, len(names), figsize=(6 * len(names), 4), squeeze=False, sharey=True)
@@ -124,8 +124,8 @@ def plot_curves(result: dict, path: Path) -> None:
 def _frozen(dep, learned: Path, tmp: Path) -> dict:
     """Per phase of ``dep`` run into ``learned``: the convergence ticks per gait of its
     end-of-phase policy, frozen, replayed alone for the phase's ticks."""
-    from ..analysis import analyse
-    from ..inproc import run_inproc
+    from deploy.reports.analysis import analyse
+    from deploy.run.inproc import run_inproc
 
     out = {}
     for i, phase in enumerate(dep.phases):
@@ -144,8 +144,8 @@ def _frozen(dep, learned: Path, tmp: Path) -> dict:
 
 def _one(args) -> dict:
     path, seed, ticks, overrides, all_phases, world, frozen = args
-    from ..analysis import analyse
-    from ..inproc import run_inproc
+    from deploy.reports.analysis import analyse
+    from deploy.run.inproc import run_inproc
 
     dep = load_deployment(path).with_overrides(sets=overrides)
     if not all_phases:
@@ -216,7 +216,7 @@ def bench_learn(seeds: int = 5, ticks: int | None = None, path: Path = PAPER, wo
             "mean_late_progress": {g: round(statistics.mean(r["phases"][p.name]["late_progress"][g] or 0.0
                                                             for r in runs), 2) for g in gaits},
             # per gait, over the seeds: from which tick (from the phase's start) its gait periods walked
-            # the same cycle as its last (deploy.analysis.cycle_settled); None: the last had no cycle
+            # the same cycle as its last (deploy.reports.analysis.cycle_settled); None: the last had no cycle
             "cycle_settled": {g: [r["phases"][p.name]["cycle_settled"][g] for r in runs] for g in gaits}}
         if frozen:
             fr = [r["phases"][p.name]["frozen"] for r in runs]
@@ -239,7 +239,7 @@ def _run(a) -> dict:
 
 
 def register(sub) -> None:
-    from . import add_bench
+    from deploy.bench import add_bench
 
     sp = add_bench(sub, "learn", "learning sweeps of the main job, in-process, 2 seeds at a time", _run)
     sp.add_argument("--seeds", type=int, default=5, help="number of seeds")

@@ -15,11 +15,11 @@ import os
 import tempfile
 from pathlib import Path
 
-from ..analysis import analyse
-from ..deployment import load_deployment
-from ..inproc import run_inproc
-from ..netutil import free_port
-from ..supervisor import Supervisor
+from deploy.reports.analysis import analyse
+from deploy.run.deployment import load_deployment
+from deploy.run.inproc import run_inproc
+from deploy.run.netutil import free_port
+from deploy.run.supervisor import Supervisor
 
 PAPER = Path(__file__).resolve().parents[1] / "paper.toml"
 
@@ -53,7 +53,7 @@ def bench_overhead(ticks: int | None = None, path: Path = PAPER, seed: int = 1, 
 
 
 def register(sub) -> None:
-    from . import add_bench
+    from deploy.bench import add_bench
 
     sp = add_bench(sub, "overhead", "the main job over the bus against in one process",
                    lambda a: bench_overhead(ticks=a.ticks, timeline=a.timeline))

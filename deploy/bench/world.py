@@ -54,13 +54,13 @@ from dacs_bus import keys
 from dacs_bus.config import BusConfig, router_config
 from dacs_bus.sched import short_slice
 
-from ..netutil import free_port, stop_peer
+from deploy.run.netutil import free_port, stop_peer
 
 ROOT = Path(__file__).resolve().parents[2]
 BULLET_WORLD = "flat"
 ANCHOR_WORLD = "flat_anchor_no_traction"  # the main job's (deploy/paper.toml)
 PHYSICS_CHUNKS = 5  # per round, the two worlds' physics alternate this many times
-TELEMETRY_EVERY = 10  # as a deployment's levels (deploy/deployment.py's default)
+TELEMETRY_EVERY = 10  # as a deployment's levels (deploy/run/deployment.py's default)
 
 # The other end of the raw round trip: answers each sense with an act from inside
 # Zenoh's receive callback (as the level runtime does), until it gets b"stop".
@@ -174,7 +174,7 @@ def _over_bus(bus: BusConfig, ticks: int, physics: list | None = None) -> float:
     spec = {"kind": "level", "name": "r0.locomotion", "bus": bus.to_dict(), "log_level": "WARNING",
             "level": {"robot": "r0", "level": "locomotion", "plugin": "scripted",
                       "params": {"script": GAITS["forward"]}, "seed": 0, "telemetry_every": TELEMETRY_EVERY}}
-    child = subprocess.Popen([sys.executable, "-m", "deploy.launch", json.dumps(spec)], cwd=ROOT)
+    child = subprocess.Popen([sys.executable, "-m", "deploy.run.launch", json.dumps(spec)], cwd=ROOT)
     try:
         with tempfile.TemporaryDirectory() as tmp:
             w = WorldService(WorldServiceSpec(phases=[Phase("bench", ticks)], out_dir=tmp,
@@ -253,7 +253,7 @@ def bench_world(ticks: int = 2000, rounds: int = 4) -> dict:
 
 
 def register(sub) -> None:
-    from . import add_bench
+    from deploy.bench import add_bench
 
     add_bench(sub, "world", "world physics (anchor against Bullet friction) and the bus's share of a tick",
               lambda a: bench_world())

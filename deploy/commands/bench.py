@@ -15,7 +15,7 @@ def cmd_bench(args) -> int:
 
 
 def register(sub) -> None:
-    from ..bench import register_all
+    from deploy.bench import register_all
 
     b = sub.add_parser("bench", help="benchmarks (dacs bench -h lists them)")
     register_all(b.add_subparsers(dest="bench_name", required=True, metavar="NAME"))

@@ -5,9 +5,9 @@ from pathlib import Path
 
 
 def cmd_certs(args) -> int:
-    from ..certs import make_authority
-    from ..deployment import DeploymentError, load_deployment
-    from ..hosts import default_certs_dir
+    from deploy.security.certs import make_authority
+    from deploy.run.deployment import DeploymentError, load_deployment
+    from deploy.run.hosts import default_certs_dir
 
     dep = load_deployment(args.file)
     if not dep.hosts:

@@ -1,5 +1,5 @@
 """``dacs record`` (the bus to an MCAP file) and ``dacs replay`` (a level against a
-recording, or the recording back on the bus); see ``deploy.recording`` and ``deploy.replay``."""
+recording, or the recording back on the bus); see ``deploy.tools.recording`` and ``deploy.tools.replay``."""
 from __future__ import annotations
 
 import signal
@@ -10,8 +10,8 @@ import threading
 def cmd_record(args) -> int:
     import zenoh
 
-    from ..recording import RecorderSpec, background_priority, start_recording
-    from .tools import _session
+    from deploy.tools.recording import RecorderSpec, background_priority, start_recording
+    from deploy.commands.tools import _session
 
     try:
         zenoh.KeyExpr(args.keyexpr)
@@ -38,9 +38,9 @@ def cmd_record(args) -> int:
 
 
 def cmd_replay(args) -> int:
-    from ..deployment import DeploymentError
-    from ..recording import RecordingError
-    from ..replay import replay_level, republish
+    from deploy.run.deployment import DeploymentError
+    from deploy.tools.recording import RecordingError
+    from deploy.tools.replay import replay_level, republish
 
     try:
         if args.level:
@@ -58,7 +58,7 @@ def cmd_replay(args) -> int:
                 return 1
             print(f"{r.level}: identical ({r.ticks} ticks)")
             return 0
-        from .tools import _session
+        from deploy.commands.tools import _session
 
         with _session(args.connect) as session:
             n = republish(args.path, session, speed=args.speed)

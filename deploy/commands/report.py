@@ -8,7 +8,7 @@ from pathlib import Path
 def gather(dep, out: Path, folders: list[Path]) -> list[str]:
     """Copy each host's ``trace/``, ``checkpoints/`` and ``world_stats.json`` into ``out``;
     the services whose trace is missing (every level with a trace needs one)."""
-    from ..deployment import DeploymentError
+    from deploy.run.deployment import DeploymentError
 
     for d in folders:
         if not (d / "trace").is_dir():
@@ -25,8 +25,8 @@ def gather(dep, out: Path, folders: list[Path]) -> list[str]:
 
 
 def cmd_report(args) -> int:
-    from ..deployment import DeploymentError, load_deployment
-    from ..reporting import build_report
+    from deploy.run.deployment import DeploymentError, load_deployment
+    from deploy.reports.plugin import build_report
 
     dep = load_deployment(args.file).with_overrides(seed=args.seed, ticks=args.ticks)
     if not dep.report:

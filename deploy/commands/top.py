@@ -1,4 +1,4 @@
-"""``dacs top``: a live view of a running deployment, like htop (see ``deploy/top.py``).
+"""``dacs top``: a live view of a running deployment, like htop (see ``deploy/tools/top.py``).
 
 On a terminal it redraws in place (``rich.live.Live``) until Ctrl-C; with
 ``--once`` or ``--frames N``, or when stdout is not a terminal, it prints
@@ -12,7 +12,7 @@ import threading
 import time
 from collections import deque
 
-from .tools import connect_opts
+from deploy.commands.tools import connect_opts
 
 TELEMETRY = "dacs/*/*/telemetry"
 PLAIN_WIDTH = 140  # columns of a plain frame at least (no table column cut short)
@@ -34,8 +34,8 @@ class BusSampler:
         from dacs_bus import keys
         from dacs_bus.codec import CodecError, Telemetry, decode
 
-        from ..supervisor import SUPERVISOR
-        from ..top import Sample
+        from deploy.run.supervisor import SUPERVISOR
+        from deploy.tools.top import Sample
 
         alive = sorted(str(r.ok.key_expr) for r in self.s.liveliness().get(keys.ALL_ALIVE, timeout=self.timeout)
                        if r.ok)
@@ -99,8 +99,8 @@ def cmd_top(args) -> int:
 
     from deploy.security import open_client
 
-    from ..security import CredentialError
-    from ..top import TopModel, render
+    from deploy.security import CredentialError
+    from deploy.tools.top import TopModel, render
 
     if args.frames is not None and args.frames < 1:
         raise SystemExit("dacs: --frames: expected an integer >= 1")

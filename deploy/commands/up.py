@@ -4,7 +4,7 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-from ..deployment import DeploymentError, load_deployment
+from deploy.run.deployment import DeploymentError, load_deployment
 
 
 def _out_dir(dep, out: str | None) -> Path:
@@ -28,7 +28,7 @@ def _load(args):
 
 
 def cmd_up(args) -> int:
-    from ..supervisor import Supervisor
+    from deploy.run.supervisor import Supervisor
 
     dep, out = _load(args)
     record = None if args.record is None else Path(args.record or out / "recording.mcap")
@@ -37,7 +37,7 @@ def cmd_up(args) -> int:
         _on_host(sup, dep, args)
     status = sup.run()
     if status == 0 and dep.report and not dep.hosts:
-        from ..reporting import build_report
+        from deploy.reports.plugin import build_report
 
         build_report(dep, out, wall_s=sup.wall_s)
     print(f"dacs: results in {out} (exit {status})", flush=True)
@@ -45,10 +45,10 @@ def cmd_up(args) -> int:
 
 
 def _on_host(sup, dep, args) -> None:
-    """``--host NAME``: this machine's share of a deployment with [hosts] (deploy/hosts.py);
+    """``--host NAME``: this machine's share of a deployment with [hosts] (deploy/run/hosts.py);
     the report needs every host's traces, so none is built here."""
-    from ..certs import CertError, check_authority
-    from ..hosts import check_host, check_listen, default_certs_dir
+    from deploy.security.certs import CertError, check_authority
+    from deploy.run.hosts import check_host, check_listen, default_certs_dir
 
     try:
         check_host(dep, args.host)
@@ -61,14 +61,14 @@ def _on_host(sup, dep, args) -> None:
 
 
 def cmd_run(args) -> int:
-    from ..inproc import run_inproc
+    from deploy.run.inproc import run_inproc
 
     dep, out = _load(args)
     t0 = time.monotonic()
     run_inproc(dep, out, progress=not args.quiet)
     wall = time.monotonic() - t0
     if dep.report:
-        from ..reporting import build_report
+        from deploy.reports.plugin import build_report
 
         build_report(dep, out, wall_s=wall)
     print(f"dacs: results in {out}", flush=True)

@@ -1,4 +1,4 @@
-"""``dacs view``: the running deployment in the Rerun viewer (``deploy/viewer.py``
+"""``dacs view``: the running deployment in the Rerun viewer (``deploy/tools/viewer.py``
 says what is logged). Needs the ``viewer`` extra: ``pip install 'dacs[viewer]'``.
 
 ``--spawn`` opens the viewer (needs a display), ``--save PATH.rrd`` writes a
@@ -90,9 +90,9 @@ def cmd_view(args) -> int:
     from dacs_bus.codec import CodecError, Sense, Telemetry, decode
     from deploy.security import open_client
 
-    from ..security import CredentialError
-    from ..viewer import FLUSH_S, RerunLog
-    from .top import command_names
+    from deploy.security import CredentialError
+    from deploy.tools.viewer import FLUSH_S, RerunLog
+    from deploy.commands.top import command_names
 
     try:
         session = open_client(args.connect, credentials=args.credentials)
@@ -187,7 +187,7 @@ def _plugins(session) -> dict[tuple[str, str], str]:
 
     from dacs_bus import keys
 
-    from ..supervisor import SUPERVISOR
+    from deploy.run.supervisor import SUPERVISOR
 
     for rep in session.get(keys.health(SUPERVISOR), timeout=2.0):
         if rep.ok:

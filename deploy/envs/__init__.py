@@ -14,8 +14,8 @@ from __future__ import annotations
 
 from gymnasium.envs.registration import register, registry
 
-from .locomotion import LocomotionEnv
-from .parallel import LocomotionParallelEnv
+from deploy.envs.locomotion import LocomotionEnv
+from deploy.envs.parallel import LocomotionParallelEnv
 
 ENV_ID = "dacs/Locomotion-v0"
 EPISODE_TICKS = 200  # one period of the gait drive's schedule in deploy/paper.toml

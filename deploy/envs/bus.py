@@ -34,7 +34,7 @@ from dacs_bus import keys
 from dacs_bus.codec import Act, CodecError, Done, Reset, Sense, decode, encode, encoding_for_key
 from dacs_bus.readings import Readings
 from dacs_bus.service import RateLimitedLog
-from ..security import open_client
+from deploy.security import open_client
 
 log = logging.getLogger("dacs")
 HOLD = [0, 0, 0, 0]
@@ -58,7 +58,7 @@ class BusWorld:
     the name its ``external_controller`` declares. The session joins with that
     controller's credential (``<robot>.<controller>``: it may put the robot's ``act``
     and ``reset``) of the run on that port, or with ``credentials`` (a credential file
-    of the run, ``deploy/security.py``)."""
+    of the run, ``deploy/security/__init__.py``)."""
 
     def __init__(self, connect: str | None, robot: str = "r0", controller: str = "locomotion",
                  timeout_s: float = 30.0, credentials: str | None = None):

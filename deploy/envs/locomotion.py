@@ -33,8 +33,8 @@ import numpy as np
 
 from services.levels.progress import MODES
 
-from . import task as T
-from .local import LocalWorld
+from deploy.envs import task as T
+from deploy.envs.local import LocalWorld
 
 
 def check_action(action) -> list[int]:
@@ -63,7 +63,7 @@ class LocomotionEnv(gym.Env):
             if phase is not None:
                 raise ValueError("phase: over the bus the running deployment's phases hold; expected phase=None")
             dep, self.task = T.load_task(deployment)
-            from .bus import BusWorld
+            from deploy.envs.bus import BusWorld
             self.robot = robot or "r0"
             self.world = BusWorld(bus, self.robot, controller, credentials=credentials)
         else:

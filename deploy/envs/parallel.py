@@ -20,9 +20,9 @@ from pettingzoo import ParallelEnv
 
 from services.levels.progress import MODES
 
-from . import task as T
-from .local import LocalWorld
-from .locomotion import check_action
+from deploy.envs import task as T
+from deploy.envs.local import LocalWorld
+from deploy.envs.locomotion import check_action
 
 COLLECTIVE = T.PAPER.parent / "collective.toml"
 

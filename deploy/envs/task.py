@@ -40,7 +40,7 @@ from services.levels.gait_drive import GaitDriveLevel
 from services.levels.locomotion import BodyCosts
 from services.levels.progress import MODES
 
-from ..deployment import Deployment, DeploymentError, RobotDecl, load_deployment
+from deploy.run.deployment import Deployment, DeploymentError, RobotDecl, load_deployment
 
 OBS_KINDS = ("quantized", "raw")
 PAPER = Path(__file__).resolve().parents[1] / "paper.toml"

@@ -113,7 +113,7 @@ class TeamCore(LevelCore):
 
 def build_collective(decl, out: str | Path | None, checkpoint_every: int, seed: int,
                      reject_inputs: bool = False) -> CollectiveStepper:
-    """The stepper of a deployment's collective (``deploy.deployment.CollectiveDecl``)."""
+    """The stepper of a deployment's collective (``deploy.run.deployment.CollectiveDecl``)."""
     plugin = build_plugin(decl.plugin, {**decl.params, "robots": list(decl.robots)}, seed)
     core = TeamCore(plugin, ROBOT_CHUNK, decl.name, out, checkpoint_every)
     return CollectiveStepper(core, decl.robots, reject_inputs=reject_inputs)

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from deploy.netutil import free_port
+from deploy.run.netutil import free_port
 
 HERE = Path(__file__).parent
 DACS = [sys.executable, "-m", "deploy.cli"]

@@ -22,8 +22,8 @@ from pathlib import Path
 
 import pytest
 
-from deploy.hosts import HOST_LEASE_MS
-from deploy.netutil import free_port
+from deploy.run.hosts import HOST_LEASE_MS
+from deploy.run.netutil import free_port
 
 from .conftest import wait_for
 from .netns import DACS, Network, unavailable
@@ -48,7 +48,7 @@ def net():
 
 @pytest.fixture(scope="module")
 def certs(net, tmp_path_factory):
-    from deploy.certs import make_authority
+    from deploy.security.certs import make_authority
 
     folder = tmp_path_factory.mktemp("certs") / "two_hosts"  # as `dacs certs deploy/two_hosts.toml` makes it
     make_authority(folder, "two_hosts")

@@ -75,7 +75,7 @@ def test_third_party_plugin_runs_in_a_deployment(tmp_path):
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(site), os.environ.get("PYTHONPATH", "")])}
     dep = tmp_path / "plugin.toml"
     dep.write_text(DEPLOYMENT)
-    from deploy.netutil import free_port
+    from deploy.run.netutil import free_port
 
     out = tmp_path / "out"
     r = subprocess.run(DACS + ["up", str(dep), "--out", str(out), "--port", str(free_port()), "--quiet"],

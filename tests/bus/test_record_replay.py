@@ -1,4 +1,4 @@
-"""Recording a real run to MCAP and replaying it (deploy/recording.py, deploy/replay.py)."""
+"""Recording a real run to MCAP and replaying it (deploy/tools/recording.py, deploy/tools/replay.py)."""
 from __future__ import annotations
 
 import json
@@ -16,9 +16,9 @@ from mcap.writer import Writer
 from dacs_bus.codec import Act, decode, encode, parse_encoding
 from dacs_bus.config import router_config
 from deploy.security import open_client
-from deploy.netutil import free_port
-from deploy.recording import Scan, read_messages
-from deploy.replay import replay_level
+from deploy.run.netutil import free_port
+from deploy.tools.recording import Scan, read_messages
+from deploy.tools.replay import replay_level
 
 from .conftest import DACS, dacs, wait_for
 

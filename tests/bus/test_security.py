@@ -155,7 +155,7 @@ def test_another_robots_credential_cannot_drive(up_factory, tmp_path):
 
 def launch(spec: dict, timeout: float = 30.0) -> tuple[int, str, float]:
     t = time.monotonic()
-    r = subprocess.run([sys.executable, "-m", "deploy.launch", json.dumps(spec)], cwd=ROOT, capture_output=True,
+    r = subprocess.run([sys.executable, "-m", "deploy.run.launch", json.dumps(spec)], cwd=ROOT, capture_output=True,
                        text=True, timeout=timeout)
     return r.returncode, r.stdout + r.stderr, time.monotonic() - t
 

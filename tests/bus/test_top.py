@@ -116,7 +116,7 @@ def test_top_shows_the_restart_of_a_killed_level(run):
 
 def test_top_without_a_router_says_so(capsys):
     from deploy.cli import main
-    from deploy.netutil import free_port
+    from deploy.run.netutil import free_port
 
     with pytest.raises(SystemExit) as e:
         main(["top", "--once", "--connect", f"tcp/127.0.0.1:{free_port()}"])

@@ -10,10 +10,10 @@ import matplotlib.image as mpimg
 import pytest
 
 from deploy.bench.forage import bench_forage, lost_mode, plot_forage
-from deploy.forage_measures import (COMMANDS, command_shares, plot_window, rolling_rate, stuck_episodes,
+from deploy.reports.forage_measures import (COMMANDS, command_shares, plot_window, rolling_rate, stuck_episodes,
                                     stuck_stretches)
-from deploy.deployment import PhaseDecl, load_deployment
-from deploy.forage_report import ForageReport, fault_note, shares_table
+from deploy.run.deployment import PhaseDecl, load_deployment
+from deploy.reports.forage import ForageReport, fault_note, shares_table
 
 FORAGE = Path(__file__).resolve().parents[2] / "deploy" / "forage.toml"
 
@@ -202,7 +202,7 @@ def test_bench_forage_tiny_run(tmp_path):
     """Every key, from a run of a few hundred ticks (about 10 s on two cores)."""
     r = bench_forage(seeds=1, ticks=240, pretrain=60, restore=0, scratch=True, workers=2,
                      plot=tmp_path / "f.png")
-    assert r["severe"]["lost_command"] == "left"   # measured by world.fault_survey
+    assert r["severe"]["lost_command"] == "left"   # measured by deploy.bench.fault_survey
     assert r["phase_ticks"] == {"intact": 120, "severe": 120} and r["scratch"]["ticks"] == 120
     run = r["runs"][0]
     for n in ("learned", "scripted", "random"):

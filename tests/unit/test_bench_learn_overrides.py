@@ -2,7 +2,7 @@
 import pytest
 
 from deploy.bench.learn import PAPER
-from deploy.deployment import DeploymentError, load_deployment, parse_set
+from deploy.run.deployment import DeploymentError, load_deployment, parse_set
 
 
 def test_parse_set_reads_toml_values():

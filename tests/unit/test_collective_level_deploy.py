@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from deploy.deployment import DeploymentError, load_deployment
+from deploy.run.deployment import DeploymentError, load_deployment
 
 FILE = Path(__file__).resolve().parents[2] / "deploy" / "collective_forage.toml"
 TABLE = '''[[collective]]

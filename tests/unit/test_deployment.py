@@ -2,7 +2,7 @@ from pathlib import Path
 
 import pytest
 
-from deploy.deployment import DeploymentError, load_deployment
+from deploy.run.deployment import DeploymentError, load_deployment
 
 GOOD = """
 [run]

@@ -14,11 +14,11 @@ from gymnasium.utils.env_checker import check_env
 
 import deploy.envs
 from dacs_bus.readings import Pose, Readings
-from deploy.analysis import read_trace, steps_from_trace
-from deploy.deployment import load_deployment
+from deploy.reports.analysis import read_trace, steps_from_trace
+from deploy.run.deployment import load_deployment
 from deploy.envs import task as T
 from deploy.envs.locomotion import LocomotionEnv
-from deploy.inproc import run_inproc
+from deploy.run.inproc import run_inproc
 
 REPO = T.PAPER.parents[1]
 

@@ -58,9 +58,9 @@ def test_bad_gaits_are_named(gaits, match):
 
 
 def test_the_deployment_walks_the_worlds_scripted_trots(tmp_path):
-    from deploy.deployment import load_deployment
-    from deploy.inproc import run_inproc
-    from deploy.analysis import analyse
+    from deploy.run.deployment import load_deployment
+    from deploy.run.inproc import run_inproc
+    from deploy.reports.analysis import analyse
     from world.scripted_gaits import GAITS as WORLD_GAITS
 
     path = ROOT / "deploy" / "scripted_gaits.toml"

@@ -1,5 +1,5 @@
 """Multi-host deployments: the [hosts] table, host fields, placement and the routers'
-configuration (deploy/hosts.py), and the deployment's CA (deploy/certs.py)."""
+configuration (deploy/run/hosts.py), and the deployment's CA (deploy/security/certs.py)."""
 from __future__ import annotations
 
 import json
@@ -8,12 +8,12 @@ from pathlib import Path
 import pytest
 
 from dacs_bus.config import router_config
-from deploy.certs import CertError, check_authority, make_authority
-from deploy.deployment import DeploymentError, load_deployment
-from deploy.hosts import (HOST_LEASE_MS, check_host, endpoint_address, host_addresses, host_router_config,
+from deploy.security.certs import CertError, check_authority, make_authority
+from deploy.run.deployment import DeploymentError, load_deployment
+from deploy.run.hosts import (HOST_LEASE_MS, check_host, endpoint_address, host_addresses, host_router_config,
                           local_plans, service_hosts, signing)
 from deploy.security import grants
-from deploy.supervisor import plan_services
+from deploy.run.supervisor import plan_services
 
 ROOT = Path(__file__).resolve().parents[2]
 TWO_HOSTS = ROOT / "deploy" / "two_hosts.toml"
@@ -183,8 +183,8 @@ def test_dacs_report_gathers_every_hosts_files(tmp_path):
 def test_dacs_up_checks_the_hosts_listen_endpoints_are_this_machines(tmp_path):
     import socket
 
-    from deploy.hosts import check_listen
-    from deploy.netutil import free_port
+    from deploy.run.hosts import check_listen
+    from deploy.run.netutil import free_port
 
     port = free_port()
     hosts = HOSTS.replace("tls/10.0.0.1:7447", f"tls/127.0.0.1:{port}").replace("10.0.0.2", "203.0.113.7")

@@ -5,8 +5,8 @@ import pytest
 
 from dacs_bus.checkpoint import load_checkpoint
 from deploy.bench.learn import PAPER
-from deploy.deployment import DeploymentError, load_deployment
-from deploy.inproc import run_inproc
+from deploy.run.deployment import DeploymentError, load_deployment
+from deploy.run.inproc import run_inproc
 from services.abm.actions import decode_action
 from services.levels.locomotion import LocomotionLevel
 

@@ -121,7 +121,7 @@ def test_the_check_finds_an_arrow_up_a_type_checking_circle_and_a_package_that_i
         "world/sim.py": "from . import sensors\nfrom . import Thing\n",   # a name of the package: back
         "world/sensors.py": "",
         "deploy/__init__.py": "",
-        "deploy/security.py": "from world import sim\nfrom services import a\n",
+        "deploy/security/__init__.py": "from world import sim\nfrom services import a\n",
     })
     graph = import_graph(root)
     assert wrong_arrows(graph) == [("dacs_bus.service", "deploy"), ("dacs_bus.service", "deploy.security")]

@@ -15,9 +15,9 @@ from pathlib import Path
 
 import pytest
 
-from deploy.analysis import analyse
-from deploy.deployment import load_deployment
-from deploy.inproc import run_inproc
+from deploy.reports.analysis import analyse
+from deploy.run.deployment import load_deployment
+from deploy.run.inproc import run_inproc
 
 PAPER = Path(__file__).resolve().parents[2] / "deploy" / "paper.toml"
 pytestmark = pytest.mark.slow  # 8,000 ticks of physics and learning (~30 s): ./dev test -m slow

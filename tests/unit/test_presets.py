@@ -5,8 +5,8 @@ from pathlib import Path
 
 from dacs_bus.checkpoint import load_checkpoint
 from dacs_bus.params import parse
-from deploy.deployment import load_deployment
-from deploy.inproc import run_inproc
+from deploy.run.deployment import load_deployment
+from deploy.run.inproc import run_inproc
 from services.levels.locomotion import LocomotionParams
 
 DEPLOY = Path(__file__).resolve().parents[2] / "deploy"

@@ -14,9 +14,9 @@ from dacs_bus.codec import Act, Report, Sense, Telemetry, decode, encode, encodi
 from dacs_bus.level_core import LevelCore
 from dacs_bus.readings import Motion, Readings
 from dacs_bus.stepper import LevelStepper
-from deploy.recording import (META_DEPLOYMENT, Recorder, RecordingError, RecordingWriter, Scan, json_schema,
+from deploy.tools.recording import (META_DEPLOYMENT, Recorder, RecordingError, RecordingWriter, Scan, json_schema,
                               read_messages)
-from deploy.replay import ReplayError, replay_level
+from deploy.tools.replay import ReplayError, replay_level
 from services.levels.scripted import FixedCommander, ScriptedController
 
 LEVELS = [{"robot": "r0", "level": "ctl", "plugin": "scripted", "params": {}, "seed": 3, "above": "top",

@@ -2,7 +2,7 @@
 progress of each gait from the drive's trace."""
 import math
 
-from deploy.analysis import cycle_settled, find_cycle, last_period, late_progress
+from deploy.reports.analysis import cycle_settled, find_cycle, last_period, late_progress
 
 
 def _rows(pattern, performed, n, command=0, phase=0, start=0):
@@ -61,7 +61,7 @@ def test_late_progress_attributes_motion_to_the_command_in_force():
 
 
 def test_period_cycles_names_each_distinct_cycle_and_costs_each_period():
-    from deploy.analysis import period_cycles
+    from deploy.reports.analysis import period_cycles
 
     a = [("1 1", "0 1"), ("1 -1", "2 0"), ("-1 -1", "3 3")]
     b = [("1 1", "0 2"), ("1 -1", "2 0")]

@@ -1,4 +1,4 @@
-"""Reports as plugins (deploy.reporting) and the gait figure drawn from frames."""
+"""Reports as plugins (deploy.reports.plugin) and the gait figure drawn from frames."""
 import math
 from pathlib import Path
 
@@ -6,9 +6,9 @@ import matplotlib.image as mpimg
 import numpy as np
 import pytest
 
-from deploy.deployment import DeploymentError, load_deployment
-from deploy.report import PaperReport, gait_figure
-from deploy.reporting import Report, ReportError, build_report, load_report
+from deploy.run.deployment import DeploymentError, load_deployment
+from deploy.reports.paper import PaperReport, gait_figure
+from deploy.reports.plugin import Report, ReportError, build_report, load_report
 
 # the scripted forward trot (world.scripted_gaits): diagonal pairs lift, swing, land, push
 UP, DOWN, FRONT, BACK = -0.02, 0.02, 0.02, -0.02

@@ -17,7 +17,7 @@ from deploy import security as sec
 
 
 @dataclass
-class Plan:  # the fields of deploy.supervisor.ServicePlan the grants read
+class Plan:  # the fields of deploy.run.supervisor.ServicePlan the grants read
     name: str
     kind: str
     spec: dict

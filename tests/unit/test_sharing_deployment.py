@@ -1,5 +1,5 @@
 """[sharing] and join_phase in deployment files, and a newcomer in one process: it holds
-until it joins and starts from the table its peer learned (deploy/inproc.py)."""
+until it joins and starts from the table its peer learned (deploy/run/inproc.py)."""
 import tomllib
 from pathlib import Path
 
@@ -8,8 +8,8 @@ import pytest
 
 from dacs_bus.checkpoint import load_checkpoint
 from deploy.bench.collective import collective, learned_ticks, load_runs, plot_learning
-from deploy.deployment import DeploymentError, load_deployment
-from deploy.inproc import run_inproc
+from deploy.run.deployment import DeploymentError, load_deployment
+from deploy.run.inproc import run_inproc
 from services.abm.hybrid import HybridLearner, HybridParams
 
 SHIPPED = Path(__file__).resolve().parents[2] / "deploy" / "collective_shared.toml"

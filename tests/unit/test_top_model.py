@@ -1,10 +1,10 @@
-"""``dacs top``'s model (deploy/top.py): rates, the steady criterion, the levels'
+"""``dacs top``'s model (deploy/tools/top.py): rates, the steady criterion, the levels'
 figures, the join of tokens, health and the supervisor's status, and the drawing."""
 from __future__ import annotations
 
 import pytest
 
-from deploy.top import (STEADY_WINDOW, CostTrack, LevelTrack, Sample, TickRate, TopModel, parse_progress, render,
+from deploy.tools.top import (STEADY_WINDOW, CostTrack, LevelTrack, Sample, TickRate, TopModel, parse_progress, render,
                         service_of)
 
 
@@ -62,7 +62,7 @@ def test_level_track_resets_steady_at_a_phase_change_and_rates_counters():
 def test_leg_actions_are_the_worlds():
     from world.robot import ACTIONS
 
-    from deploy.top import LEG_ACTIONS
+    from deploy.tools.top import LEG_ACTIONS
 
     assert LEG_ACTIONS == ACTIONS
 

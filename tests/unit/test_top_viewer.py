@@ -1,4 +1,4 @@
-"""``dacs view``'s geometry and what it logs (deploy/viewer.py), and its feed."""
+"""``dacs view``'s geometry and what it logs (deploy/tools/viewer.py), and its feed."""
 from __future__ import annotations
 
 import math
@@ -10,9 +10,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from dacs_bus.readings import Readings
-from deploy import viewer
+from deploy.tools import viewer
 from deploy.commands.view import Feed
-from deploy.viewer import feet, food_items, nearest_food, quaternion
+from deploy.tools.viewer import feet, food_items, nearest_food, quaternion
 
 angle = st.floats(-math.pi, math.pi)
 

@@ -1,7 +1,7 @@
 """The certificate authority of a multi-host deployment.
 
 On one host every run makes its own CA and throws its key away once each
-service's certificate is signed (``deploy/security.py``). Hosts of one
+service's certificate is signed (``deploy/security/__init__.py``). Hosts of one
 deployment must trust each other's routers, so there the run's credentials are
 signed by one CA per *deployment* instead, made once (``dacs certs FILE``) and
 copied with the deployment file to every machine: each host's supervisor signs

@@ -18,7 +18,7 @@ from dacs_bus import keys
 from dacs_bus.config import DEFAULT_PORT
 from dacs_bus.plugin import PluginError, check_params, load_plugin_class
 
-from .hosts import check_host_field, parse_hosts
+from deploy.run.hosts import check_host_field, parse_hosts
 
 RESTART_POLICIES = ("never", "on-failure", "always")
 
@@ -42,7 +42,7 @@ class LevelDecl:
     params: dict = field(default_factory=dict)
     seed: int | None = None
     restart: RestartPolicy | None = None
-    host: str | None = None  # its own host (deploy/hosts.py), else its robot's
+    host: str | None = None  # its own host (deploy/run/hosts.py), else its robot's
 
 
 @dataclass
@@ -51,7 +51,7 @@ class RobotDecl:
     levels: list[LevelDecl]  # bottom first
     external_controller: str | None = None  # lowest level run outside the deployment (user's own)
     join_phase: int = 0  # its levels start at this phase (before: it holds still, merging what others learn)
-    host: str | None = None  # the host its levels run on (deploy/hosts.py)
+    host: str | None = None  # the host its levels run on (deploy/run/hosts.py)
 
     @property
     def controller(self) -> str:
@@ -117,7 +117,7 @@ class Deployment:
     init_from: str | None = None  # a results folder whose checkpoints every level starts from
     init_phase: int | None = None  # ... its checkpoints at the end of that phase, not the final ones
     collectives: list = field(default_factory=list)  # [[collective]]: CollectiveDecl, levels above several robots
-    hosts: dict = field(default_factory=dict)  # [hosts]: name -> deploy.hosts.HostDecl (empty: one host)
+    hosts: dict = field(default_factory=dict)  # [hosts]: name -> deploy.run.hosts.HostDecl (empty: one host)
     world_host: str | None = None
     sharing: SharingDecl | None = None
 
@@ -174,7 +174,7 @@ class Deployment:
         if world_file is not None:
             wf = Path(world_file)
             if not wf.exists():
-                wf = Path(__file__).resolve().parent.parent / world_file
+                wf = Path(__file__).resolve().parents[2] / world_file
             if not wf.is_file():
                 raise DeploymentError(f"--world {world_file!r}: expected an existing world file (TOML)")
             from world import WorldFileError, load_world_file
@@ -347,8 +347,8 @@ def _check_contract(r: _Reader, name: str, cls: type, below: LevelDecl) -> None:
 
 
 def _report(r: _Reader) -> dict:
-    """The [report] table: an installed report kind (``deploy.reporting``) and the fields it takes."""
-    from .reporting import ReportError, load_report
+    """The [report] table: an installed report kind (``deploy.reports.plugin``) and the fields it takes."""
+    from deploy.reports.plugin import ReportError, load_report
 
     kind = r.get("kind", str)
     try:
@@ -479,7 +479,7 @@ def load_deployment(path: str | Path) -> Deployment:
     if world_file is not None:
         wf = (path.parent / world_file) if not Path(world_file).is_absolute() else Path(world_file)
         if not wf.exists():
-            alt = Path(__file__).resolve().parent.parent / world_file
+            alt = Path(__file__).resolve().parents[2] / world_file
             if not alt.exists():
                 world.fail("file", "an existing world file (relative to the deployment file)", world_file)
             wf = alt

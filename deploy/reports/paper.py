@@ -17,7 +17,7 @@
   gait: the greedy policy of the phase's checkpoint, replayed;
 * report.md with the figures, the tables and the summary figures.
 
-The report kind ``paper`` (:class:`PaperReport`, ``deploy.reporting``). It reads
+The report kind ``paper`` (:class:`PaperReport`, ``deploy.reports.plugin``). It reads
 the bottom level's trace and checkpoints and, for the drive's verdicts and the
 body's motion, the level directly above the bottom (``RobotDecl.judge``, the
 gait drive), whatever its plugin's name.
@@ -46,9 +46,9 @@ from services.levels.gait_drive import MODES, GaitDriveLevel  # noqa: E402
 from services.levels.progress import LocomotionJudge  # noqa: E402
 from services.levels.locomotion import LocomotionLevel  # noqa: E402
 
-from .analysis import analyse, find_cycle, last_period, period_cycles, read_trace, steps_from_trace  # noqa: E402
-from .deployment import Deployment  # noqa: E402
-from .reporting import Report  # noqa: E402
+from deploy.reports.analysis import analyse, find_cycle, last_period, period_cycles, read_trace, steps_from_trace  # noqa: E402
+from deploy.run.deployment import Deployment  # noqa: E402
+from deploy.reports.plugin import Report  # noqa: E402
 
 LEG_ACTIONS = ("hold", "v_ex", "v_rt", "h_ex", "h_rt")
 COLOURS = {"forward": "tab:blue", "backward": "tab:orange", "left": "tab:green", "right": "tab:red"}

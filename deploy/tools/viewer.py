@@ -34,7 +34,7 @@ import numpy as np
 
 from dacs_bus.readings import Readings
 
-from .top import parse_progress
+from deploy.tools.top import parse_progress
 
 BATCH_TICKS = 64  # ticks of poses sent at a time (and whatever is buffered after FLUSH_S)
 FLUSH_S = 0.2  # the longest a tick waits in the buffer: the view lags the run by at most this

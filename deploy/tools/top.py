@@ -13,7 +13,7 @@ Where each figure comes from:
   samples over the time between them (none across a restart: the counter
   starts again);
 * restarts, exit codes and the phases: the supervisor's status queryable
-  (``dacs/_svc/supervisor/health``, :meth:`deploy.supervisor.Supervisor.status`);
+  (``dacs/_svc/supervisor/health``, :meth:`deploy.run.supervisor.Supervisor.status`);
 * each level's learning figures: its telemetry, the trace row of every
   ``telemetry_every``-th tick. An adaptive level's row carries ``progress``,
   the mean cost of each command's last 20 performed steps

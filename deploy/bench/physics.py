@@ -1,11 +1,11 @@
 """Measurements behind the numbers in the docstrings: speed, gait displacement, work.
 
-    python -m world.bench                 # ticks/s for 1, 4, 8 robots (forward gait)
-    python -m world.bench --gaits         # displacement / yaw per gait cycle
-    python -m world.bench --work          # actuator work of typical moves (DIFFICULT_WORK_J)
-    python -m world.bench --compare world/flat.toml world/flat_anchor_no_traction.toml
+    python -m deploy.bench.physics                 # ticks/s for 1, 4, 8 robots (forward gait)
+    python -m deploy.bench.physics --gaits         # displacement / yaw per gait cycle
+    python -m deploy.bench.physics --work          # actuator work of typical moves (DIFFICULT_WORK_J)
+    python -m deploy.bench.physics --compare world/flat.toml world/flat_anchor_no_traction.toml
                                           # ticks/s of worlds against each other, alternating rounds
-    python -m world.bench --profile world/flat_anchor_no_traction.toml
+    python -m deploy.bench.physics --profile world/flat_anchor_no_traction.toml
                                           # where a tick's time goes (cProfile of the trot)
 
 Speeds are wall-clock (time.perf_counter, best of 3 runs, or in alternating rounds); the
@@ -21,10 +21,10 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from .robot import H_EX, H_RT, HOLD, V_EX, V_RT
-from .scripted_gaits import GAITS
-from .sim import Simulation
-from .worldfile import WorldSpec, load_world_file
+from world.robot import H_EX, H_RT, HOLD, V_EX, V_RT
+from world.scripted_gaits import GAITS
+from world.sim import Simulation
+from world.worldfile import WorldSpec, load_world_file
 
 H, VE, VR, HE, HR = HOLD, V_EX, V_RT, H_EX, H_RT
 
@@ -170,7 +170,7 @@ def random_work(ticks: int = 4000, seed: int = 1) -> np.ndarray:
 
 
 def main(argv=None) -> None:
-    ap = argparse.ArgumentParser(prog="python -m world.bench", description=__doc__.split("\n")[0])
+    ap = argparse.ArgumentParser(prog="python -m deploy.bench.physics", description=__doc__.split("\n")[0])
     ap.add_argument("--robots", default="1,4,8", help="comma-separated robot counts")
     ap.add_argument("--ticks", type=int, default=300)
     ap.add_argument("--gaits", action="store_true", help="displacement per gait cycle")

@@ -4,9 +4,9 @@ A deployment with a ``[hosts]`` table places the world and every level on one
 of its hosts (``host =`` on the world, a robot, or a level; a level's own host
 wins over its robot's). ``dacs up FILE --host NAME`` on a machine starts that
 host's services only, secured as on one host (mutual TLS on loopback, the
-run's ACL; ``deploy/security.py``), beside a router that also links to the
+run's ACL; ``deploy/security/__init__.py``), beside a router that also links to the
 other hosts' routers over mutual TLS (``tls/`` endpoints). Every host signs its
-run's credentials with the deployment's CA (``dacs certs``, :mod:`deploy.certs`),
+run's credentials with the deployment's CA (``dacs certs``, :mod:`deploy.security.certs`),
 so the routers trust each other. The lockstep is unchanged: the world waits for
 every level's liveliness token, wherever it runs, and the messages cross the
 routers.
@@ -181,7 +181,7 @@ def signing(dep, host: str, certs_dir: Path) -> dict:
     """How host ``host`` signs its run's credentials (``deploy.security.secure_plans``):
     with the deployment's CA, so that the other hosts' routers trust its router, whose
     certificate names the host's addresses besides loopback."""
-    from .certs import check_authority
+    from deploy.security.certs import check_authority
 
     return {"authority": check_authority(certs_dir),
             "addresses": ["127.0.0.1", "localhost", *host_addresses(dep, host)]}
@@ -208,7 +208,7 @@ def host_router_config(dep, host: str, base):
 
 
 def local_plans(dep, plans: list, host: str) -> list:
-    """The supervisor's plans (``deploy.supervisor.ServicePlan``) of the services on
+    """The supervisor's plans (``deploy.run.supervisor.ServicePlan``) of the services on
     ``host``, in start order; a service of no robot besides the world (a recorder)
     runs with the world."""
     placed = service_hosts(dep)

@@ -27,7 +27,7 @@ from pathlib import Path
 from dacs_bus import keys
 from dacs_bus.codec import Act, Cmd, CodecError, Message, Report, Sense, decode
 
-from .recording import META_DEPLOYMENT, RecordedMessage, RecordingError, Scan, read_messages
+from deploy.tools.recording import META_DEPLOYMENT, RecordedMessage, RecordingError, Scan, read_messages
 
 
 class ReplayError(RecordingError):
@@ -82,7 +82,7 @@ def level_spec(path, scan: Scan, robot: str, level: str) -> dict:
 
 def apply_sets(spec: dict, sets: list[str]) -> dict:
     """``--set LEVEL.KEY=VALUE`` on the replayed level's params (other levels' sets are ignored)."""
-    from .deployment import DeploymentError, parse_set
+    from deploy.run.deployment import DeploymentError, parse_set
 
     params = json.loads(json.dumps(spec.get("params") or {}))
     for text in sets:

@@ -13,7 +13,7 @@ from pathlib import Path
 from services.abm.costs import StepCounter, converged_at, final_cost
 from services.levels.gait_drive import MODES
 
-from .deployment import Deployment
+from deploy.run.deployment import Deployment
 
 
 def read_trace(path: Path) -> list[dict]:

@@ -1,6 +1,6 @@
 """Fault survey: what each actuator fault leaves of the scripted trots (issue 16 item 6).
 
-``python -m world.fault_survey [--json] [--triples] [--world FILE] [--settle 3] [--cycles 9]``
+``python -m deploy.bench.fault_survey [--json] [--triples] [--world FILE] [--settle 3] [--cycles 9]``
 
 For the intact robot and every fault set of one or two disabled actuators (8 single
 ones, 28 pairs; with ``--triples`` also the 56 sets of three), run each scripted trot of :mod:`world.scripted_gaits` from the start
@@ -32,10 +32,10 @@ import json
 import math
 import sys
 
-from .robot import LEG_NAMES, N_LEGS
-from .scripted_gaits import GAITS
-from .sim import Simulation
-from .worldfile import bundled_world, load_world_file
+from world.robot import LEG_NAMES, N_LEGS
+from world.scripted_gaits import GAITS
+from world.sim import Simulation
+from world.worldfile import bundled_world, load_world_file
 
 MODES = ("forward", "backward", "left", "right")
 KEEP = 0.35    # a kept mode: >= this share of the intact rate, the right way
@@ -148,7 +148,7 @@ def table(result: dict) -> str:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m world.fault_survey", description=__doc__.split("\n")[0])
+    ap = argparse.ArgumentParser(prog="python -m deploy.bench.fault_survey", description=__doc__.split("\n")[0])
     ap.add_argument("--json", action="store_true", help="print the result as JSON")
     ap.add_argument("--triples", action="store_true", help="also every set of three actuators")
     ap.add_argument("--world", help="world file (default world/flat_anchor_no_traction.toml)")

@@ -1,4 +1,4 @@
-"""Entry of every service process: ``python -m deploy.launch SPEC_JSON``.
+"""Entry of every service process: ``python -m deploy.run.launch SPEC_JSON``.
 
 The supervisor starts each service as a fresh interpreter running this module
 (never a fork of a process that has opened Zenoh). The child asks the kernel
@@ -36,7 +36,7 @@ def build_service(spec: dict):
 
         return LevelService(LevelSpec(**spec["level"]), bus)
     if spec["kind"] == "recorder":
-        from deploy.recording import RecorderService, RecorderSpec
+        from deploy.tools.recording import RecorderService, RecorderSpec
 
         return RecorderService(RecorderSpec(**spec["recorder"]), bus)
     if spec["kind"] == "collective":
@@ -59,7 +59,7 @@ def main(argv: list[str] | None = None) -> int:
 
 def _credential_ok(spec: dict) -> bool:
     """A secured run's service checks its credential before joining, so a missing,
-    unreadable or foreign one stops it with the file and the reason (deploy/security.py)."""
+    unreadable or foreign one stops it with the file and the reason (deploy/security/__init__.py)."""
     if not spec.get("credential"):
         return True
     from deploy.security import CredentialError, check_credential, load_credential

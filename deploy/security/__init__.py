@@ -114,7 +114,7 @@ def _grant_collective(plan) -> Grant:
                  tokens=[plan.alive_key], queryables=[keys.health(plan.name)])
 
 
-# service kind -> its grant, from its plan (deploy.supervisor.ServicePlan: name, kind,
+# service kind -> its grant, from its plan (deploy.run.supervisor.ServicePlan: name, kind,
 # spec, alive_key). A new kind of service adds its entry here; a kind without one
 # gets the reader's grant (its own token and health, no puts).
 GRANTS: dict[str, Callable] = {"level": _grant_level, "world": _grant_world, "recorder": _grant_reader,
@@ -270,7 +270,7 @@ def make_credentials(folder: Path, members: list[Grant], routers: Iterable[str] 
                      addresses: Iterable[str] = ("127.0.0.1", "localhost"), authority=None) -> RunCredentials:
     """A CA for this run, a certificate for every member and router, the ACL; the CA's key
     is not kept. ``addresses``: the subject alternative names of every certificate.
-    ``authority``: sign with this CA instead (a ``deploy.certs.Authority``: the deployment's,
+    ``authority``: sign with this CA instead (a ``deploy.security.certs.Authority``: the deployment's,
     which its hosts share), whose key stays where it is."""
     from cryptography import x509
     from cryptography.hazmat.primitives import hashes, serialization
@@ -283,7 +283,7 @@ def make_credentials(folder: Path, members: list[Grant], routers: Iterable[str] 
     until = now + datetime.timedelta(days=VALID_DAYS)
     pem = serialization.Encoding.PEM
     name = lambda cn: x509.Name([x509.NameAttribute(NameOID.COMMON_NAME, cn)])  # noqa: E731
-    if authority is not None:  # several hosts (deploy/hosts.py): every host's run chains to one CA
+    if authority is not None:  # several hosts (deploy/run/hosts.py): every host's run chains to one CA
         ca = x509.load_pem_x509_certificate(Path(authority.cert).read_bytes())
         ca_key = serialization.load_pem_private_key(Path(authority.key).read_bytes(), None)
         ca_name = ca.subject

@@ -2,7 +2,7 @@
 
 A report kind is a class registered under the entry point group ``dacs.reports``
 (:data:`ENTRY_POINT_GROUP`), so a new deployment brings its own report without
-edits to ``deploy/``. ``kind = "paper"`` is :class:`deploy.report.PaperReport`
+edits to ``deploy/``. ``kind = "paper"`` is :class:`deploy.reports.paper.PaperReport`
 (the paper's Figs. 6-9 and Tables 1-2).
 
 The deployment file names the kind and, beside it, the fields that kind takes::
@@ -11,7 +11,7 @@ The deployment file names the kind and, beside it, the fields that kind takes::
     kind = "forage"
     arena_plot = true        # a field the kind declares in its ``fields``
 
-:func:`deploy.deployment.load_deployment` checks that the kind is installed and
+:func:`deploy.run.deployment.load_deployment` checks that the kind is installed and
 that the table holds only ``kind`` and the kind's ``fields``, and constructs the
 class once with them (a ``ValueError`` from the constructor stops the load with
 the file and field named). After the run, ``dacs up`` and ``dacs run`` call
@@ -21,7 +21,7 @@ the file and field named). After the run, ``dacs up`` and ``dacs run`` call
 A new kind, e.g. ``forage`` in a package of its own (or in this one)::
 
     # my_package/forage_report.py
-    from deploy.reporting import Report
+    from deploy.reports.plugin import Report
 
     class ForageReport(Report):
         fields = ("arena_plot",)          # optional fields of [report] besides kind
@@ -32,7 +32,7 @@ A new kind, e.g. ``forage`` in a package of its own (or in this one)::
                 raise ValueError("arena_plot: expected true or false")
 
         def build(self, dep, out, wall_s=None):
-            # read out / "trace" / f"{robot}.{level}.csv" (deploy.analysis.read_trace),
+            # read out / "trace" / f"{robot}.{level}.csv" (deploy.reports.analysis.read_trace),
             # out / "checkpoints", write figures and out / "report.md"
             summary = {"deployment": dep.name, "seed": dep.seed}
             (out / "report.md").write_text(f"# {dep.name}\\n")
@@ -54,7 +54,7 @@ from importlib.metadata import entry_points
 from pathlib import Path
 from typing import Any, ClassVar
 
-Deployment = Any  # a deploy.deployment.Deployment (that module imports this one: no import back)
+Deployment = Any  # a deploy.run.deployment.Deployment (that module imports this one: no import back)
 
 ENTRY_POINT_GROUP = "dacs.reports"
 
@@ -93,7 +93,7 @@ def load_report(kind: str) -> type[Report]:
                           f"installed: {sorted(eps)}")
     cls = eps[kind].load()
     if not (isinstance(cls, type) and issubclass(cls, Report)):
-        raise ReportError(f"entry point {kind!r} -> {cls!r} is not a deploy.reporting.Report subclass")
+        raise ReportError(f"entry point {kind!r} -> {cls!r} is not a deploy.reports.plugin.Report subclass")
     return cls
 
 

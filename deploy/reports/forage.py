@@ -14,7 +14,7 @@
 * ``summary.json`` and ``report.md``: per phase food eaten, falls and
   wall-contact ticks per 1,000 ticks, over the phase and over its last quarter,
   the command shares and the stuck episodes (more than 1,000 ticks without a
-  meal within 0.5 m: :func:`deploy.forage_measures.stuck_stretches`).
+  meal within 0.5 m: :func:`deploy.reports.forage_measures.stuck_stretches`).
 
 It reads the top level's trace (the hunger drive: meals, falls, position) and
 the navigation level's (its r_t, wall contact); the levels are found by place:
@@ -32,9 +32,9 @@ matplotlib.use("Agg")
 import matplotlib.patches as mpatches  # noqa: E402
 import matplotlib.pyplot as plt  # noqa: E402
 
-from .analysis import read_trace  # noqa: E402
-from .forage_measures import COMMANDS, PLOT_WINDOW, command_shares, plot_window, rolling_rate, stuck_episodes  # noqa: E402
-from .reporting import Report  # noqa: E402
+from deploy.reports.analysis import read_trace  # noqa: E402
+from deploy.reports.forage_measures import COMMANDS, PLOT_WINDOW, command_shares, plot_window, rolling_rate, stuck_episodes  # noqa: E402
+from deploy.reports.plugin import Report  # noqa: E402
 
 EARLY = 2000  # ticks of a phase shown as "early" and as "late"
 NAV_COLOURS = {"learned": "tab:blue", "navigation": "tab:blue", "scripted": "tab:orange",

@@ -30,7 +30,7 @@ from dacs_bus.codec import CodecError, Telemetry, decode, encoding_of
 from dacs_bus.config import BusConfig, router_config
 from dacs_bus.lockstep import phase_at
 
-from .deployment import Deployment, RestartPolicy
+from deploy.run.deployment import Deployment, RestartPolicy
 
 log = logging.getLogger("dacs.supervisor")
 STOP_GRACE_S = 3.5  # after the world's 1 s: everything is down within 5 s
@@ -115,9 +115,9 @@ def collective_plans(dep: Deployment, bus: dict, out_dir: Path, log_level: str,
 def recorder_plan(dep: Deployment, plans: list[ServicePlan], bus: dict, path: Path, log_level: str) -> ServicePlan:
     """``dacs up --record``: a recorder started first and stopped last, whose token the
     world awaits before tick 0, so the file holds the run from its start; it records the
-    deployment and every level's spec (``deploy.recording``). Never restarted: a second
+    deployment and every level's spec (``deploy.tools.recording``). Never restarted: a second
     one would start the file anew."""
-    from .recording import RecorderSpec, deployment_metadata, recorder_alive
+    from deploy.tools.recording import RecorderSpec, deployment_metadata, recorder_alive
 
     world = plans[-1].spec["world"]
     meta, attach = deployment_metadata(dep, [p.spec["level"] for p in plans if p.kind == "level"], world)
@@ -172,7 +172,7 @@ class Supervisor:
         self._lock = threading.Lock()
         self.job_status: int | None = None
         self.failed: str | None = None
-        self.secure, self.drive = secure, drive  # mutual TLS and the run's ACL (deploy/security.py)
+        self.secure, self.drive = secure, drive  # mutual TLS and the run's ACL (deploy/security/__init__.py)
         self.creds = None
 
     # --- processes --------------------------------------------------------
@@ -182,7 +182,7 @@ class Supervisor:
         f = open(logs / f"{r.plan.name}.log", "ab")
         f.write(f"--- start {time.strftime('%H:%M:%S')} (restart {r.restarts})\n".encode())
         f.flush()
-        r.proc = subprocess.Popen([sys.executable, "-m", "deploy.launch", json.dumps(r.plan.spec)],
+        r.proc = subprocess.Popen([sys.executable, "-m", "deploy.run.launch", json.dumps(r.plan.spec)],
                                   stdout=f, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
                                   start_new_session=True, env={**os.environ, "PYTHONUNBUFFERED": "1"})
         f.close()
@@ -265,11 +265,11 @@ class Supervisor:
                 r.proc.kill()
                 r.proc.wait()
 
-    # --- several hosts (deploy/hosts.py) -----------------------------------
+    # --- several hosts (deploy/run/hosts.py) -----------------------------------
     def on_host(self, host: str, certs: Path) -> "Supervisor":
         """Run only ``host``'s services of a multi-host deployment, beside a router that
         links to the other hosts' over mutual TLS; ``certs``: the deployment's CA."""
-        from .hosts import local_plans
+        from deploy.run.hosts import local_plans
 
         self.host, self.certs = host, Path(certs)
         self.plans = local_plans(self.dep, self.plans, host)
@@ -278,16 +278,16 @@ class Supervisor:
 
     def _router_zenoh_config(self) -> zenoh.Config:
         if self.host is not None:
-            from .hosts import host_router_config
-            from .security import router_bus
+            from deploy.run.hosts import host_router_config
+            from deploy.security import router_bus
 
             return host_router_config(self.dep, self.host, router_bus(router_config(self.port), self.creds))
         return (router_config(self.port, extra_listen=self.dep.bus_listen).to_zenoh()
                 if not self.dep.bus_connect and self.creds is None else _router_with_connect(self))
 
     def _signing(self) -> dict:
-        """On a host: the deployment's CA signs this run's credentials (deploy/hosts.py)."""
-        from .hosts import signing
+        """On a host: the deployment's CA signs this run's credentials (deploy/run/hosts.py)."""
+        from deploy.run.hosts import signing
 
         return {} if self.host is None else signing(self.dep, self.host, self.certs)
 
@@ -313,13 +313,13 @@ class Supervisor:
         log.info("the world (on another host) is done with status %d", self.remote_done)
         return True
 
-    # --- security (deploy/security.py) --------------------------------------
+    # --- security (deploy/security/__init__.py) --------------------------------------
     def _secure(self) -> None:
         """Make this run's credentials and ACL in ``<out>/security`` and hand each service
         its own; register the tool credential for tools on this port."""
         if (not self.secure and self.host is None) or self.creds is not None:  # several hosts: always
             return
-        from .security import SECURITY_DIR, external_controllers, register_run, secure_plans
+        from deploy.security import SECURITY_DIR, external_controllers, register_run, secure_plans
 
         self.creds = secure_plans(self.dep, self.plans, self.out / SECURITY_DIR, drive=self.drive,
                                   **self._signing())
@@ -364,7 +364,7 @@ class Supervisor:
                 d.undeclare()
             router.close()
             if self.creds is not None:
-                from .security import unregister_run
+                from deploy.security import unregister_run
 
                 unregister_run(self.port)
             for s, h in old.items():
@@ -447,7 +447,7 @@ def _router_with_connect(sup: Supervisor) -> zenoh.Config:
     cfg = router_config(sup.port, extra_listen=sup.dep.bus_listen)
     cfg.connect = list(sup.dep.bus_connect)
     if sup.creds is not None:
-        from .security import router_bus
+        from deploy.security import router_bus
 
         cfg = router_bus(cfg, sup.creds)
     return cfg.to_zenoh()

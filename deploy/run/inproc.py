@@ -26,7 +26,7 @@ from dacs_bus.stepper import Learned, LevelStepper, SharePlan, Stepped
 
 from services.collective.runtime import build_collectives, step_inproc
 
-from .deployment import Deployment
+from deploy.run.deployment import Deployment
 
 
 def build_steppers(dep: Deployment, out: Path | None) -> dict[str, list[LevelStepper]]:
