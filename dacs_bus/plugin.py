@@ -45,7 +45,7 @@ from abc import ABC, abstractmethod
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from importlib.metadata import entry_points
-from typing import Any, ClassVar
+from typing import Any, ClassVar, NamedTuple
 
 from .params import parse
 from .readings import Readings
@@ -135,6 +135,13 @@ class LevelPlugin(ABC):
     def policy(self, query: dict) -> dict:
         """Answer a ``policy`` query (evaluations, greedy actions)."""
         return {"adaptive": self.adaptive, "commands": list(self.commands)}
+
+
+class TeamSense(NamedTuple):
+    """The inputs of one tick of a level above several robots (``inputs.sense``)."""
+
+    readings: dict[str, Readings]  # per robot, its readings at the tick
+    gone: frozenset = frozenset()  # robots whose processes are gone (liveliness)
 
 
 class PluginError(RuntimeError):

@@ -40,7 +40,7 @@ def list_services(connect: str | None = None, timeout: float = 2.0) -> list[dict
             name, robot, level = p.level, "", "world"
         elif p.robot == "_svc":  # a recorder
             name, robot, level = p.level, "", p.level
-        elif p.robot == "_collective":  # services.collective.runtime.service_name
+        elif p.robot == "_collective":  # dacs_bus.collective_runtime.service_name
             name, robot, level = f"collective.{p.level}", "", p.level
         else:
             name, robot, level = f"{p.robot}.{p.level}", p.robot, p.level

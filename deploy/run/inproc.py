@@ -24,7 +24,7 @@ from dacs_bus.lockstep import faults_at, phase_at
 from dacs_bus.plugin import build_plugin
 from dacs_bus.stepper import Learned, LevelStepper, SharePlan, Stepped
 
-from services.collective.runtime import build_collectives, step_inproc
+from dacs_bus.collective_runtime import build_collectives, step_inproc
 
 from deploy.run.deployment import Deployment
 

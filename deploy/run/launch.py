@@ -40,7 +40,7 @@ def build_service(spec: dict):
 
         return RecorderService(RecorderSpec(**spec["recorder"]), bus)
     if spec["kind"] == "collective":
-        from services.collective.runtime import CollectiveService, CollectiveSpec
+        from dacs_bus.collective_runtime import CollectiveService, CollectiveSpec
 
         return CollectiveService(CollectiveSpec(**spec["collective"]), bus)
     raise SystemExit(f"unknown service kind {spec['kind']!r}")

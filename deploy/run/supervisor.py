@@ -94,9 +94,9 @@ def plan_services(dep: Deployment, out_dir: Path, port: int, log_level: str = "I
 
 def collective_plans(dep: Deployment, bus: dict, out_dir: Path, log_level: str,
                      await_alive: list) -> list[ServicePlan]:
-    """A process per ``[[collective]]`` level (``services.collective.runtime``), started
+    """A process per ``[[collective]]`` level (``dacs_bus.collective_runtime``), started
     after the robots' levels; the world awaits its token before tick 0."""
-    from services.collective.runtime import ROBOT_CHUNK, collective_seed, service_name
+    from dacs_bus.collective_runtime import ROBOT_CHUNK, collective_seed, service_name
 
     plans = []
     for c in dep.collectives:

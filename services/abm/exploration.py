@@ -12,7 +12,7 @@ the initialisation that drives the (systematic) trying of untried actions
 where everything tried is worse. Exact ties of the maximum are broken
 uniformly by the learner's seeded RNG (passed in; the strategy holds no state).
 
-Measured (docs/learning.md, "Exploration"): on the locomotion ABM the random
+Measured (docs/history.md, "Options removed from the code"): on the locomotion ABM the random
 bonus (z0 1, n0 10) gave final costs per step of 4.6-10.9 against 19-80 for
 epsilon-greedy with eps = 1 / (1 + n / 50), and Boltzmann choice scales badly
 with 625 actions; on the navigation ABM z0 = 20 lost meals. Those strategies

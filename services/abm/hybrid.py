@@ -40,7 +40,7 @@ What differs from the paper: the factored prior for untried pairs, the
 per-pair decaying step size and the hysteresis ``stick``; the exploration
 index ``n`` counts every update of (c, s) as TDLearner does (with several
 judged commands, one per command and transition). (Options measured and
-removed: docs/learning.md, "Options removed from the code".)
+removed: docs/history.md, "Options removed from the code".)
 
 All randomness comes from one seeded PCG64 generator kept in
 :meth:`state_dict`; restoring continues identically.

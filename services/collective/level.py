@@ -15,21 +15,12 @@ per patch its holder, per robot whether it is able, the item it goes for and wha
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import NamedTuple
 
 from dacs_bus.params import param
-from dacs_bus.plugin import LevelInputs, LevelOutputs, LevelPlugin
-from dacs_bus.readings import Readings
+from dacs_bus.plugin import LevelInputs, LevelOutputs, LevelPlugin, TeamSense
 
 from .allocator import allocate, choose_item
 from .targets import ITEM_COMMANDS, MAX_ITEMS, item_command
-
-
-class TeamSense(NamedTuple):
-    """The collective level's inputs of one tick."""
-
-    readings: dict[str, Readings]  # per robot, its readings at the tick
-    gone: frozenset = frozenset()  # robots whose processes are gone (liveliness)
 
 
 @dataclass(frozen=True)

@@ -119,7 +119,7 @@ class JudgeParams:
     R_g: float = param(1.0, "Eq. 15: r_g = -R_g for a transition that performed no step of the mode", ge=0)
     step: Thresholds = param(Thresholds(), "what makes a step of each mode")
     faulty: FaultyThresholds = param(FaultyThresholds(yaw_tol_rad=0.2), "the step thresholds while an actuator "
-                                     "has failed (a lame body veers more; 0.2 rad measured, docs/learning.md)")
+                                     "has failed (a lame body veers more; 0.2 rad measured, docs/history.md)")
 
     def locomotion_judge(self) -> "LocomotionJudge":
         """A fresh judge with these settings."""

@@ -14,7 +14,7 @@ from dacs_bus.readings import Readings, ReadingsError
 from services.collective.allocator import allocate, choose_item
 from services.collective.drives import ItemHunger, ItemSteerNavigator
 from services.collective.level import CollectiveForaging, TeamSense
-from services.collective.runtime import CollectiveStepper
+from dacs_bus.collective_runtime import CollectiveStepper
 from services.collective.targets import ITEM_COMMANDS, SEEK_FOOD, item_command, retarget, target_item
 from services.levels.progress import MODES
 
@@ -209,7 +209,7 @@ def test_bad_parameters_name_the_field(params, what):
 
 
 def team_core(plugin):
-    from services.collective.runtime import TeamCore
+    from dacs_bus.collective_runtime import TeamCore
 
     return TeamCore(plugin, "_collective", "forage", None)
 

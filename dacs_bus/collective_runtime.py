@@ -1,4 +1,7 @@
-"""The collective level's lockstep, in one process (``dacs run``) and on the bus (``dacs up``).
+"""The lockstep of a level above several robots (a ``[[collective]]`` of a deployment), in
+one process (``dacs run``) and on the bus (``dacs up``): the runtime beside
+:mod:`dacs_bus.level_runtime` for a plugin whose inputs are :class:`~dacs_bus.plugin.TeamSense`
+(``services.collective.level`` is one).
 
 Tick t of the level needs ``sense(t)`` of every robot it commands, nothing else; it then
 sends each robot's drive a ``cmd(t)`` (``dacs/<robot>/<drive>/cmd``): the command in force
@@ -10,7 +13,7 @@ trace row at once (``trace/_collective.<name>.csv``; checkpoints ``_collective.<
 
 The one input that is not the lockstep's is which robots' processes are gone: on the bus,
 a robot whose level's liveliness token was seen and then lost (the world then holds that
-robot still; :mod:`world.service`), until it is back. In one process nothing dies.
+robot still), until it is back. In one process nothing dies.
 
 Keys: ``dacs/_collective/<name>/alive`` (liveliness), ``.../telemetry`` (its trace rows).
 """
@@ -21,15 +24,13 @@ import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from dacs_bus import keys
-from dacs_bus.codec import Cmd, Sense, Telemetry, encode
-from dacs_bus.config import BusConfig
-from dacs_bus.level_core import LevelCore
-from dacs_bus.plugin import LevelInputs, build_plugin
-from dacs_bus.service import Service
-from dacs_bus.stepper import REJECTABLE, readings_of
-
-from .level import TeamSense
+from . import keys
+from .codec import Cmd, Sense, Telemetry, encode
+from .config import BusConfig
+from .level_core import LevelCore
+from .plugin import LevelInputs, TeamSense, build_plugin
+from .service import Service
+from .stepper import REJECTABLE, readings_of
 
 log = logging.getLogger("dacs")
 ROBOT_CHUNK = "_collective"  # the reserved robot chunk of its keys and files
