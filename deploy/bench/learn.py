@@ -21,6 +21,18 @@ one period of every gait per point), with the band between the seeds' quartiles;
 every run's windows are in the JSON (``runs[].phases.<name>.curve``, and
 ``window``).
 
+**Against the hand-written trots.** Each gait-phase is also measured against the scripted
+trots (``deploy/scripted_gaits.toml``'s gaits) walked under the same drive, phases, faults
+and world, judged and costed the same way (:func:`scripted_reference`, run once per world
+file and run shape and cached under ``$XDG_CACHE_HOME/dacs``, keyed by the world file's
+hash): ``ticks_to_level``, the first tick (from the phase's start) from which the gait's
+20-step rolling cost per step stays within ``LEVEL`` (1.5) times the trot's final cost;
+``cost_vs_scripted`` and ``progress_vs_scripted``, the late cost per step and late net
+progress per 100 ticks over the trot's. Per phase and overall: their medians over seeds
+and gaits (a gait that never reached the level ranks after every tick), and
+``seeds_all_at_level``. The main job's criterion (a gait's cost within 10% of its own
+final) is under ``strict``.
+
 ``--frozen`` then replays, per seed and phase, the policy learned by that
 phase's end, frozen (greedy, no exploration, no learning: ``locomotion.frozen``,
 ``--init``), for as many ticks and in the same conditions (that phase's faults),
@@ -31,9 +43,13 @@ physics, so this is how far the criterion can be met at all.
 from __future__ import annotations
 
 import csv
+import hashlib
+import json
+import os
 import statistics
 import sys
 import tempfile
+import tomllib
 import warnings
 from concurrent.futures import ProcessPoolExecutor
 from multiprocessing import get_context
@@ -42,6 +58,8 @@ from pathlib import Path
 from deploy.run.deployment import DeploymentError, load_deployment
 
 PAPER = Path(__file__).resolve().parents[1] / "paper.toml"
+SCRIPTED = Path(__file__).resolve().parents[1] / "scripted_gaits.toml"
+LEVEL = 1.5  # ticks_to_level: within this factor of the hand-written trot's cost per step
 
 
 def median_ticks(ticks: list) -> float | None:
@@ -142,8 +160,75 @@ def _frozen(dep, learned: Path, tmp: Path) -> dict:
     return out
 
 
+def _scripted_twin(dep):
+    """``dep`` with its first robot's bottom level walking the hand-written trots of
+    deploy/scripted_gaits.toml (plugin ``gait_script``), every other level as it is."""
+    import copy
+
+    gaits = tomllib.loads(SCRIPTED.read_text())["robots"][0]["levels"][0]["params"]["gaits"]
+    twin = copy.deepcopy(dep)
+    twin.robots = twin.robots[:1]
+    twin.collectives, twin.sharing = [], None
+    bottom = twin.robots[0].levels[0]
+    bottom.plugin, bottom.params = "gait_script", {"gaits": gaits}
+    return twin
+
+
+def _reference_key(twin) -> str:
+    world = Path(twin.world_file).read_bytes() if twin.world_file else b""
+    shape = {"phases": [[p.name, p.ticks, p.faults] for p in twin.phases],
+             "levels": [[lv.plugin, lv.params] for lv in twin.robots[0].levels], "v": 1}
+    h = hashlib.sha256(world + json.dumps(shape, sort_keys=True, default=str).encode())
+    return h.hexdigest()[:16]
+
+
+def scripted_reference(dep, cache: Path | None = None) -> dict:
+    """Per phase and gait, the hand-written trot's final cost per step and late net
+    progress per 100 ticks in ``dep``'s world, phases and drive; cached in ``cache``
+    (default ``$XDG_CACHE_HOME/dacs``, else ``~/.cache/dacs``) by the world file's and the
+    run shape's hash."""
+    from deploy.reports.analysis import analyse
+    from deploy.run.inproc import run_inproc
+
+    twin = _scripted_twin(dep)
+    cache = Path(cache) if cache else Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "dacs"
+    path = cache / f"scripted-trots-{_reference_key(twin)}.json"
+    if path.is_file():
+        return json.loads(path.read_text())
+    with tempfile.TemporaryDirectory() as tmp:
+        run_inproc(twin, Path(tmp) / "scripted")
+        s = analyse(twin, Path(tmp) / "scripted")
+    ref = {name: {g: {"cost": v["final_cost_per_step"], "progress": v.get("late_progress_per_100_ticks")}
+                  for g, v in ph["gaits"].items()} for name, ph in s["phases"].items()}
+    cache.mkdir(parents=True, exist_ok=True)
+    tmp_path = path.with_suffix(".tmp")
+    tmp_path.write_text(json.dumps(ref, indent=1))
+    tmp_path.replace(path)   # never half-written
+    return ref
+
+
+def _ratio(a, b) -> float | None:
+    return None if a is None or not b else round(a / b, 3)
+
+
+def against_scripted(steps: list[dict], phase: int, start: int, ref: dict, final: dict, progress: dict) -> dict:
+    """One phase's gaits against the trots' ``ref`` (:func:`scripted_reference`'s for the phase)."""
+    from services.abm.costs import reached_at
+
+    out = {"ticks_to_level": {}, "cost_vs_scripted": {}, "progress_vs_scripted": {}}
+    for g, r in ref.items():
+        mine = [st for st in steps if int(st["phase"]) == phase and st["command"] == g]
+        ticks = [int(st["tick"]) - start for st in mine]
+        costs = [float(st["cost"]) for st in mine]
+        out["ticks_to_level"][g] = (reached_at(ticks, costs, r["cost"], tol=LEVEL - 1.0)
+                                    if r["cost"] is not None else None)
+        out["cost_vs_scripted"][g] = _ratio(final[g], r["cost"])
+        out["progress_vs_scripted"][g] = _ratio(progress[g], r["progress"])
+    return out
+
+
 def _one(args) -> dict:
-    path, seed, ticks, overrides, all_phases, world, frozen = args
+    path, seed, ticks, overrides, all_phases, world, frozen, ref = args
     from deploy.reports.analysis import analyse
     from deploy.run.inproc import run_inproc
 
@@ -167,20 +252,28 @@ def _one(args) -> dict:
                "cycle_settled": {g: v.get("cycle_settled_at_tick") for g, v in ph["gaits"].items()},
                "transitions": ph["transitions"],
                "curve": cost_curve(steps, i, starts[i], dep.phases[i].ticks, schedule_window(dep)),
+               **against_scripted(steps, i, starts[i], ref[name],
+                                  {g: v["final_cost_per_step"] for g, v in ph["gaits"].items()},
+                                  {g: v.get("late_progress_per_100_ticks") for g, v in ph["gaits"].items()}),
                **({"frozen": replay[name]} if frozen else {})}
         for i, (name, ph) in enumerate(s["phases"].items())}}
 
 
 def bench_learn(seeds: int = 5, ticks: int | None = None, path: Path = PAPER, workers: int = 2,
                 overrides: list[str] = (), all_phases: bool = False, first_seed: int = 1,
-                world: str | None = None, frozen: bool = False, plot: Path | None = None) -> dict:
+                world: str | None = None, frozen: bool = False, plot: Path | None = None,
+                cache: Path | None = None) -> dict:
     overrides = list(overrides)
     if plot is not None and not Path(plot).resolve().parent.is_dir():
         raise DeploymentError(f"--plot {plot}: expected a file in an existing folder")
     # a bad --set, --world or --plot stops here, before any run
     base = load_deployment(path).with_overrides(sets=overrides, world_file=world)
     phases = base.phases if all_phases else base.phases[:1]
-    jobs = [(str(path), s, ticks, overrides, all_phases, world, frozen)
+    shaped = base.with_overrides(ticks=ticks)
+    shaped.phases = shaped.phases if all_phases else shaped.phases[:1]
+    print("bench learn: the hand-written trots' reference (cached per world)", file=sys.stderr, flush=True)
+    ref = scripted_reference(shaped, cache)
+    jobs = [(str(path), s, ticks, overrides, all_phases, world, frozen, ref)
             for s in range(first_seed, first_seed + seeds)]
     runs = []
     with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")) as ex:
@@ -188,16 +281,31 @@ def bench_learn(seeds: int = 5, ticks: int | None = None, path: Path = PAPER, wo
             runs.append(r)
             for name, ph in r["phases"].items():
                 print(f"bench learn: seed {r['seed']} ({len(runs)}/{len(jobs)}) {name}: all four converged at "
-                      f"{ph['converged_all_at_tick']}; per gait {ph['gaits']}; final {ph['final']}",
+                      f"{ph['converged_all_at_tick']}; per gait {ph['gaits']}; final {ph['final']}; "
+                      f"at the trots' level x{LEVEL} from {ph['ticks_to_level']}",
                       file=sys.stderr, flush=True)
     # a seed's figure over the phases run: the latest of their all-four convergence
     # ticks (each from its phase's start), None if some gait of some phase did not converge
     per_seed = [None if any(ph["converged_all_at_tick"] is None for ph in r["phases"].values())
                 else max(ph["converged_all_at_tick"] for ph in r["phases"].values()) for r in runs]
     done = [x for x in per_seed if x is not None]
-    out = {"ticks_to_converge": per_seed,
-           "median": median_ticks(per_seed),
-           "converged_all": bool(runs) and len(done) == len(per_seed),
+    level_ticks = {p.name: [t for r in runs for t in r["phases"][p.name]["ticks_to_level"].values()] for p in phases}
+    ratios = {k: {p.name: [x for r in runs for x in r["phases"][p.name][k].values() if x is not None] for p in phases}
+              for k in ("cost_vs_scripted", "progress_vs_scripted")}
+
+    def _med(xs):
+        return round(statistics.median(xs), 3) if xs else None
+    out = {"ticks_to_level": {**{n: median_ticks(v) for n, v in level_ticks.items()},
+                              "all": median_ticks([t for v in level_ticks.values() for t in v])},
+           "cost_vs_scripted": {**{n: _med(v) for n, v in ratios["cost_vs_scripted"].items()},
+                                "all": _med([x for v in ratios["cost_vs_scripted"].values() for x in v])},
+           "progress_vs_scripted": {**{n: _med(v) for n, v in ratios["progress_vs_scripted"].items()},
+                                    "all": _med([x for v in ratios["progress_vs_scripted"].values() for x in v])},
+           "seeds_all_at_level": sum(all(t is not None for ph in r["phases"].values()
+                                         for t in ph["ticks_to_level"].values()) for r in runs),
+           "level": LEVEL, "scripted": ref,
+           "strict": {"ticks_to_converge": per_seed, "median": median_ticks(per_seed),
+                      "converged_all": bool(runs) and len(done) == len(per_seed)},
            "file": str(path), "world": base.world_file, "overrides": overrides, "seeds": [r["seed"] for r in runs],
            "ticks_per_run": ticks or sum(p.ticks for p in phases), "window": schedule_window(base),
            "phases": {}, "runs": runs}
@@ -209,6 +317,7 @@ def bench_learn(seeds: int = 5, ticks: int | None = None, path: Path = PAPER, wo
             "ticks_to_converge": t, "converged_all": len(done) == len(t),
             "median": median_ticks(t),
             "median_of_converged": statistics.median(done) if done else None,
+            "ticks_to_level": {g: [r["phases"][p.name]["ticks_to_level"][g] for r in runs] for g in gaits},
             "gaits_converged": {g: sum(r["phases"][p.name]["gaits"][g] is not None for r in runs) for g in gaits},
             "mean_final_cost": {g: round(statistics.mean(r["phases"][p.name]["final"][g] or 0.0 for r in runs), 2)
                                 for g in gaits},

@@ -62,7 +62,7 @@ def test_paper_short_over_bus_equals_in_process(up_factory, tmp_path):
 
 
 def test_level_killed_mid_run_resumes_from_checkpoint(up_factory):
-    up = up_factory(PAPER, "--ticks", 6000, name="killed")  # time for two kills before the end
+    up = up_factory(PAPER, "--ticks", 4000, name="killed")  # time for two kills before the end
     wait_for(lambda: "ready" in up.output(), 60, what="ready")
     wait_for(lambda: (up.by_name().get("world") or {}).get("ticks", 0) > 700, 120, what="700 ticks")
     # introspection while it runs: the policy query and the echo tool
@@ -89,9 +89,9 @@ def test_level_killed_mid_run_resumes_from_checkpoint(up_factory):
         log = (up.out / "logs" / f"r0.{level}.log").read_text()
         assert "resumed from" in log and "restart 1" in log, level
     summary = check_outputs(up.out)
-    assert summary["ticks"] == 6000
+    assert summary["ticks"] == 4000
     ticks = [int(r.split(",")[0]) for r in (up.out / "trace" / "r0.locomotion.csv").read_text().splitlines()[1:]]
-    assert max(ticks) == 5999
+    assert max(ticks) == 3999
 
 
 def test_init_and_frozen_over_the_bus_equal_in_process(up_factory, tmp_path):

@@ -41,14 +41,49 @@ def test_median_ranks_a_seed_that_did_not_converge_last():
     assert median_ticks([]) is None
 
 
-def test_bench_learn_reports_the_issue_keys_per_seed_and_phase():
+def test_bench_learn_reports_the_issue_keys_per_seed_and_phase(tmp_path):
     from deploy.bench.learn import bench_learn
 
-    out = bench_learn(seeds=1, ticks=60, workers=1, overrides=["gait.period_ticks=15"], all_phases=True)
-    assert out["ticks_to_converge"] == [None] and out["converged_all"] is False and out["median"] is None
+    out = bench_learn(seeds=1, ticks=60, workers=1, overrides=["gait.period_ticks=15"], all_phases=True,
+                      cache=tmp_path)
+    strict = out["strict"]
+    assert strict["ticks_to_converge"] == [None] and strict["converged_all"] is False and strict["median"] is None
     assert set(out["phases"]) == {"intact", "crippled"}
-    steps = out["runs"][0]["phases"]["intact"]["steps"]
-    assert set(steps) == {"forward", "backward", "left", "right"}
+    run = out["runs"][0]["phases"]["intact"]
+    assert set(run["steps"]) == {"forward", "backward", "left", "right"}
+    assert set(run["ticks_to_level"]) == set(run["cost_vs_scripted"]) == set(run["steps"])
+    assert set(out["scripted"]) == {"intact", "crippled"} and out["seeds_all_at_level"] in (0, 1)
+    assert set(out["ticks_to_level"]) == {"intact", "crippled", "all"}
+    assert len(list(tmp_path.glob("scripted-trots-*.json"))) == 1   # the trots' run, cached
+
+
+def test_the_level_criterion_against_the_trots():
+    """ticks_to_level: from the first step whose 20-step rolling mean stays within 1.5x of
+    the trot's cost; the ratios are the late figures over the trot's."""
+    from deploy.bench.learn import against_scripted
+
+    costs = [30.0] * 20 + [5.0] * 40          # the rolling mean is 30 - 1.25 k with k cheap steps in it: <= 6 at k = 20
+    steps = [{"phase": 1, "command": "forward", "tick": 1000 + 10 * i, "cost": c} for i, c in enumerate(costs)]
+    ref = {"forward": {"cost": 4.0, "progress": 200.0}, "left": {"cost": 3.0, "progress": 500.0}}
+    out = against_scripted(steps, 1, 1000, ref, {"forward": 5.0, "left": None}, {"forward": 100.0, "left": 250.0})
+    assert out["ticks_to_level"] == {"forward": 390, "left": None}   # step 39, tick 1390
+    assert out["cost_vs_scripted"] == {"forward": 1.25, "left": None}
+    assert out["progress_vs_scripted"] == {"forward": 0.5, "left": 0.5}
+
+
+def test_the_trots_reference_is_run_once_per_world(tmp_path, monkeypatch):
+    import deploy.run.inproc as inproc
+    from deploy.bench.learn import scripted_reference
+    from deploy.run.deployment import load_deployment
+
+    dep = load_deployment(PAPER).with_overrides(ticks=40, sets=["gait.period_ticks=10"])
+    first = scripted_reference(dep, tmp_path)
+    assert set(first) == {"intact", "crippled"} and set(first["intact"]) == {"forward", "backward", "left", "right"}
+    monkeypatch.setattr(inproc, "run_inproc", lambda *a, **k: (_ for _ in ()).throw(AssertionError("ran again")))
+    assert scripted_reference(dep, tmp_path) == first
+    other = dep.with_overrides(world_file=str(PAPER.parents[1] / "world" / "flat.toml"))
+    with pytest.raises(AssertionError, match="ran again"):
+        scripted_reference(other, tmp_path)   # another world: its own reference
 
 
 def test_bench_learn_frozen_replays_each_phase():
