@@ -143,11 +143,19 @@ def describe(params: Any, prefix: str = "") -> list[dict]:
     are then the defaults shown): name, type, default, range or choices, help. A field
     whose value is itself a parameter dataclass is listed by its fields, ``field.sub``."""
     cls = params if isinstance(params, type) else type(params)
-    values = cls() if isinstance(params, type) else params
+    values = params
+    if isinstance(params, type):
+        try:
+            values = cls()
+        except (ValueError, TypeError):   # a setting without a usable default (e.g. a level's robots)
+            values = None
     rows = []
     hints = typing.get_type_hints(cls)
     for f in dataclasses.fields(cls):
-        tp, default = hints[f.name], getattr(values, f.name)
+        tp = hints[f.name]
+        default = getattr(values, f.name) if values is not None else (
+            f.default if f.default is not dataclasses.MISSING else
+            f.default_factory() if f.default_factory is not dataclasses.MISSING else None)
         if dataclasses.is_dataclass(default):
             rows += describe(default, prefix=f"{prefix}{f.name}.")
             continue

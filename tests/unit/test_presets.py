@@ -39,3 +39,19 @@ def test_the_paper_rule_preset_runs_the_papers_td_rule(tmp_path):
     assert len(rows) == 240 and all(len(r["state"].split()) == 16 for r in rows)  # Eq. 18: 4 readings a leg
     actions = {r["action"] for r in rows}
     assert len(actions) > 20   # unpruned: every joint action may be tried
+
+
+def test_every_plugin_describes_its_parameters_with_the_defaults_it_runs_with():
+    """``dacs params PLUGIN`` for every installed plugin, a learner's fields by the level's own
+    defaults; a setting with no usable default (a collective's robots) shows its declaration."""
+    from dacs_bus.params import describe
+    from dacs_bus.plugin import available_plugins, load_plugin_class
+
+    for name in available_plugins():
+        cls = load_plugin_class(name)
+        rows = describe(cls.Params) if cls.Params is not None else []
+        assert len({r["name"] for r in rows}) == len(rows), name
+    loco = {r["name"]: r["default"] for r in describe(load_plugin_class("locomotion").Params)}
+    assert loco["learner.gamma"] == 0.95 and loco["learner.exploration.z0"] == 1.0 and loco["symmetry"] == "all"
+    nav = {r["name"]: r["default"] for r in describe(load_plugin_class("navigation").Params)}
+    assert nav["learner.trace_decay"] == 0.8 and nav["faulty.yaw_tol_rad"] == 0.2
