@@ -119,3 +119,17 @@ def test_cost_curve_windows_and_plot(tmp_path):
     from deploy.bench.learn import bench_learn
     with pytest.raises(DeploymentError, match="--plot .*existing folder"):
         bench_learn(seeds=1, plot=tmp_path / "no" / "c.png")   # before any run
+
+
+def test_the_trot_probe_reads_a_learned_level(tmp_path):
+    """A short paper run's end-of-intact policy: the trot's states and its untried actions."""
+    from deploy.bench.trot_probe import probe
+    from deploy.run.inproc import run_inproc
+
+    run_inproc(load_deployment(PAPER).with_overrides(ticks=400), tmp_path / "run")
+    out = probe(tmp_path / "run" / "checkpoints" / "r0.locomotion.phase0.ckpt", ticks=12)
+    assert set(out["gaits"]) == {"forward", "backward", "left", "right"}
+    for g in out["gaits"].values():
+        assert 0 <= g["trot_action_tried"] <= g["states_known"] <= 12
+    with pytest.raises(ValueError, match="faults"):
+        probe(tmp_path / "run" / "checkpoints" / "r0.locomotion.ckpt", ticks=4)   # learned crippled
