@@ -102,7 +102,8 @@ def cost_curve(steps: list[dict], phase: int, start: int, ticks: int, window: in
 
 def plot_curves(result: dict, path: Path) -> None:
     """The seeds' learning curves of a ``bench_learn`` result: one panel per phase,
-    per gait the median over the seeds (line) and their quartiles (band)."""
+    per gait the median over the seeds (line) and their quartiles (band), the
+    hand-written trot's cost (dashed) and the level against it (dotted)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -125,6 +126,10 @@ def plot_curves(result: dict, path: Path) -> None:
                 q1, med, q3 = np.nanpercentile(a, [25, 50, 75], axis=0)
             ax.plot(x, med, color=colour, label=g, marker=".", ms=3)
             ax.fill_between(x, q1, q3, color=colour, alpha=0.15)
+            trot = result.get("scripted", {}).get(name, {}).get(g, {}).get("cost")
+            if trot:   # the hand-written trot's cost per step, and the level (LEVEL x) it is measured against
+                ax.axhline(trot, color=colour, ls="--", lw=0.8)
+                ax.axhline(trot * result.get("level", LEVEL), color=colour, ls=":", lw=0.6)
         ax.set_yscale("log")
         ax.set_xlabel(f"tick of the phase (windows of {result['window']})")
         ax.set_title(f"phase '{name}'")
@@ -133,6 +138,7 @@ def plot_curves(result: dict, path: Path) -> None:
     axes[0][0].legend()
     seeds = result["seeds"]
     fig.suptitle(f"{len(seeds)} seeds ({seeds[0]}-{seeds[-1]}): median and quartiles"
+                 + ("; dashed: the hand-written trot, dotted: its level" if result.get("scripted") else "")
                  + (f", {' '.join(result['overrides'])}" if result["overrides"] else ""), fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=110)

@@ -109,7 +109,8 @@ def test_cost_curve_windows_and_plot(tmp_path):
     assert cost_curve(steps, phase=1, start=1000, ticks=300, window=300)["forward"] == [7.0]
     runs = [{"phases": {"intact": {"curve": {"forward": [6.0, 5.0], "backward": [None, None],
                                              "left": [4.0, 3.5], "right": [None, 2.0]}}}}] * 3
-    plot_curves({"phases": {"intact": {}}, "runs": runs, "seeds": [1, 2, 3], "overrides": [], "window": 300},
+    plot_curves({"phases": {"intact": {}}, "runs": runs, "seeds": [1, 2, 3], "overrides": [], "window": 300,
+                 "scripted": {"intact": {"forward": {"cost": 4.0}, "left": {"cost": None}}}, "level": 1.5},
                 tmp_path / "c.png")
     from deploy.bench.learn import schedule_window
     dep = load_deployment(PAPER)
