@@ -17,22 +17,12 @@ from pathlib import Path
 from deploy.bench.learn import PAPER
 
 
-def _equivalent(frame, state) -> tuple[int, ...]:
-    """The trot frame with each redundant leg command (to the end it sits at) a hold."""
-    out = []
-    for leg, a in enumerate(frame):
-        pv, ph = state[2 * leg], state[2 * leg + 1]
-        redundant = (a == 1 and pv > 0) or (a == 2 and pv < 0) or (a == 3 and ph > 0) or (a == 4 and ph < 0)
-        out.append(0 if redundant else a)
-    return tuple(out)
-
-
 def probe(ckpt: Path, path: Path = PAPER, ticks: int = 200) -> dict:
     from dacs_bus.checkpoint import load_checkpoint
     from dacs_bus.readings import Readings
     from deploy.run.deployment import load_deployment
     from services.abm.actions import encode_action
-    from services.levels.locomotion import LocomotionLevel
+    from services.levels.locomotion import LocomotionLevel, pruned_equivalent
     from services.levels.progress import MODES
     from world import Simulation, load_world_file
     from world.scripted_gaits import GAITS
@@ -59,7 +49,7 @@ def probe(ckpt: Path, path: Path = PAPER, ticks: int = 200) -> dict:
                 s = level.classify(Readings.from_wire(readings))
                 if s in learner.visited_states(c):
                     known += 1
-                    u = encode_action(_equivalent(frame, s))
+                    u = encode_action(pruned_equivalent(frame, s))
                     ev = learner.evaluations(c, s)
                     gap = float(ev[learner.greedy(c, s)] - ev[u])
                     gaps.append(gap)

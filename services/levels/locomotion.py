@@ -116,6 +116,17 @@ def effective_actions(state: tuple[int, ...], failed: frozenset = frozenset()) -
     to the end it already sits at does what ``hold`` does, so per leg only hold,
     the vertical move away from its end and the horizontal move away from its end
     remain: 3^4 = 81 of 625. ``failed``: (leg, "v" | "h") actuators that do nothing."""
+    return np.array(sorted(encode_action(c) for c in itertools.product(*_leg_options(state, failed))))
+
+
+def pruned_equivalent(frame, state: tuple[int, ...], failed: frozenset = frozenset()) -> tuple[int, ...]:
+    """``frame`` (one command per leg) with each redundant leg command a hold: the action
+    of :func:`effective_actions` that does what ``frame`` does in ``state``."""
+    return tuple(a if a in opts else 0 for a, opts in zip(frame, _leg_options(state, failed)))
+
+
+def _leg_options(state: tuple[int, ...], failed: frozenset) -> list[list[int]]:
+    """Per leg, its commands that are not redundant in ``state`` (hold first)."""
     block = len(state) // 4
     per_leg = []
     for leg in range(4):
@@ -126,7 +137,7 @@ def effective_actions(state: tuple[int, ...], failed: frozenset = frozenset()) -
         if (leg, "h") not in failed:
             opts.append(4 if ph > 0 else 3)  # h_rt | h_ex
         per_leg.append(opts)
-    return np.array(sorted(encode_action(c) for c in itertools.product(*per_leg)))
+    return per_leg
 
 
 def raw_features(sense) -> list[float]:

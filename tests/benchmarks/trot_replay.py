@@ -30,8 +30,8 @@ PAPER = ROOT / "deploy" / "paper.toml"
 def trot_actions(level, dep) -> dict[int, dict]:
     """Per command, posture state -> the trot's (pruned-equivalent) action there."""
     from dacs_bus.readings import Readings
-    from deploy.bench.trot_probe import _equivalent
     from services.abm.actions import encode_action
+    from services.levels.locomotion import pruned_equivalent
     from services.levels.progress import MODES
     from world import Simulation, load_world_file
     from world.scripted_gaits import GAITS
@@ -45,7 +45,7 @@ def trot_actions(level, dep) -> dict[int, dict]:
             for t in range(40):
                 frame = GAITS[mode][t % 4]
                 s = level.classify(Readings.from_wire(readings))
-                table.setdefault(s, encode_action(_equivalent(frame, s)))
+                table.setdefault(s, encode_action(pruned_equivalent(frame, s)))
                 readings = sim.step({"r0": frame})["r0"]
         out[c] = table
     return out

@@ -313,3 +313,18 @@ def test_mean_over_gaits_averages_each_gaits_rolling_mean_once_all_have_a_window
     gaits = {"forward": ([0, 2, 4], [1.0, 3.0, 5.0]), "left": ([1, 3], [10.0, 20.0])}
     assert mean_over_gaits(gaits, window=2) == ([3, 4], [(2.0 + 15.0) / 2, (4.0 + 15.0) / 2])
     assert mean_over_gaits({"forward": ([0], [1.0]), "left": ([], [])}, window=1) == ([], [])
+
+
+def test_the_pruned_equivalent_of_any_frame_is_an_effective_action():
+    import itertools
+
+    from services.abm.actions import encode_action
+    from services.levels.locomotion import effective_actions, pruned_equivalent
+
+    state = (1, -1, -1, 1, 1, 1, -1, -1)   # posture: per leg (pos_v, pos_h)
+    allowed = set(effective_actions(state).tolist())
+    for frame in itertools.product(range(5), repeat=4):
+        eq = pruned_equivalent(frame, state)
+        assert encode_action(eq) in allowed
+        assert all(a == e or e == 0 for a, e in zip(frame, eq))   # only redundant commands become holds
+    assert pruned_equivalent((1, 1, 4, 3), state) == (0, 1, 4, 3)   # leg0 is down already; the others move
