@@ -112,6 +112,7 @@ class Service:
         except Exception as e:  # a clear reason, not Zenoh's bare "unable to connect"
             raise ConnectionError(f"{self.name}: could not join the bus: {join_error(self.bus, e)}") from None
         self.queryable(keys.health(self.name), lambda _params: self.health_report())
+        log.info("%s: joined the bus", self.name)
 
     def close(self) -> None:
         self.state = "stopped"
