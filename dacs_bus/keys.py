@@ -137,6 +137,7 @@ def service_alive(service: str) -> str:
 
 
 ALL_ALIVE = f"{ROOT}/**/alive"
+ALL_DONE = f"{ROOT}/_world/*/done"
 ALL_HEALTH = f"{ROOT}/_svc/*/health"
 
 

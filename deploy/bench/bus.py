@@ -18,7 +18,8 @@ the dacs pair on mutual-TLS links (its own router, no ACL); *auth*, as ``dacs up
 runs: mutual TLS and the run's ACL in every session (peers linking directly);
 *routed*, the alternative of confining at the router alone: mutual TLS, both
 services clients of a router that applies the ACL. Ratios against the plain dacs
-pair: ``tls_vs_plain_p50``, ``auth_vs_plain_p50``, ``routed_vs_plain_p50``.
+pair: ``tls_vs_plain_p50``, ``auth_vs_plain_p50``, ``routed_vs_plain_p50``; the ACL's
+own cost, *auth* against *tls*: ``acl_vs_tls_p50``.
 ``--lockstep TICKS``: the paper lockstep secured against plain (:func:`bench_lockstep`).
 """
 from __future__ import annotations
@@ -98,7 +99,7 @@ class _Dacs:
 
     def __init__(self, port: int, creds=None, acl: bool = True, mode: str = "peer"):
         bus = BusConfig(mode=mode, connect=[f"tcp/127.0.0.1:{port}"])
-        child_bus, own_bus, credential = bus, bus, None
+        child_bus, own_bus, self.tool_bus, credential = bus, bus, bus, None
         if creds is not None:
             from deploy import security
 
@@ -106,6 +107,7 @@ class _Dacs:
             credential = str(creds.service("bench.ctl"))
             child_bus = security.secure_bus(bus, security.load_credential(credential), acl_file)
             own_bus = security.secure_bus(bus, security.load_credential(creds.service("bench.world")), acl_file)
+            self.tool_bus = security.secure_bus(bus, security.load_credential(creds.tool), acl_file)
         spec = {"kind": "level", "name": "bench.ctl", "bus": child_bus.to_dict(), "log_level": "WARNING",
                 "level": {"robot": "bench", "level": "ctl", "plugin": "scripted", "params": {}, "seed": 0},
                 "credential": credential}
@@ -128,10 +130,13 @@ class _Dacs:
         return (time.perf_counter() - t0) * 1e6
 
     def rejects(self) -> int:
-        """Messages the level rejected (a valid run has none)."""
-        for rep in self.svc.session.get(keys.health("bench.ctl"), timeout=2.0):
-            if rep.ok:
-                return int(msgpack.unpackb(rep.ok.payload.to_bytes(), raw=False)["rejects_total"])
+        """Messages the level rejected (a valid run has none), asked as ``dacs ps`` asks:
+        with the tool's credential (the world's reads no health)."""
+        with zenoh.open(self.tool_bus.to_zenoh()) as s:
+            for _ in range(10):  # a fresh session learns of the queryable within moments
+                for rep in s.get(keys.health("bench.ctl"), timeout=1.0):
+                    if rep.ok:
+                        return int(msgpack.unpackb(rep.ok.payload.to_bytes(), raw=False)["rejects_total"])
         raise RuntimeError("bench.ctl did not answer its health query")
 
     def close(self) -> None:
@@ -246,6 +251,8 @@ def bench_bus(n: int = 2000, warmup: int = 200, secure: bool = True) -> dict:
         p50, p99 = pct[name]
         out.update({f"{name}_p50_us": round(p50, 1), f"{name}_p99_us": round(p99, 1),
                     f"{name}_vs_plain_p50": round(p50 / d50, 3), f"{name}_level_rejects": rejects[name]})
+    if secure:  # the access list's own cost: the same mutual-TLS pair with it against without
+        out["acl_vs_tls_p50"] = round(pct["auth"][0] / pct["tls"][0], 3)
     return out
 
 

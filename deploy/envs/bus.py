@@ -38,7 +38,6 @@ from deploy.security import open_client
 
 log = logging.getLogger("dacs")
 HOLD = [0, 0, 0, 0]
-ALL_DONE = f"{keys.ROOT}/_world/*/done"
 _OPEN: "weakref.WeakSet[BusWorld]" = weakref.WeakSet()
 
 
@@ -78,7 +77,7 @@ class BusWorld:
                 # hold the interpreter's exit while a session stays open
                 self.session.declare_subscriber(keys.sense(robot), zenoh.handlers.Callback(self._on_sense,
                                                                                           indirect=False)),
-                self.session.declare_subscriber(ALL_DONE, zenoh.handlers.Callback(self._on_done, indirect=False)),
+                self.session.declare_subscriber(keys.ALL_DONE, zenoh.handlers.Callback(self._on_done, indirect=False)),
             ]
             self._act = self._publisher(keys.act(robot))
             self._reset = self._publisher(keys.reset(robot))

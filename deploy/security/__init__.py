@@ -20,10 +20,11 @@ external controller the deployment declares, and, only on request
 (``dacs up --drive``), a *drive* credential that may put on every robot's keys
 (external controllers, tests). ``acl.json`` is the ``access_control`` section
 every session of the run loads (:func:`acl`): default deny; a router may do
-anything (it forwards only what it admitted); every member may read
-(subscribe, query, watch liveliness) under ``dacs/**``; each service may put only
-its own topics (:data:`GRANTS`, per service kind), declare only its own
-liveliness token and answer only its own queryables.
+anything (it forwards only what it admitted); each service may read (subscribe,
+query, watch liveliness) only what it consumes and put only its own topics
+(:data:`GRANTS`, per service kind), declare only its own liveliness token and
+answer only its own queryables; the tool, the drive credential and a recorder
+read everything (:data:`READ_SCOPE`).
 
 A credential file (``tool.json``, ``drive.json``, ``services/<name>.json``) names
 its certificate, key and the run's CA, relative to itself. Tools find one with
@@ -53,6 +54,7 @@ CONNECT_TIMEOUT_MS = 5000  # a service that cannot join in this time stops (no s
 ALL_MESSAGES = ("put", "delete", "declare_subscriber", "query", "declare_queryable", "reply",
                 "liveliness_token", "declare_liveliness_subscriber", "liveliness_query")
 READ_MESSAGES = ("declare_subscriber", "query", "declare_liveliness_subscriber", "liveliness_query")
+SAMPLE_MESSAGES = ("put", "delete")  # what a subscriber receives: sent to a member only on what it reads
 READ_SCOPE = f"{keys.ROOT}/**"
 
 
@@ -65,10 +67,12 @@ class CredentialError(ValueError):
 
 @dataclass
 class Grant:
-    """What one member may do beyond reading: put on ``put``, declare liveliness tokens
-    on ``tokens``, declare queryables on (and reply on) ``queryables``."""
+    """What one member may do: read (subscribe, query, watch liveliness) on ``read``, put
+    on ``put``, declare liveliness tokens on ``tokens``, declare queryables on (and reply
+    on) ``queryables``."""
 
     cn: str
+    read: list[str] = field(default_factory=list)
     put: list[str] = field(default_factory=list)
     tokens: list[str] = field(default_factory=list)
     queryables: list[str] = field(default_factory=list)
@@ -78,39 +82,51 @@ def service_cn(name: str) -> str:
     return SERVICE_CN + keys.check_service(name)
 
 
-def _level_grant(name: str, robot: str, level: str, below: str | None) -> Grant:
-    """A level puts its command down (the robot's act at the bottom) and its own topics
-    (report, telemetry, share...: every level topic but the cmd it receives, its
-    queryable policy and its token)."""
+def _level_grant(name: str, robot: str, level: str, below: str | None, above: str | None = None,
+                 peers: Iterable[str] = ()) -> Grant:
+    """A level reads its robot's sense, the cmd from above (if a level is above), its
+    below's report (if a level is below) and each sharing peer's share and token; it puts
+    its command down (the robot's act at the bottom) and its own topics (report,
+    telemetry, share...: every level topic but the cmd it receives, its queryable policy
+    and its token)."""
     down = keys.act(robot) if below is None else keys.cmd(robot, below)
     own = [keys.level_key(robot, level, t) for t in keys.LEVEL_TOPICS if t not in ("cmd", "policy", "alive")]
-    return Grant(service_cn(name), put=[down] + own,
+    read = [keys.sense(robot)] + ([keys.cmd(robot, level)] if above is not None else []) \
+        + ([keys.report(robot, below)] if below is not None else []) \
+        + [k for p in peers for k in (keys.share(p, level), keys.alive(p, level))]
+    return Grant(service_cn(name), read=read, put=[down] + own,
                  tokens=[keys.alive(robot, level)],
                  queryables=[keys.policy(robot, level), keys.health(name)])
 
 
 def _grant_level(plan) -> Grant:
     s = plan.spec["level"]
-    return _level_grant(plan.name, s["robot"], s["level"], s.get("below"))
+    return _level_grant(plan.name, s["robot"], s["level"], s.get("below"), s.get("above"),
+                        s.get("share_peers", ()) if s.get("share_every") else ())
 
 
 def _grant_world(plan) -> Grant:
+    """The world reads its robots' acts, faults and resets and every token (whose
+    controllers are alive); it puts their senses and its done."""
     w = plan.spec["world"]
-    return Grant(service_cn(plan.name), put=[keys.sense(r) for r in w["robots"]] + [keys.world_done(w["name"])],
+    read = [k for r in w["robots"] for k in (keys.act(r), keys.fault(r), keys.reset(r))] + [keys.ALL_ALIVE]
+    return Grant(service_cn(plan.name), read=read,
+                 put=[keys.sense(r) for r in w["robots"]] + [keys.world_done(w["name"])],
                  tokens=[plan.alive_key], queryables=[keys.health(plan.name)])
 
 
 def _grant_reader(plan) -> Grant:
-    """A service that only reads (the recorder): its token and its health."""
-    return Grant(service_cn(plan.name), tokens=[plan.alive_key], queryables=[keys.health(plan.name)])
+    """A service that only reads (the recorder): everything, its token and its health."""
+    return Grant(service_cn(plan.name), read=[READ_SCOPE], tokens=[plan.alive_key],
+                 queryables=[keys.health(plan.name)])
 
 
 def _grant_collective(plan) -> Grant:
-    """A level above several robots: the cmd of each of its robots' top levels, its
-    telemetry, its token and health."""
+    """A level above several robots reads their senses and every token (whose levels
+    are alive); it puts the cmd of each of its robots' top levels and its telemetry."""
     c = plan.spec["collective"]
-    return Grant(service_cn(plan.name), put=[keys.cmd(r, c["below"]) for r in c["robots"]]
-                 + [keys.collective(c["name"], "telemetry")],
+    return Grant(service_cn(plan.name), read=[keys.sense(r) for r in c["robots"]] + [keys.ALL_ALIVE],
+                 put=[keys.cmd(r, c["below"]) for r in c["robots"]] + [keys.collective(c["name"], "telemetry")],
                  tokens=[plan.alive_key], queryables=[keys.health(plan.name)])
 
 
@@ -125,44 +141,55 @@ def grants(plans: Iterable, robots: Iterable[str], external: dict[str, str] | No
            drive: bool = False) -> list[Grant]:
     """Every member's grant: each planned service's, each external controller's
     (``external``: robot -> its controller's level name, as a bottom level), the drive
-    credential's (every robot's keys) when asked, and the tool's (nothing)."""
+    credential's (every robot's keys) when asked, and the tool's (reads only)."""
     out = [GRANTS.get(p.kind, _grant_reader)(p) for p in plans]
     for robot, level in sorted((external or {}).items()):  # a bottom level that may also reset its robot
         g = _level_grant(f"{robot}.{level}", robot, level, None)
+        g.read.append(keys.ALL_DONE)
         g.put.append(keys.reset(robot))
         out.append(g)
     if drive:
         scope = [f"{keys.ROOT}/{keys.check_name('robot', r)}/**" for r in robots]
-        out.append(Grant(DRIVE, put=scope, tokens=scope, queryables=scope))
-    out.append(Grant(TOOL))
+        out.append(Grant(DRIVE, read=[READ_SCOPE], put=scope, tokens=scope, queryables=scope))
+    out.append(Grant(TOOL, read=[READ_SCOPE]))
     return out
+
+
+def grants_table(members: list[Grant]) -> str:
+    """The members' grants as a Markdown table (docs/security.md shows one deployment's)."""
+    cell = lambda ks: "<br>".join(f"`{k}`" for k in ks) or "nothing"  # noqa: E731
+    rows = ["| member | reads | puts | declares |", "|---|---|---|---|"]
+    rows += [f"| `{g.cn}` | {cell(g.read)} | {cell(g.put)} | {cell(g.tokens + g.queryables)} |" for g in members]
+    return "\n".join(rows)
 
 
 def acl(members: list[Grant], routers: Iterable[str] = (ROUTER,)) -> dict:
     """The ``access_control`` section of every session of a run: default deny; the
-    ``routers`` (CNs) may do anything; every member may read under ``dacs/**`` and
-    receive anything (egress); each may put, declare tokens and queryables only
-    where its :class:`Grant` says."""
+    ``routers`` (CNs) may do anything; each member may read (declare subscribers, query,
+    watch liveliness), put, declare tokens and queryables only where its :class:`Grant`
+    says, and samples are sent to it only on what it reads (egress: a publisher's own
+    session holds the line too, whatever a link learned first); declarations, queries
+    and replies are sent to every member (they tell it where its own puts go)."""
     routers = list(routers)
     everyone = routers + [g.cn for g in members]
     if len(set(everyone)) != len(everyone):
         raise ValueError(f"member names are not distinct: {everyone}")
-    rules = [{"id": "receive", "permission": "allow", "flows": ["egress"], "messages": list(ALL_MESSAGES),
-              "key_exprs": ["**"]},
-             {"id": "read", "permission": "allow", "flows": ["ingress"], "messages": list(READ_MESSAGES),
-              "key_exprs": [READ_SCOPE]},
-             {"id": "route", "permission": "allow", "flows": ["ingress"], "messages": list(ALL_MESSAGES),
+    rules = [{"id": "learn", "permission": "allow", "flows": ["egress"], "key_exprs": ["**"],
+              "messages": [m for m in ALL_MESSAGES if m not in SAMPLE_MESSAGES]},
+             {"id": "route", "permission": "allow", "flows": ["ingress", "egress"], "messages": list(ALL_MESSAGES),
               "key_exprs": ["**"]}]
     subjects = [{"id": cn, "cert_common_names": [cn]} for cn in everyone]
-    policies = [{"id": "members", "rules": ["receive", "read"], "subjects": everyone},
+    policies = [{"id": "members", "rules": ["learn"], "subjects": everyone},
                 {"id": "routers", "rules": ["route"], "subjects": routers}]
     for i, g in enumerate(members):
         own = []
-        for what, messages, key_exprs in (("put", ["put"], g.put), ("token", ["liveliness_token"], g.tokens),
-                                          ("answer", ["declare_queryable", "reply"], g.queryables)):
+        for what, flow, messages, key_exprs in (
+                ("read", "ingress", READ_MESSAGES, g.read), ("receive", "egress", SAMPLE_MESSAGES, g.read),
+                ("put", "ingress", ["put"], g.put), ("token", "ingress", ["liveliness_token"], g.tokens),
+                ("answer", "ingress", ["declare_queryable", "reply"], g.queryables)):
             if key_exprs:
                 rid = f"{i}:{what}"
-                rules.append({"id": rid, "permission": "allow", "flows": ["ingress"], "messages": messages,
+                rules.append({"id": rid, "permission": "allow", "flows": [flow], "messages": list(messages),
                               "key_exprs": list(key_exprs)})
                 own.append(rid)
         if own:

@@ -191,3 +191,76 @@ def test_clients_and_services_without_the_runs_credentials(up_factory, tmp_path)
         assert code != 0 and expect in log, (what, log[-2000:])
         assert took < 15, (what, took)  # it stops: Zenoh's retries end after CONNECT_TIMEOUT_MS
     assert up.by_name()["r0.top"]["state"] == "running"  # and the run goes on
+
+
+# A listener: joins with a credential, subscribes to and queries every key of r0, and on
+# SIGTERM writes how many samples and query replies reached it to RESULT.
+LISTENER = r"""
+import json, signal, sys, threading, zenoh
+from dacs_bus.config import BusConfig
+from deploy import security
+
+endpoint, cred, mode, result = sys.argv[1:5]
+out = {"samples": 0, "replies": 0, "keys": []}
+stop = threading.Event()
+signal.signal(signal.SIGTERM, lambda *_: stop.set())
+s = zenoh.open(security.secure_bus(BusConfig(mode=mode, connect=[endpoint]), security.load_credential(cred),
+                                   None).to_zenoh())
+def on_sample(smp):
+    out["samples"] += 1
+    if str(smp.key_expr) not in out["keys"]:
+        out["keys"].append(str(smp.key_expr))
+sub = s.declare_subscriber("dacs/r0/**", on_sample)
+while not stop.is_set():
+    out["replies"] += sum(1 for rep in s.get("dacs/r0/**", timeout=0.5) if rep.ok)
+    stop.wait(0.1)
+s.close()
+with open(result, "w") as f:
+    json.dump(out, f)
+"""
+TWO_SCRIPTED = """
+[run]
+name = "two-scripted"
+checkpoint_every = 0
+[[phases]]
+name = "only"
+ticks = 100000000
+[[robots]]
+name = "r0"
+[[robots.levels]]
+name = "locomotion"
+plugin = "scripted"
+params = { script = [[2, 1, 2, 1], [3, 3, 4, 4], [1, 2, 1, 2], [4, 4, 3, 3]] }
+[[robots]]
+name = "r1"
+levels_from = "r0"
+"""
+
+
+def test_a_member_reads_only_what_it_consumes(up_factory, tmp_path):
+    """r1's level credential subscribing to and querying r0's keys gets nothing while the
+    run goes on; the tool credential (whose grant reads everything) gets both."""
+    f = tmp_path / "two.toml"
+    f.write_text(TWO_SCRIPTED)
+    up = up_factory(f)
+    wait_for(lambda: "ready" in up.output(), 60, what="ready")
+    sec_dir = up.out / security.SECURITY_DIR
+    creds = {"r1_peer": (sec_dir / "services" / "r1.locomotion.json", "peer"),
+             "r1_client": (sec_dir / "services" / "r1.locomotion.json", "client"),
+             "tool": (sec_dir / "tool.json", "peer")}
+    procs = {n: subprocess.Popen([sys.executable, "-c", LISTENER, security.to_tls(up.endpoint), str(c), mode,
+                                  str(tmp_path / f"{n}.json")], cwd=ROOT)
+             for n, (c, mode) in creds.items()}
+    try:
+        before = up.by_name()["world"]["ticks"]
+        wait_for(lambda: up.by_name()["world"]["ticks"] > before + 200, 60, what="200 ticks more")
+    finally:
+        for p in procs.values():
+            p.send_signal(signal.SIGTERM)
+        for p in procs.values():
+            p.wait(timeout=20)
+    res = {n: json.loads((tmp_path / f"{n}.json").read_text()) for n in procs}
+    assert res["tool"]["samples"] > 200 and res["tool"]["replies"] > 0, res  # the listener can see
+    for n in ("r1_peer", "r1_client"):
+        assert res[n]["samples"] == 0 and res[n]["replies"] == 0, res
+    assert up.by_name()["r0.locomotion"]["state"] == "running"

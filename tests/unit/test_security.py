@@ -64,15 +64,53 @@ def test_each_member_puts_only_its_own_topics():
     assert not allowed(acl, loco, "liveliness_token", keys.alive("r0", "gait"))
     assert allowed(acl, loco, "declare_queryable", keys.policy("r0", "locomotion"))
     assert not allowed(acl, gait, "reply", keys.health("r0.locomotion"))
-    # everyone reads; the tool only reads; anyone may receive anything
+    # the tool reads everything and only reads; samples go to a member only on what it
+    # reads, declarations and replies to everyone
+    assert allowed(acl, sec.TOOL, "declare_subscriber", keys.sense("r0"))
+    assert allowed(acl, sec.TOOL, "query", keys.ALL_HEALTH)
+    assert allowed(acl, loco, "put", keys.sense("r0"), flow="egress")
     for cn in (loco, world, sec.TOOL):
-        assert allowed(acl, cn, "declare_subscriber", keys.sense("r0")) and allowed(acl, cn, "query", keys.ALL_HEALTH)
-        assert allowed(acl, cn, "put", keys.act("r0"), flow="egress")
+        assert allowed(acl, cn, "put", keys.act("r0"), flow="egress") == (cn != loco)
+        assert allowed(acl, cn, "declare_subscriber", keys.act("r0"), flow="egress")
+        assert allowed(acl, cn, "reply", keys.health("world"), flow="egress")
     for m in ("put", "delete", "liveliness_token", "declare_queryable", "reply"):
         assert not allowed(acl, sec.TOOL, m, keys.act("r0")) and not allowed(acl, sec.TOOL, m, keys.alive("r0", "x"))
     assert not allowed(acl, "someone", "declare_subscriber", keys.sense("r0"))  # not a member: nothing
     assert allowed(acl, sec.ROUTER, "put", keys.act("r0"))  # the router forwards what it admitted
     assert not any(g.cn == sec.DRIVE for g in sec.grants(paper_plans(), ["r0"]))  # only on request
+
+
+def test_each_member_reads_only_what_it_consumes():
+    """Two sharing robots (as deploy/collective_shared.toml) under a collective level."""
+    def lv(robot, level, below, above, peer):
+        spec = {"robot": robot, "level": level, "below": below, "above": above, "share_every": 50 if peer else 0,
+                "share_peers": [peer] if peer else []}
+        return Plan(f"{robot}.{level}", "level", {"level": spec}, keys.alive(robot, level))
+    plans = [lv("r0", "locomotion", None, "gait", "r1"), lv("r0", "gait", "locomotion", None, None),
+             lv("r1", "locomotion", None, "gait", "r0"),
+             Plan("world", "world", {"world": {"name": "world", "robots": ["r0", "r1"]}}, keys.world_alive("world")),
+             Plan("team", "collective", {"collective": {"name": "team", "robots": ["r0", "r1"], "below": "gait"}},
+                  keys.collective("team", "alive"))]
+    acl = sec.acl(sec.grants(plans, ["r0", "r1"]))
+    loco0, gait0, world, team = (sec.service_cn(n) for n in ("r0.locomotion", "r0.gait", "world", "team"))
+    def reads(cn, k):  # it may subscribe and query there, and samples from there are sent to it
+        r = [allowed(acl, cn, m, k) for m in sec.READ_MESSAGES] + [allowed(acl, cn, "put", k, flow="egress")]
+        assert all(r) or not any(r), (cn, k, r)
+        return all(r)
+    for k in (keys.sense("r0"), keys.cmd("r0", "locomotion"), keys.share("r1", "locomotion"),
+              keys.alive("r1", "locomotion")):
+        assert reads(loco0, k), k
+    for k in (keys.sense("r1"), keys.cmd("r1", "locomotion"), keys.report("r0", "gait"), keys.act("r0"),
+              keys.telemetry("r1", "locomotion"), keys.share("r0", "locomotion"), keys.fault("r0"), "dacs/r1/**"):
+        assert not reads(loco0, k), k
+    assert reads(gait0, keys.report("r0", "locomotion")) and not reads(gait0, keys.cmd("r0", "gait"))
+    assert not reads(gait0, keys.share("r1", "locomotion"))  # it does not share
+    for r in ("r0", "r1"):
+        assert all(reads(world, k) for k in (keys.act(r), keys.fault(r), keys.reset(r)))
+        assert not reads(world, keys.cmd(r, "locomotion")) and not reads(world, keys.sense(r))
+        assert reads(team, keys.sense(r)) and not reads(team, keys.act(r))
+    assert reads(world, keys.ALL_ALIVE) and reads(team, keys.ALL_ALIVE) and not reads(loco0, keys.ALL_ALIVE)
+    assert reads(sec.TOOL, "dacs/r1/**")
 
 
 def test_drive_and_external_controllers_on_request():
@@ -158,3 +196,16 @@ def test_secure_bus_and_how_tools_find_a_credential(tmp_path, monkeypatch):
     sec.unregister_run(7500)
     monkeypatch.delenv(sec.ENV_CREDENTIALS)
     assert sec.find_credential("tcp/127.0.0.1:7500") is None
+
+
+def test_docs_show_the_grants_of_collective_shared():
+    """docs/security.md's table for deploy/collective_shared.toml is the code's."""
+    from pathlib import Path
+
+    from deploy.run.deployment import load_deployment
+    from deploy.run.supervisor import plan_services
+
+    root = Path(__file__).resolve().parents[2]
+    dep = load_deployment(root / "deploy" / "collective_shared.toml")
+    table = sec.grants_table(sec.grants(plan_services(dep, root / "unused", 7447), [r.name for r in dep.robots]))
+    assert table in (root / "docs" / "security.md").read_text()
