@@ -12,7 +12,7 @@ unforced; the same two continuations without forcing are the control. Prints per
 the share of the trot's postures whose greedy action is the trot's, and the late cost per
 step after, forced against control.
 
-    .venv/bin/python tests/benchmarks/trot_replay.py --seeds 1 2 3 [--force 1600] [--after 1600]
+    .venv/bin/python tests/benchmarks/trot_replay.py --seeds 1 2 3 [--force 1600] [--after 1600] [--set ...]
 """
 from __future__ import annotations
 
@@ -61,7 +61,7 @@ def _late_cost(run: Path, phase_ticks: int) -> dict:
 
 
 def one(args) -> dict:
-    seed, force, after, tmp = args
+    seed, force, after, tmp, sets = args
     from dacs_bus.checkpoint import load_checkpoint
     from deploy.run.deployment import load_deployment
     from deploy.reports.analysis import analyse
@@ -70,13 +70,14 @@ def one(args) -> dict:
     from services.levels.locomotion import LocomotionLevel
 
     tmp = Path(tmp) / f"s{seed}"
-    dep = load_deployment(PAPER).with_overrides(seed=seed)
+    dep = load_deployment(PAPER).with_overrides(seed=seed, sets=sets)
+    params = next(lv.params for lv in dep.robots[0].levels if lv.name == "locomotion")
     intact = dep.phases[0]
     learned = dep.with_overrides()
     learned.phases = [intact]
     run_inproc(learned, tmp / "learned")
     state = load_checkpoint(tmp / "learned" / "checkpoints" / "r0.locomotion.ckpt")[0]["plugin"]
-    probe = LocomotionLevel({}, state["abm"]["learner"]["seed"])
+    probe = LocomotionLevel(params, state["abm"]["learner"]["seed"])
     probe.load_state_dict(state)
     trot = trot_actions(probe, dep)
 
@@ -100,7 +101,7 @@ def one(args) -> dict:
     after_forced = cont("after_forced", after, forced, False)
     control = cont("control_after", after, cont("control", force, tmp / "learned", False), False)
     st = load_checkpoint(forced / "checkpoints" / "r0.locomotion.ckpt")[0]["plugin"]
-    lv = LocomotionLevel({}, st["abm"]["learner"]["seed"])
+    lv = LocomotionLevel(params, st["abm"]["learner"]["seed"])
     lv.load_state_dict(st)
     share = {}
     for c, table in trot.items():
@@ -115,9 +116,11 @@ def main() -> None:
     ap.add_argument("--force", type=int, default=1600)
     ap.add_argument("--after", type=int, default=1600)
     ap.add_argument("--tmp", default="/tmp/trot_replay")
+    ap.add_argument("--set", action="append", default=[], metavar="LEVEL.KEY=VALUE",
+                    help="override a level parameter of deploy/paper.toml (repeatable)")
     a = ap.parse_args()
     with ProcessPoolExecutor(2) as ex:
-        for r in ex.map(one, [(s, a.force, a.after, a.tmp) for s in a.seeds]):
+        for r in ex.map(one, [(s, a.force, a.after, a.tmp, a.set) for s in a.seeds]):
             print(json.dumps(r), flush=True)
 
 
