@@ -137,7 +137,7 @@ def _why(v: Any, name: str, depth: int = 0) -> str | None:
     return None
 
 
-def _plain(v: Any, name: str) -> Any:
+def plain_value(v: Any, name: str) -> Any:
     """A JSON-like value: numbers, bools, str, None, lists and str-keyed maps."""
     if type(v) is tuple:
         v = list(v)
@@ -169,10 +169,21 @@ def _pair_list(v: Any, name: str) -> list[list[float]]:
     return out
 
 
+def _fields(v: Any, name: str) -> dict:
+    """A map of named fields whose values the reader checks (a sense's readings: once, by
+    :meth:`dacs_bus.readings.Readings.from_wire`, where a level reads them)."""
+    if type(v) is not dict:
+        raise CodecError(f"field {name!r}: expected map, got {type(v).__name__}")
+    for k in v:
+        if type(k) is not str:
+            raise CodecError(f"field {name!r}: map keys must be str")
+    return v
+
+
 def _map(v: Any, name: str) -> dict:
     if not isinstance(v, dict):
         raise CodecError(f"field {name!r}: expected map, got {type(v).__name__}")
-    return _plain(v, name)
+    return plain_value(v, name)
 
 
 _VALIDATORS = {
@@ -186,7 +197,8 @@ _VALIDATORS = {
     "floats": _float_list,
     "pairs": _pair_list,
     "map": _map,
-    "any": _plain,
+    "fields": _fields,
+    "any": plain_value,
 }
 
 _REGISTRY: dict[str, type["Message"]] = {}
@@ -215,9 +227,12 @@ class Message:
 @message("sense")
 @dataclass(frozen=True)
 class Sense(Message):
-    """The world's sensor readings of one robot after a tick (see world/ for units)."""
+    """The world's sensor readings of one robot after a tick (see world/ for units).
+    ``readings`` is checked here only as a map of named fields: its values are checked
+    once, where they are read (:meth:`dacs_bus.readings.Readings.from_wire`, which a
+    level's stepper calls once per tick), not twice on the critical path."""
 
-    SPEC: ClassVar = {"tick": "tick", "robot": "str", "phase": "int", "readings": "map", "resend": "bool"}
+    SPEC: ClassVar = {"tick": "tick", "robot": "str", "phase": "int", "readings": "fields", "resend": "bool"}
     robot: str
     phase: int
     readings: dict

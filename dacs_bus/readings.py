@@ -24,7 +24,7 @@ import math
 from dataclasses import dataclass, field, fields
 from typing import Any, Mapping, NamedTuple
 
-from .codec import CodecError
+from .codec import CodecError, plain_value
 
 LEGS = 4
 Pair = tuple  # (vertical, horizontal)
@@ -132,7 +132,7 @@ class Readings:
             if conv is None:
                 if type(k) is not str:
                     raise ReadingsError(f"readings: field names must be str, got {k!r}")
-                extra[k] = v
+                extra[k] = _extra(v, k)
             else:
                 kw[k] = conv(v, k)
         kw["extra"] = extra
@@ -169,6 +169,14 @@ class Readings:
 
 
 # --- converters of the wire values: each returns the typed value or raises ReadingsError
+
+
+def _extra(v: Any, name: str) -> Any:
+    """A field this version does not know (a newer world's): passed on if a plain value."""
+    try:
+        return plain_value(v, name)
+    except CodecError as e:
+        raise ReadingsError(f"readings {e}") from None
 
 
 def _num(v: Any, name: str) -> float:

@@ -83,7 +83,7 @@ def cmd_echo(args) -> int:
                     body = {"type": m.TYPE, **{k: getattr(m, k) for k in m.__dataclass_fields__}}
                 except CodecError as e:
                     body = {"undecodable": str(e), "bytes": len(data)}
-                print(json.dumps({"key": key, **body}) if args.json else f"{key} {body}", flush=True)
+                print(json.dumps({"key": key, **body}, default=str) if args.json else f"{key} {body}", flush=True)
                 n += 1
         except KeyboardInterrupt:
             pass

@@ -62,7 +62,7 @@ _JSON_TYPES = {
     "floats": {"type": "array", "items": {"type": "number"}},
     "pairs": {"type": "array", "items": {"type": "array", "items": {"type": "number"}, "minItems": 2,
                                          "maxItems": 2}},
-    "map": {"type": "object"}, "any": {},
+    "map": {"type": "object"}, "fields": {"type": "object"}, "any": {},
 }
 
 

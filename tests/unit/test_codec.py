@@ -86,9 +86,13 @@ def test_rejections_say_why():
             decode(msgpack.packb(body))
     with pytest.raises(CodecError, match="expected a 'act'"):
         decode(msgpack.packb(good), expect=Act)
-    with pytest.raises(CodecError, match="non-finite"):
-        decode(msgpack.packb({"v": 1, "t": "sense", "tick": 0, "robot": "r", "phase": 0,
-                              "readings": {"a": [[1.0, math.nan]]}}))
+    # a sense's readings: a map of named fields here, their values checked once where read
+    sense = {"v": 1, "t": "sense", "tick": 0, "robot": "r", "phase": 0}
+    with pytest.raises(CodecError, match="'readings': expected map"):
+        decode(msgpack.packb({**sense, "readings": [1.0]}))
+    with pytest.raises(CodecError, match="keys must be str"):
+        decode(msgpack.packb({**sense, "readings": {b"a": 2.0}}))
+    assert decode(msgpack.packb({**sense, "readings": {"a": [[1.0, math.nan]]}})).readings["a"][0][0] == 1.0
     with pytest.raises(CodecError, match="leg"):
         decode(msgpack.packb({"v": 1, "t": "fault", "tick": 0, "leg": 7, "direction": "h", "disabled": True}))
     with pytest.raises(CodecError, match="not msgpack"):

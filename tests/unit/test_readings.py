@@ -54,6 +54,10 @@ def test_navigation_readings_and_unknown_ones():
     assert (r.food_bearing, r.food_distance, r.food_eaten, r.food_eaten_total) == (-0.5, 0.8, 1, 3)
     assert r.fell and r.falls_total == 2 and r.reset
     assert r.extra == {"smell": "strong"} and r.to_wire()["smell"] == "strong"  # a newer world's, passed on
+    with pytest.raises(ReadingsError, match="non-finite"):  # if plain: the codec left it to this check
+        Readings.from_wire(dict(nav, smell=[[1.0, math.nan]]))
+    with pytest.raises(ReadingsError, match="unsupported value of type bytes"):
+        Readings.from_wire(dict(nav, smell=b"strong"))
     assert set(NAVIGATION) <= set(r.to_wire())
 
 
