@@ -18,7 +18,7 @@ from dacs_bus import keys
 from dacs_bus.config import DEFAULT_PORT
 from dacs_bus.plugin import PluginError, check_params, load_plugin_class
 
-from deploy.run.hosts import check_host_field, parse_hosts
+from deploy.run.hosts import LOST_AFTER_S, check_host_field, parse_hosts
 
 RESTART_POLICIES = ("never", "on-failure", "always")
 
@@ -118,6 +118,7 @@ class Deployment:
     init_phase: int | None = None  # ... its checkpoints at the end of that phase, not the final ones
     collectives: list = field(default_factory=list)  # [[collective]]: CollectiveDecl, levels above several robots
     hosts: dict = field(default_factory=dict)  # [hosts]: name -> deploy.run.hosts.HostDecl (empty: one host)
+    lost_after_s: float = LOST_AFTER_S  # [hosts] lost_after_s (deploy/run/hosts.py: LostHostWatch)
     world_host: str | None = None
     sharing: SharingDecl | None = None
 
@@ -470,7 +471,7 @@ def load_deployment(path: str | Path) -> Deployment:
     bus.done()
 
     restart = _restart(top.table("restart"))
-    hosts = parse_hosts(top.table("hosts")) if "hosts" in top.t else {}
+    hosts, lost_after_s = parse_hosts(top.table("hosts")) if "hosts" in top.t else ({}, LOST_AFTER_S)
 
     world = top.table("world")
     world_host = check_host_field(world, "host", hosts, required=True, what="the world")
@@ -577,4 +578,4 @@ def load_deployment(path: str | Path) -> Deployment:
                       restart=restart,
                       world_name=world_name, world_file=world_file, world_restart=world_restart,
                       resend_s=resend_s, phases=phases, robots=robots, report=report, collectives=collectives, sharing=sharing,
-                      hosts=hosts, world_host=world_host)
+                      hosts=hosts, world_host=world_host, lost_after_s=lost_after_s)

@@ -37,6 +37,9 @@ from dacs_bus import keys
 
 HOST_LEASE_MS = 10_000  # the routers' lease: a cut link between hosts shorter than this only pauses the run
 TLS = "tls/"
+LOST_AFTER_S = 30.0  # [hosts] lost_after_s: a host whose services' tokens stay gone this long is lost
+EXIT_HOST_LOST = 75  # dacs up --host's status when a host was lost (sysexits' EX_TEMPFAIL: resume later)
+SETTINGS = ("lost_after_s",)  # keys of [hosts] that are settings, not hosts
 
 
 @dataclass
@@ -66,10 +69,14 @@ def endpoint_address(endpoint: str) -> tuple[str, int]:
     return addr, int(port)
 
 
-def parse_hosts(r) -> dict[str, HostDecl]:
-    """The ``[hosts]`` table (``r``: the deployment reader of it), in file order."""
+def parse_hosts(r) -> tuple[dict[str, HostDecl], float]:
+    """The ``[hosts]`` table (``r``: the deployment reader of it): the hosts in file order,
+    and ``lost_after_s``."""
+    lost_after_s = r.get("lost_after_s", (int, float), LOST_AFTER_S, expected="a number of seconds")
+    if not lost_after_s > 0:
+        r.fail("lost_after_s", "a number of seconds > 0", lost_after_s)
     hosts: dict[str, HostDecl] = {}
-    for name in list(r.t):
+    for name in [k for k in r.t if k not in SETTINGS]:
         try:
             keys.check_name("host", name)
         except keys.KeyError_ as e:
@@ -93,10 +100,10 @@ def parse_hosts(r) -> dict[str, HostDecl]:
             h.fail("listen", "at least one endpoint in listen or connect (a host without either cannot reach "
                              "the others)")
         hosts[name] = HostDecl(name, list(listen), list(connect))
-    if len(hosts) == 1:
-        r.fail(next(iter(hosts)), "at least two hosts (one host needs no [hosts] table)")
+    if len(hosts) < 2:
+        r.fail(next(iter(hosts), "lost_after_s"), "at least two hosts (one host needs no [hosts] table)")
     _check_connected(r, hosts)
-    return hosts
+    return hosts, float(lost_after_s)
 
 
 def _check_connected(r, hosts: dict[str, HostDecl]) -> None:
@@ -205,6 +212,44 @@ def host_router_config(dep, host: str, base):
     cfg.insert_json5("connect/timeout_ms", json.dumps({"router": -1, "peer": -1, "client": 0}))
     cfg.insert_json5("connect/exit_on_failure", json.dumps({"router": False, "peer": False, "client": True}))
     return cfg
+
+
+def watched_hosts(dep, host: str) -> dict[str, set[str]]:
+    """The other hosts ``host`` cannot go on without, each with the liveliness tokens of its
+    services: on a host without the world, the world's host (the world's token and those
+    of its levels); on the world's host, every host with levels."""
+    tokens: dict[str, set[str]] = {}
+    for robot in dep.robots:
+        for lv in robot.levels:
+            tokens.setdefault(lv.host or robot.host, set()).add(keys.alive(robot.name, lv.name))
+    tokens.setdefault(dep.world_host, set()).add(keys.world_alive(dep.world_name))
+    if host == dep.world_host:
+        return {h: t for h, t in tokens.items() if h != host}
+    return {dep.world_host: tokens[dep.world_host]}
+
+
+@dataclass
+class LostHostWatch:
+    """When another host is lost (pure: fed the live tokens and the time). A host is lost
+    once it had a token up and then none of its tokens for ``lost_after_s``: a cut shorter
+    than that (or than the routers' lease, which ends the tokens) only pauses the run."""
+    watched: dict[str, set[str]]
+    lost_after_s: float = LOST_AFTER_S
+    seen: set = field(default_factory=set)  # hosts with a token seen up
+    gone_since: dict = field(default_factory=dict)  # host -> when its last token went
+
+    def update(self, alive: set[str], now: float) -> tuple[str, float] | None:
+        """``alive``: the tokens up now; ``now``: a monotonic time. The first lost host and
+        since when its tokens are gone, else None."""
+        for h, tokens in self.watched.items():
+            if tokens & alive:
+                self.seen.add(h)
+                self.gone_since.pop(h, None)
+            elif h in self.seen:
+                since = self.gone_since.setdefault(h, now)
+                if now - since >= self.lost_after_s:
+                    return h, since
+        return None
 
 
 def local_plans(dep, plans: list, host: str) -> list:

@@ -156,6 +156,8 @@ class Supervisor:
     host: str | None = None  # with on_host: one host's share of a multi-host deployment
     certs: Path | None = None
     remote_done: int | None = None  # the status of the world's done, when the job runs on another host
+    lost_watch = None  # on a host: deploy.run.hosts.LostHostWatch
+    lost: tuple | None = None  # (host, since when, wall clock) once another host was lost
 
     def __init__(self, dep: Deployment, out_dir: Path, port: int | None = None, progress: bool = True,
                  ready_timeout_s: float = 60.0, log_level: str = "INFO", record: Path | None = None,
@@ -269,10 +271,11 @@ class Supervisor:
     def on_host(self, host: str, certs: Path) -> "Supervisor":
         """Run only ``host``'s services of a multi-host deployment, beside a router that
         links to the other hosts' over mutual TLS; ``certs``: the deployment's CA."""
-        from deploy.run.hosts import local_plans
+        from deploy.run.hosts import LostHostWatch, local_plans, watched_hosts
 
         self.host, self.certs = host, Path(certs)
         self.plans = local_plans(self.dep, self.plans, host)
+        self.lost_watch = LostHostWatch(watched_hosts(self.dep, host), self.dep.lost_after_s)
         self.running = {p.name: Running(p) for p in self.plans}
         return self
 
@@ -305,6 +308,23 @@ class Supervisor:
                 log.warning("rejected message on %s: %s", sample.key_expr, e)
 
         return [session.declare_subscriber(keys.world_done(self.dep.world_name), on_done)]
+
+    def _host_lost(self) -> bool:
+        """Another host this one cannot go on without has been gone past ``[hosts]
+        lost_after_s``: note which and since when (the run then stops, its checkpoints written)."""
+        if self.lost_watch is None:
+            return False
+        with self._lock:
+            alive = set(self.alive)
+        now = time.monotonic()
+        lost = self.lost_watch.update(alive, now)
+        if lost is None:
+            return False
+        host, since = lost
+        self.lost = (host, now - since, time.strftime("%H:%M:%S", time.localtime(time.time() - (now - since))))
+        log.error("host %s lost: its services' tokens gone since %s (%.0f s; [hosts] lost_after_s = %g)",
+                  host, self.lost[2], self.lost[1], self.dep.lost_after_s)
+        return True
 
     def _remote_job_done(self) -> bool:
         if self.remote_done is None:
@@ -353,7 +373,8 @@ class Supervisor:
                 _say(f"dacs: {len(self.plans)} services alive on {'tls' if self.creds else 'tcp'}/127.0.0.1:{self.port} "
                      f"(logs in {self.out / 'logs'}); ready")
                 last = 0.0
-                while not self.stop_requested.is_set() and self._check_children() and not self._remote_job_done():
+                while not self.stop_requested.is_set() and self._check_children() and not self._remote_job_done() \
+                        and not self._host_lost():
                     time.sleep(0.05)
                     if self.progress and time.monotonic() - last >= 1.0:
                         last = time.monotonic()
@@ -372,6 +393,14 @@ class Supervisor:
             if self.progress:
                 _say("")
         self.wall_s = time.monotonic() - t0
+        if self.lost is not None:
+            from deploy.run.hosts import EXIT_HOST_LOST
+
+            host, gone_s, since = self.lost
+            _say(f"dacs: host {host} lost: its services' tokens gone since {since} ({gone_s:.0f} s; [hosts] "
+                 f"lost_after_s = {self.dep.lost_after_s:g}); this host's services stopped, their checkpoints in "
+                 f"{self.out / 'checkpoints'}; resume every host with --init {self.out}")
+            return EXIT_HOST_LOST
         if self.failed:
             return 1
         if self.job_status is None:  # interrupted

@@ -8,7 +8,8 @@ deploy/collective.toml, which test_collective shows equal to its ``dacs up``), a
 world is seen to pause while the link is down. Meanwhile, on a third machine (c) outside
 the deployment, a client with another CA's certificate, or none, gets nothing from host
 a's TLS endpoint, and one with host a's tool credential (the control) sees the run.
-Slow: a cut longer than the lease, and the loss and restart of host b's supervisor.
+A cut past ``[hosts] lost_after_s`` stops both hosts with EXIT_HOST_LOST. Slow: a cut
+longer than the lease, and the loss and restart of host b's supervisor.
 """
 from __future__ import annotations
 
@@ -58,11 +59,12 @@ def certs(net, tmp_path_factory):
 class Host:
     """``dacs up deploy/two_hosts.toml --host NAME`` in the host's namespace."""
 
-    def __init__(self, net: Network, name: str, certs: Path, out: Path, *extra, ticks: int = TICKS):
+    def __init__(self, net: Network, name: str, certs: Path, out: Path, *extra, ticks: int = TICKS,
+                 file: Path = TWO_HOSTS):
         self.net, self.name, self.out = net, name, out
         self.port = free_port()
         self.log = out.parent / f"{out.name}.supervisor.log"
-        self.proc = net.popen(name, DACS + ["up", TWO_HOSTS, "--host", name, "--certs", certs, "--out", out,
+        self.proc = net.popen(name, DACS + ["up", file, "--host", name, "--certs", certs, "--out", out,
                                             "--port", self.port, "--ticks", ticks, "--quiet", *extra], self.log)
 
     def follow_clock(self) -> "Host":
@@ -227,3 +229,31 @@ def test_host_b_lost_then_restarted_from_its_checkpoints(net, certs, tmp_path):
     assert second[0] > lost_at + 100 and second == sorted(set(second))
     log = (tmp_path / "b2" / "logs" / "r1.locomotion.log").read_text()
     assert "starts from the learned state in" in log and str(tmp_path / "b" / "checkpoints") in log
+
+
+def test_a_host_lost_past_the_deadline_stops_both_sides_cleanly(net, certs, tmp_path):
+    """Cut host b for longer than the lease and ``[hosts] lost_after_s``: each side sees the
+    other's tokens gone past the deadline, stops its services (their checkpoints written),
+    says which host was lost and exits with EXIT_HOST_LOST; neither hangs."""
+    from deploy.run.hosts import EXIT_HOST_LOST
+
+    file = tmp_path / "two_hosts.toml"
+    file.write_text(TWO_HOSTS.read_text().replace("[hosts.a]", "[hosts]\nlost_after_s = 2\n\n[hosts.a]", 1)
+                    .replace('file = "world/', f'file = "{ROOT}/world/'))
+    ticks = 100_000  # the run would outlast the test: only the loss ends it
+    b = Host(net, "b", certs, tmp_path / "b", ticks=ticks, file=file)
+    a = Host(net, "a", certs, tmp_path / "a", ticks=ticks, file=file).follow_clock()
+    wait_for(lambda: (a.world_tick() or 0) >= 300, timeout=120, every=0.3, what="tick 300")
+    net.cut("b")
+    try:
+        codes = {h.name: h.wait(timeout=HOST_LEASE_MS / 1000 + 30) for h in (a, b)}
+    finally:
+        net.mend("b")
+    assert codes == {"a": EXIT_HOST_LOST, "b": EXIT_HOST_LOST}, (codes, a.output(), b.output())
+    for h, other in ((a, "b"), (b, "a")):
+        assert f"dacs: host {other} lost: its services' tokens gone since" in h.output(), h.output()
+        assert "lost_after_s = 2" in h.output() and f"--init {h.out}" in h.output()
+    for name in ON["a"]:
+        assert (tmp_path / "a" / "checkpoints" / f"{name}.ckpt").is_file()
+    for name in ON["b"]:
+        assert (tmp_path / "b" / "checkpoints" / f"{name}.ckpt").is_file()

@@ -10,8 +10,8 @@ import pytest
 from dacs_bus.config import router_config
 from deploy.security.certs import CertError, check_authority, make_authority
 from deploy.run.deployment import DeploymentError, load_deployment
-from deploy.run.hosts import (HOST_LEASE_MS, check_host, endpoint_address, host_addresses, host_router_config,
-                          local_plans, service_hosts, signing)
+from deploy.run.hosts import (HOST_LEASE_MS, LOST_AFTER_S, LostHostWatch, check_host, endpoint_address,
+                          host_addresses, host_router_config, local_plans, service_hosts, signing, watched_hosts)
 from deploy.security import grants
 from deploy.run.supervisor import plan_services
 
@@ -96,6 +96,9 @@ def test_host_errors_name_the_file_and_field(tmp_path):
     fails(tmp_path, "links that join host 'b'", hosts=HOSTS + "connect = []\n")
     fails(tmp_path, "at least two hosts", hosts='[hosts.a]\nlisten = ["tls/10.0.0.1:7447"]\n', r1='host = "a"')
     fails(tmp_path, "unknown field", hosts=HOSTS + 'address = "x"\n')
+    assert "field 'hosts.lost_after_s'" in fails(tmp_path, "a number of seconds > 0",
+                                                 hosts="[hosts]\nlost_after_s = 0\n" + HOSTS)
+    fails(tmp_path, "a number of seconds", hosts='[hosts]\nlost_after_s = "30"\n' + HOSTS)
     # host fields without [hosts]
     assert "field 'world.host'" in fails(tmp_path, "without a .hosts. table", hosts="")
     assert "field 'robots[0].host'" in fails(tmp_path, "without a .hosts. table", hosts="", world="")
@@ -197,3 +200,24 @@ def test_dacs_up_checks_the_hosts_listen_endpoints_are_this_machines(tmp_path):
         held.listen()
         with pytest.raises(ValueError, match="expected an address of this machine and a free port"):
             check_listen(dep, "a")
+
+
+def test_which_hosts_each_host_watches_and_its_deadline(tmp_path):
+    dep = load_deployment(TWO_HOSTS)
+    assert dep.lost_after_s == LOST_AFTER_S == 30.0
+    # the world's host watches the hosts with levels; another host, the world's host
+    assert watched_hosts(dep, "a") == {"b": {"dacs/r1/locomotion/alive", "dacs/r1/gait/alive"}}
+    assert watched_hosts(dep, "b") == {"a": {"dacs/_world/world/alive", "dacs/r0/locomotion/alive",
+                                             "dacs/r0/gait/alive"}}
+    assert load_deployment(write(tmp_path, "[hosts]\nlost_after_s = 2.5\n" + HOSTS)).lost_after_s == 2.5
+
+
+def test_a_host_is_lost_only_past_the_deadline_after_it_was_seen():
+    w = LostHostWatch({"b": {"k1", "k2"}}, lost_after_s=30)
+    assert w.update(set(), 0.0) is None and w.update(set(), 100.0) is None  # never seen: still starting
+    assert w.update({"k1"}, 101.0) is None
+    assert w.update({"k2"}, 102.0) is None  # one token is enough
+    assert w.update(set(), 110.0) is None and w.update(set(), 139.9) is None  # gone since 110: a cut
+    assert w.update({"k1"}, 140.0) is None  # back in time: the clock starts again
+    assert w.update(set(), 150.0) is None
+    assert w.update(set(), 180.0) == ("b", 150.0)
