@@ -72,7 +72,8 @@ class ABMParams:
         "td", "'td': the paper's rule (Eqs. 3-8); 'hybrid': the joint table with a learned per-leg prior "
         "for untried actions (625 leg actions only)")
     learner: Mapping | Any = param({}, "the learner's parameters (learner.* below); a table changes the keys "
-                                        "it names of the level's defaults (those of another learner_kind's own)")
+                                        "it names of the level's defaults, in its tables too (those of another "
+                                        "learner_kind's own)")
     classifier: Literal["ideal", "art2a"] = param("ideal", "state classification (Eq. 2)")
     learn_all_commands: bool = param(True, "learn every command's evaluations from each transition, where "
                                            "the judge gives a verdict for each")
@@ -91,8 +92,15 @@ class ABMParams:
         table, default = self.learner, fields["learner"].default_factory()
         if isinstance(table, Mapping):
             mine = self.learner_kind == fields["learner_kind"].default
-            table = {**default, **table} if mine else {} if table == default else table
+            table = _over(default, table) if mine else {} if table == default else table
         object.__setattr__(self, "learner", learner_params(self.learner_kind, table))
+
+
+def _over(default: Mapping, table: Mapping) -> dict:
+    """``table`` over ``default``, key by key, and so within a table both have
+    (``learner.exploration.z0`` changes z0 and keeps the default's n0)."""
+    return {**default, **{k: _over(default[k], v) if isinstance(v, Mapping) and isinstance(default.get(k), Mapping)
+                          else v for k, v in table.items()}}
 
 
 @dataclass

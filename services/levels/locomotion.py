@@ -68,8 +68,9 @@ class LocomotionParams(BodyCosts, ABMParams):
     learner_kind: Literal["hybrid", "td"] = param("hybrid", "'hybrid': the joint table with a learned per-leg "
                                                             "prior for untried actions; 'td': the paper's rule")
     learner: Mapping | Any = param(
-        {"gamma": 0.95, "eta": 0.5, "eta_power": 1.0, "eta_min": 0.1, "stick": 0.5, "q_init": -8.0},
-        "the learner's parameters (learner.* below); a table changes the keys it names")
+        {"gamma": 0.95, "eta": 0.5, "eta_power": 1.0, "eta_min": 0.1, "stick": 0.5, "q_init": -8.0,
+         "exploration": {"z0": 5.0, "n0": 100.0}},
+        "the learner's parameters (learner.* below); a table changes the keys it names, in its tables too")
     state_features: Literal["paper", "contact", "posture"] = param("posture", "the per-leg readings in the state")
     prune_equivalent: bool = param(True, "evaluate only actions without redundant leg commands")
     prune_faulty: bool = param(True, "a command to a failed actuator counts as redundant")

@@ -52,6 +52,16 @@ def test_every_plugin_describes_its_parameters_with_the_defaults_it_runs_with():
         rows = describe(cls.Params) if cls.Params is not None else []
         assert len({r["name"] for r in rows}) == len(rows), name
     loco = {r["name"]: r["default"] for r in describe(load_plugin_class("locomotion").Params)}
-    assert loco["learner.gamma"] == 0.95 and loco["learner.exploration.z0"] == 1.0 and loco["symmetry"] == "all"
+    assert loco["learner.gamma"] == 0.95 and loco["learner.exploration.z0"] == 5.0 and loco["symmetry"] == "all"
+    assert loco["learner.exploration.n0"] == 100.0
     nav = {r["name"]: r["default"] for r in describe(load_plugin_class("navigation").Params)}
     assert nav["learner.trace_decay"] == 0.8 and nav["faulty.yaw_tol_rad"] == 0.2
+
+
+def test_a_learner_table_changes_only_the_keys_it_names_in_nested_tables_too():
+    from dacs_bus.params import parse
+    from services.levels.locomotion import LocomotionParams
+
+    p = parse(LocomotionParams, {"learner": {"exploration": {"z0": 3.0}, "eta": 0.3}})
+    assert (p.learner.exploration.z0, p.learner.exploration.n0) == (3.0, 100.0)  # n0: the level's default
+    assert (p.learner.eta, p.learner.gamma) == (0.3, 0.95)
