@@ -47,17 +47,17 @@ def cmd_up(args) -> int:
 def _on_host(sup, dep, args) -> None:
     """``--host NAME``: this machine's share of a deployment with [hosts] (deploy/run/hosts.py);
     the report needs every host's traces, so none is built here."""
-    from deploy.security.certs import CertError, check_authority
-    from deploy.run.hosts import check_host, check_listen, default_certs_dir
+    from deploy.run.hosts import check_bundle, check_host, check_listen, default_certs_dir, host_members
 
     try:
         check_host(dep, args.host)
         check_listen(dep, args.host)
         certs = Path(args.certs) if args.certs else default_certs_dir(dep)
-        check_authority(certs)
-    except (ValueError, CertError) as e:
+        check_bundle(dep, args.host, certs)
+        sup.on_host(args.host, certs)
+        check_bundle(dep, args.host, certs, host_members(dep, sup.plans, args.host, sup.drive))
+    except ValueError as e:
         raise DeploymentError(str(e)) from None
-    sup.on_host(args.host, certs)
 
 
 def cmd_run(args) -> int:
@@ -99,8 +99,8 @@ def register(sub) -> None:
                     help="also make a credential that may drive every robot (security/drive.json: "
                          "external controllers, tests); tools get one that only reads")
     up.add_argument("--host", metavar="NAME", help="start this host's services of a deployment with [hosts]")
-    up.add_argument("--certs", metavar="DIR", help="with --host: the deployment's CA, the folder of 'dacs certs' "
-                                                   "(default: certs/<run name>)")
+    up.add_argument("--certs", metavar="DIR", help="with --host: the folder 'dacs certs' wrote, this host's "
+                                                   "credentials in DIR/<host>/ (default: certs/<run name>)")
     up.add_argument("--record", nargs="?", const="", metavar="PATH.mcap",
                     help="record every bus message to MCAP (default: recording.mcap in the results folder)")
     up.set_defaults(fn=cmd_up)

@@ -184,14 +184,75 @@ def default_certs_dir(dep) -> Path:
     return Path("certs") / dep.name
 
 
-def signing(dep, host: str, certs_dir: Path) -> dict:
-    """How host ``host`` signs its run's credentials (``deploy.security.secure_plans``):
-    with the deployment's CA, so that the other hosts' routers trust its router, whose
-    certificate names the host's addresses besides loopback."""
-    from deploy.security.certs import check_authority
+BUNDLE = "bundle.json"  # a host's credentials folder: which deployment, host and members it was signed for
 
-    return {"authority": check_authority(certs_dir),
-            "addresses": ["127.0.0.1", "localhost", *host_addresses(dep, host)]}
+
+def host_members(dep, plans: list, host: str, drive: bool = False) -> list:
+    """The members of host ``host``'s run (``deploy.security.Grant``): its services, the
+    external controllers (with the world), its router's tool; its ACL lists them alone,
+    so a certificate of another host's bundle can do nothing on this one."""
+    from deploy.security import grants
+
+    external = {r.name: r.external_controller for r in dep.robots if r.external_controller} \
+        if host == dep.world_host else {}
+    return grants(local_plans(dep, plans, host), [r.name for r in dep.robots], external, drive=drive)
+
+
+def make_bundles(dep, plans: list, folder: Path, keep_ca: bool = False) -> dict[str, Path]:
+    """``dacs certs``: every host's run credentials, signed once, on this machine:
+    ``folder/<host>/`` holds the CA's certificate and that host's members' certificates,
+    keys and ACL (:func:`deploy.security.make_credentials`), and :data:`BUNDLE`. The CA's
+    key is discarded, unless ``keep_ca`` keeps it in ``folder`` (a CA kept there before is
+    used again, so hosts already running go on trusting the new bundles)."""
+    import shutil
+    import tempfile
+
+    from deploy.security import make_credentials
+    from deploy.security.certs import authority_files, make_authority
+
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    kept = authority_files(folder)
+    with tempfile.TemporaryDirectory() as tmp:
+        ca = make_authority(folder if keep_ca or kept.key.is_file() else Path(tmp) / "ca", dep.name)
+        out = {}
+        for h in dep.hosts:
+            members = host_members(dep, plans, h)
+            bundle = folder / h
+            shutil.rmtree(bundle, ignore_errors=True)
+            make_credentials(bundle, members, addresses=["127.0.0.1", "localhost", *host_addresses(dep, h)],
+                             authority=ca)
+            (bundle / BUNDLE).write_text(json.dumps({"deployment": dep.name, "host": h,
+                                                     "members": [g.cn for g in members]}, indent=1))
+            out[h] = bundle
+    return out
+
+
+def check_bundle(dep, host: str, folder: Path, members: list | None = None) -> Path:
+    """``dacs up --host``: host ``host``'s bundle in ``folder`` (``folder/<host>/``), signed
+    for this deployment, this host and (given ``members``) exactly its members; ValueError
+    naming the file and what was expected."""
+    b = Path(folder) / host
+    m = b / BUNDLE
+    where = f"the folder 'dacs certs {dep.path}' writes (certs/<run name>/<host>/), copied to this machine"
+    try:
+        d = json.loads(m.read_text())
+    except FileNotFoundError:
+        raise ValueError(f"{m}: no such file; expected host {host}'s credentials in {b}/: {where}") from None
+    except ValueError as e:
+        raise ValueError(f"{m}: not a credentials manifest (JSON): {e}") from None
+    if d.get("host") != host:
+        raise ValueError(f"{m}: the credentials of host {d.get('host')!r}, not of host {host!r}: each host runs "
+                         f"with its own folder of {where}")
+    if d.get("deployment") != dep.name:
+        raise ValueError(f"{m}: signed for deployment {d.get('deployment')!r}, not {dep.name!r}")
+    if members is not None and sorted(d.get("members", [])) != sorted(g.cn for g in members):
+        raise ValueError(f"{m}: signed for the members {sorted(d.get('members', []))}; this run on host {host} has "
+                         f"{sorted(g.cn for g in members)}: sign again with 'dacs certs {dep.path}' (--keep-ca keeps "
+                         f"the CA of the hosts already running)")
+    if (b / "ca.key").exists():
+        raise ValueError(f"{b}: holds a CA key; a host's folder must not (whoever reads it could add members)")
+    return b
 
 
 def host_router_config(dep, host: str, base):

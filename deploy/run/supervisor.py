@@ -270,7 +270,8 @@ class Supervisor:
     # --- several hosts (deploy/run/hosts.py) -----------------------------------
     def on_host(self, host: str, certs: Path) -> "Supervisor":
         """Run only ``host``'s services of a multi-host deployment, beside a router that
-        links to the other hosts' over mutual TLS; ``certs``: the deployment's CA."""
+        links to the other hosts' over mutual TLS; ``certs``: the folder of ``dacs certs``
+        (its ``<host>/`` subfolder holds this host's credentials)."""
         from deploy.run.hosts import LostHostWatch, local_plans, watched_hosts
 
         self.host, self.certs = host, Path(certs)
@@ -287,12 +288,6 @@ class Supervisor:
             return host_router_config(self.dep, self.host, router_bus(router_config(self.port), self.creds))
         return (router_config(self.port, extra_listen=self.dep.bus_listen).to_zenoh()
                 if not self.dep.bus_connect and self.creds is None else _router_with_connect(self))
-
-    def _signing(self) -> dict:
-        """On a host: the deployment's CA signs this run's credentials (deploy/run/hosts.py)."""
-        from deploy.run.hosts import signing
-
-        return {} if self.host is None else signing(self.dep, self.host, self.certs)
 
     def _watch_remote_job(self, session: zenoh.Session) -> list:
         """On a host without the job (the world elsewhere): the run ends with the world's done."""
@@ -341,8 +336,21 @@ class Supervisor:
             return
         from deploy.security import SECURITY_DIR, external_controllers, register_run, secure_plans
 
-        self.creds = secure_plans(self.dep, self.plans, self.out / SECURITY_DIR, drive=self.drive,
-                                  **self._signing())
+        folder = self.out / SECURITY_DIR
+        if self.host is None:
+            self.creds = secure_plans(self.dep, self.plans, folder, drive=self.drive)
+        else:  # this host's credentials, signed by dacs certs (deploy/run/hosts.py)
+            import shutil
+
+            from deploy.run.hosts import check_bundle, host_members
+            from deploy.security import give_credentials, load_run_credentials
+
+            bundle = check_bundle(self.dep, self.host, self.certs, host_members(self.dep, self.plans, self.host,
+                                                                                self.drive))
+            shutil.copytree(bundle, folder, dirs_exist_ok=True)
+            os.chmod(folder, 0o700)
+            self.creds = load_run_credentials(folder)
+            give_credentials(self.plans, self.creds)
         register_run(self.port, self.creds, self.out, external_controllers(self.dep))
 
     # --- main -------------------------------------------------------------

@@ -474,20 +474,36 @@ def find_credential(endpoint: str, explicit: str | Path | None = None, role: str
 # --- a run's services -----------------------------------------------------------
 
 
-def secure_plans(dep, plans: list, folder: Path, drive: bool = False, **sign) -> RunCredentials:
-    """``dacs up``: make the run's credentials in ``folder`` and give each planned service
-    its own (its spec's ``bus`` secured, ``credential`` its file, checked at launch)."""
-    from dacs_bus.config import BusConfig
+def load_run_credentials(folder: Path) -> RunCredentials:
+    """The credentials :func:`make_credentials` wrote in ``folder`` (a host's bundle of
+    ``dacs certs``, copied into its run)."""
+    folder = Path(folder)
+    drive = folder / f"{DRIVE}.json"
+    return RunCredentials(folder, folder / "acl.json", load_credential(folder / f"{ROUTER}.json"),
+                          folder / f"{TOOL}.json", drive if drive.is_file() else None,
+                          {p.stem: p for p in sorted((folder / "services").glob("*.json"))})
 
+
+def secure_plans(dep, plans: list, folder: Path, drive: bool = False) -> RunCredentials:
+    """``dacs up`` on one host: make the run's credentials in ``folder`` and give each
+    planned service its own (:func:`give_credentials`)."""
     external = {r.name: r.external_controller for r in dep.robots if r.external_controller}
     members = grants(plans, [r.name for r in dep.robots], external, drive=drive)
-    creds = make_credentials(folder, members, **sign)  # sign: addresses, authority (several hosts)
+    creds = make_credentials(folder, members)
+    give_credentials(plans, creds)
+    return creds
+
+
+def give_credentials(plans: list, creds: RunCredentials) -> None:
+    """Each planned service its credential: its spec's ``bus`` secured, ``credential`` its
+    file (checked at launch)."""
+    from dacs_bus.config import BusConfig
+
     for p in plans:
         file = creds.service(p.name)
         bus = secure_bus(BusConfig.from_dict(p.spec["bus"]), load_credential(file), creds.acl_file)
         p.spec["bus"] = bus.to_dict()
         p.spec["credential"] = str(file)
-    return creds
 
 
 def external_controllers(dep) -> list[str]:

@@ -17,6 +17,7 @@ import csv
 import json
 import os
 import signal
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -49,10 +50,12 @@ def net():
 
 @pytest.fixture(scope="module")
 def certs(net, tmp_path_factory):
-    from deploy.security.certs import make_authority
-
-    folder = tmp_path_factory.mktemp("certs") / "two_hosts"  # as `dacs certs deploy/two_hosts.toml` makes it
-    make_authority(folder, "two_hosts")
+    """The folder `dacs certs deploy/two_hosts.toml` writes: a/ and b/, no CA key."""
+    folder = tmp_path_factory.mktemp("certs") / "two_hosts"
+    r = subprocess.run(DACS + ["certs", str(TWO_HOSTS), "--out", str(folder)], capture_output=True, text=True,
+                       cwd=ROOT, timeout=60)
+    assert r.returncode == 0, r.stderr
+    assert (folder / "a" / "bundle.json").is_file() and not list(folder.rglob("ca.key"))
     return folder
 
 
@@ -90,7 +93,6 @@ class Host:
 def baseline(tmp_path: Path, ticks: int = TICKS):
     """``dacs run`` of the one-host collective, started in the background."""
     out = tmp_path / "one_host"
-    import subprocess
 
     p = subprocess.Popen(DACS + ["run", str(COLLECTIVE), "--ticks", str(ticks), "--out", str(out), "--quiet"],
                          stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
@@ -109,7 +111,6 @@ def ticks_of(path: Path) -> list[int]:
 def peek(net: Network, host: str, *files, seconds: float = 1.5):
     """Start a client on ``host`` that joins host a's TLS endpoint with these files (CA,
     certificate, key; None: without) and counts what it receives; ``.result()`` waits."""
-    import subprocess
 
     p = subprocess.Popen(net.argv(host, [sys.executable, "-m", "tests.bus.netns", "peek",
                                          f"tls/{ADDRESSES['a']}:7447", *[f or "-" for f in files], seconds]),

@@ -8,11 +8,10 @@ from pathlib import Path
 import pytest
 
 from dacs_bus.config import router_config
-from deploy.security.certs import CertError, check_authority, make_authority
+from deploy.security.certs import CertError, check_authority
 from deploy.run.deployment import DeploymentError, load_deployment
 from deploy.run.hosts import (HOST_LEASE_MS, LOST_AFTER_S, LostHostWatch, check_host, endpoint_address,
-                          host_addresses, host_router_config, local_plans, service_hosts, signing, watched_hosts)
-from deploy.security import grants
+                          host_addresses, host_router_config, local_plans, service_hosts, watched_hosts)
 from deploy.run.supervisor import plan_services
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -124,27 +123,30 @@ def test_check_host_for_dacs_up():
         check_host(load_deployment(ROOT / "deploy" / "collective.toml"), "a")
 
 
-def test_each_hosts_run_is_signed_by_the_deployments_ca(tmp_path):
-    """Both hosts' run credentials chain to the one CA of ``dacs certs``; the router's
-    certificate names the host's address, which the other router checks on connect."""
+def test_dacs_certs_signs_each_hosts_bundle_once_and_keeps_no_ca_key(tmp_path):
+    """``dacs certs``: one folder per host, its members' credentials chained to one CA whose
+    key is not kept; the router's certificate names the host's address, which the other
+    router checks on connect; a bundle on the wrong host, or for other members, is refused."""
+    import shutil
+
     from cryptography import x509
 
-    from deploy.security import make_credentials, router_bus
+    from deploy.run.hosts import check_bundle, host_members, make_bundles
+    from deploy.security import load_run_credentials, router_bus
 
     dep = load_deployment(TWO_HOSTS)
-    ca = make_authority(tmp_path / "c", dep.name)
-    assert (ca.key.stat().st_mode & 0o077) == 0 and (tmp_path / "c").stat().st_mode & 0o077 == 0
-    assert make_authority(tmp_path / "c", dep.name).cert.read_bytes() == ca.cert.read_bytes()  # kept
-    root = x509.load_pem_x509_certificate(ca.cert.read_bytes())
     plans = plan_services(dep, tmp_path / "out", 7447)
+    bundles = make_bundles(dep, plans, tmp_path / "c")
+    assert sorted(bundles) == ["a", "b"] and not list((tmp_path / "c").rglob("ca.key"))
+    root = x509.load_pem_x509_certificate((bundles["a"] / "ca.pem").read_bytes())
+    assert (bundles["b"] / "ca.pem").read_bytes() == (bundles["a"] / "ca.pem").read_bytes()
     for host in ("a", "b"):
-        sign = signing(dep, host, tmp_path / "c")
-        assert sign["addresses"] == ["127.0.0.1", "localhost", {"a": "10.77.0.1", "b": "10.77.0.2"}[host]]
-        creds = make_credentials(tmp_path / host, grants(local_plans(dep, plans, host), ["r0", "r1"]), **sign)
+        assert check_bundle(dep, host, tmp_path / "c", host_members(dep, plans, host)) == bundles[host]
+        creds = load_run_credentials(bundles[host])
         router = x509.load_pem_x509_certificate(creds.router.cert.read_bytes())
         router.verify_directly_issued_by(root)
         sans = router.extensions.get_extension_for_class(x509.SubjectAlternativeName).value
-        assert sign["addresses"][2] in [str(ip) for ip in sans.get_values_for_type(x509.IPAddress)]
+        assert {"a": "10.77.0.1", "b": "10.77.0.2"}[host] in [str(ip) for ip in sans.get_values_for_type(x509.IPAddress)]
         assert sorted(creds.services) == sorted(n for n, h in service_hosts(dep).items() if h == host)
         cfg = host_router_config(dep, host, router_bus(router_config(7450), creds))
         assert json.loads(cfg.get_json("mode")) == "router"
@@ -156,6 +158,23 @@ def test_each_hosts_run_is_signed_by_the_deployments_ca(tmp_path):
         assert tls["enable_mtls"] is True and tls["verify_name_on_connect"] is True
         assert tls["listen_certificate"] == str(creds.router.cert)
         assert json.loads(cfg.get_json("access_control"))["default_permission"] == "deny"
+    # a member of b's bundle is no subject of a's access list: on host a it can do nothing
+    acl_a = json.loads((bundles["a"] / "acl.json").read_text())
+    assert "service:r1.locomotion" not in {cn for sub in acl_a["subjects"] for cn in sub["cert_common_names"]}
+    # host a's folder given to host b; members that changed since the signing; no folder
+    shutil.copytree(bundles["a"], tmp_path / "x" / "b")
+    with pytest.raises(ValueError, match="the credentials of host 'a', not of host 'b'"):
+        check_bundle(dep, "b", tmp_path / "x")
+    with pytest.raises(ValueError, match="sign again with 'dacs certs"):
+        check_bundle(dep, "a", tmp_path / "c", host_members(dep, plans, "a", drive=True))
+    with pytest.raises(ValueError, match="bundle.json: no such file"):
+        check_bundle(dep, "a", tmp_path / "nowhere")
+    # --keep-ca: the key stays in the folder, not in a bundle, and signs again
+    kept = make_bundles(dep, plans, tmp_path / "k", keep_ca=True)
+    assert (tmp_path / "k" / "ca.key").is_file() and not list(kept["a"].rglob("ca.key"))
+    assert (tmp_path / "k" / "ca.key").stat().st_mode & 0o077 == 0
+    again = make_bundles(dep, plans, tmp_path / "k")
+    assert (again["b"] / "ca.pem").read_bytes() == (kept["a"] / "ca.pem").read_bytes()
     with pytest.raises(CertError, match="ca.pem: no such file"):
         check_authority(tmp_path / "nowhere")
     with pytest.raises(ValueError, match="needs the run's credentials"):
