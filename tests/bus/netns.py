@@ -194,6 +194,58 @@ def peek(endpoint: str, ca: str | None, cert: str | None, key: str | None, secon
     return {"joined": joined, **n, "error": None}
 
 
+class Host:
+    """``dacs up FILE --host NAME`` in the host's namespace (``certs``: the folder of ``dacs
+    certs``), with ``--out out --ticks ticks`` and the ``extra`` options."""
+
+    def __init__(self, net: Network, name: str, certs: Path, out: Path, file: Path, *extra, ticks: int):
+        from deploy.run.netutil import free_port
+
+        self.net, self.name, self.out = net, name, out
+        self.port = free_port()
+        self.log = out.parent / f"{out.name}.supervisor.log"
+        self.proc = net.popen(name, DACS + ["up", file, "--host", name, "--certs", certs, "--out", out,
+                                            "--port", self.port, "--ticks", ticks, "--quiet", *extra], self.log)
+
+    def follow_clock(self, robot: str = "r0") -> "Host":
+        """Follow the world's clock from a client on this host's loopback (its sense of ``robot``)."""
+        self.clock = self.out.parent / f"{self.out.name}.ticks"
+        self.net.popen(self.name, [sys.executable, "-m", "tests.bus.netns", "ticks", f"tls/127.0.0.1:{self.port}",
+                                   f"dacs/{robot}/world/sense", self.out / "security" / "tool.json"], self.clock)
+        return self
+
+    def world_tick(self) -> int | None:
+        """The world's latest tick (its sense of the followed robot), None before the first."""
+        lines = self.clock.read_text().split() if self.clock.exists() else []
+        return int(lines[-1]) if lines else None
+
+    def wait(self, timeout: float) -> int:
+        return self.proc.wait(timeout=timeout)
+
+    def output(self) -> str:
+        return self.log.read_text()[-3000:]
+
+
+def dacs_certs(file: Path, folder: Path) -> Path:
+    """``dacs certs FILE --out folder``: every host's credentials folder, no CA key kept."""
+    r = subprocess.run(DACS + ["certs", str(file), "--out", str(folder)], capture_output=True, text=True,
+                       cwd=ROOT, timeout=60)
+    if r.returncode != 0:
+        raise RuntimeError(f"dacs certs {file}: {r.stderr[-2000:]}")
+    return folder
+
+
+def trace(path: Path) -> bytes:
+    return path.read_bytes()
+
+
+def ticks_of(path: Path) -> list[int]:
+    import csv
+
+    with open(path) as f:
+        return [int(row["tick"]) for row in csv.DictReader(f)]
+
+
 def follow_ticks(endpoint: str, key: str, credential: str) -> None:
     """Print the tick of every new message on ``key`` (the world's sense of a robot: the
     clock), one line each, as a client of the router at ``endpoint`` with the run's tool

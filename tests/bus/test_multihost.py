@@ -13,7 +13,6 @@ longer than the lease, and the loss and restart of host b's supervisor.
 """
 from __future__ import annotations
 
-import csv
 import json
 import os
 import signal
@@ -25,10 +24,9 @@ from pathlib import Path
 import pytest
 
 from deploy.run.hosts import HOST_LEASE_MS
-from deploy.run.netutil import free_port
 
 from .conftest import wait_for
-from .netns import DACS, Network, unavailable
+from .netns import DACS, Host, Network, dacs_certs, ticks_of, trace, unavailable
 
 REASON = unavailable()
 pytestmark = [pytest.mark.bus, pytest.mark.skipif(REASON is not None, reason=f"network namespaces: {REASON}")]
@@ -51,43 +49,9 @@ def net():
 @pytest.fixture(scope="module")
 def certs(net, tmp_path_factory):
     """The folder `dacs certs deploy/two_hosts.toml` writes: a/ and b/, no CA key."""
-    folder = tmp_path_factory.mktemp("certs") / "two_hosts"
-    r = subprocess.run(DACS + ["certs", str(TWO_HOSTS), "--out", str(folder)], capture_output=True, text=True,
-                       cwd=ROOT, timeout=60)
-    assert r.returncode == 0, r.stderr
+    folder = dacs_certs(TWO_HOSTS, tmp_path_factory.mktemp("certs") / "two_hosts")
     assert (folder / "a" / "bundle.json").is_file() and not list(folder.rglob("ca.key"))
     return folder
-
-
-class Host:
-    """``dacs up deploy/two_hosts.toml --host NAME`` in the host's namespace."""
-
-    def __init__(self, net: Network, name: str, certs: Path, out: Path, *extra, ticks: int = TICKS,
-                 file: Path = TWO_HOSTS):
-        self.net, self.name, self.out = net, name, out
-        self.port = free_port()
-        self.log = out.parent / f"{out.name}.supervisor.log"
-        self.proc = net.popen(name, DACS + ["up", file, "--host", name, "--certs", certs, "--out", out,
-                                            "--port", self.port, "--ticks", ticks, "--quiet", *extra], self.log)
-
-    def follow_clock(self) -> "Host":
-        """Follow the world's clock from a client on this host's loopback (its sense of r0)."""
-        self.clock = self.out.parent / f"{self.out.name}.ticks"
-        self.net.popen(self.name, [sys.executable, "-m", "tests.bus.netns", "ticks", f"tls/127.0.0.1:{self.port}",
-                                   "dacs/r0/world/sense", self.out / "security" / "tool.json"], self.clock)
-        return self
-
-    def world_tick(self) -> int | None:
-        """The world's latest tick (its sense of r0), None before the first."""
-        lines = self.clock.read_text().split() if self.clock.exists() else []
-        return int(lines[-1]) if lines else None
-
-    def wait(self, timeout: float) -> int:
-        code = self.proc.wait(timeout=timeout)
-        return code
-
-    def output(self) -> str:
-        return self.log.read_text()[-3000:]
 
 
 def baseline(tmp_path: Path, ticks: int = TICKS):
@@ -97,15 +61,6 @@ def baseline(tmp_path: Path, ticks: int = TICKS):
     p = subprocess.Popen(DACS + ["run", str(COLLECTIVE), "--ticks", str(ticks), "--out", str(out), "--quiet"],
                          stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     return p, out
-
-
-def trace(path: Path) -> bytes:
-    return path.read_bytes()
-
-
-def ticks_of(path: Path) -> list[int]:
-    with open(path) as f:
-        return [int(row["tick"]) for row in csv.DictReader(f)]
 
 
 def peek(net: Network, host: str, *files, seconds: float = 1.5):
@@ -128,8 +83,8 @@ def peek(net: Network, host: str, *files, seconds: float = 1.5):
 
 def test_two_hosts_through_a_short_cut_equal_one_host(net, certs, tmp_path):
     base, base_out = baseline(tmp_path)
-    b = Host(net, "b", certs, tmp_path / "b")
-    a = Host(net, "a", certs, tmp_path / "a").follow_clock()
+    b = Host(net, "b", certs, tmp_path / "b", TWO_HOSTS, ticks=TICKS)
+    a = Host(net, "a", certs, tmp_path / "a", TWO_HOSTS, ticks=TICKS).follow_clock()
     from deploy.security import TOOL, Grant, make_credentials
 
     foreign = make_credentials(tmp_path / "foreign", [Grant(TOOL)]).folder  # another run's tool credential
@@ -179,8 +134,8 @@ def test_a_cut_longer_than_the_lease_holds_the_far_robot_still(net, certs, tmp_p
     the world's tick (the ticks in between are not in r1's trace; none is doubled)."""
     ticks = 1200
     base, base_out = baseline(tmp_path, ticks)
-    b = Host(net, "b", certs, tmp_path / "b", ticks=ticks)
-    a = Host(net, "a", certs, tmp_path / "a", ticks=ticks).follow_clock()
+    b = Host(net, "b", certs, tmp_path / "b", TWO_HOSTS, ticks=ticks)
+    a = Host(net, "a", certs, tmp_path / "a", TWO_HOSTS, ticks=ticks).follow_clock()
     wait_for(lambda: (a.world_tick() or 0) >= ticks // 5, timeout=120, every=0.3, what="a fifth of the run")
     net.cut("b")
     try:
@@ -208,8 +163,8 @@ def test_host_b_lost_then_restarted_from_its_checkpoints(net, certs, tmp_path):
     world's tick, and the run ends on both hosts."""
     ticks = 1500
     base, base_out = baseline(tmp_path, ticks)
-    b = Host(net, "b", certs, tmp_path / "b", ticks=ticks)
-    a = Host(net, "a", certs, tmp_path / "a", ticks=ticks).follow_clock()
+    b = Host(net, "b", certs, tmp_path / "b", TWO_HOSTS, ticks=ticks)
+    a = Host(net, "a", certs, tmp_path / "a", TWO_HOSTS, ticks=ticks).follow_clock()
     wait_for(lambda: (a.world_tick() or 0) >= 600, timeout=150, every=0.3, what="tick 600")
     os.kill(b.proc.pid, signal.SIGKILL)  # the supervisor only; its services follow (PR_SET_PDEATHSIG)
     b.proc.wait()
@@ -218,7 +173,7 @@ def test_host_b_lost_then_restarted_from_its_checkpoints(net, certs, tmp_path):
     lost_at = a.world_tick()
     wait_for(lambda: (a.world_tick() or 0) > lost_at + 100, timeout=60, what="r0 going on while r1 holds still")
     assert ckpt.is_file()
-    b2 = Host(net, "b", certs, tmp_path / "b2", "--init", tmp_path / "b", ticks=ticks)
+    b2 = Host(net, "b", certs, tmp_path / "b2", TWO_HOSTS, "--init", tmp_path / "b", ticks=ticks)
     assert a.wait(timeout=300) == 0, a.output()
     assert b2.wait(timeout=60) == 0, b2.output()
     assert base.wait(timeout=300) == 0
@@ -242,8 +197,8 @@ def test_a_host_lost_past_the_deadline_stops_both_sides_cleanly(net, certs, tmp_
     file.write_text(TWO_HOSTS.read_text().replace("[hosts.a]", "[hosts]\nlost_after_s = 2\n\n[hosts.a]", 1)
                     .replace('file = "world/', f'file = "{ROOT}/world/'))
     ticks = 100_000  # the run would outlast the test: only the loss ends it
-    b = Host(net, "b", certs, tmp_path / "b", ticks=ticks, file=file)
-    a = Host(net, "a", certs, tmp_path / "a", ticks=ticks, file=file).follow_clock()
+    b = Host(net, "b", certs, tmp_path / "b", file, ticks=ticks)
+    a = Host(net, "a", certs, tmp_path / "a", file, ticks=ticks).follow_clock()
     wait_for(lambda: (a.world_tick() or 0) >= 300, timeout=120, every=0.3, what="tick 300")
     net.cut("b")
     try:
