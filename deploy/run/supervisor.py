@@ -157,7 +157,7 @@ class Supervisor:
     certs: Path | None = None
     remote_done: int | None = None  # the status of the world's done, when the job runs on another host
     lost_watch = None  # on a host: deploy.run.hosts.LostHostWatch
-    lost: tuple | None = None  # (host, since when, wall clock) once another host was lost
+    lost: tuple | None = None  # (host, seconds gone, the wall-clock time it went) once another host was lost
 
     def __init__(self, dep: Deployment, out_dir: Path, port: int | None = None, progress: bool = True,
                  ready_timeout_s: float = 60.0, log_level: str = "INFO", record: Path | None = None,

@@ -2,15 +2,16 @@
 
 On one host every run makes its own CA and throws its key away once each
 service's certificate is signed (``deploy/security/__init__.py``). Hosts of one
-deployment must trust each other's routers, so there the run's credentials are
-signed by one CA per *deployment* instead, made once (``dacs certs FILE``) and
-copied with the deployment file to every machine: each host's supervisor signs
-its own run's credentials with it (its router's certificate naming the host's
-addresses), and the routers' links are mutual TLS against it. A machine without
-the folder cannot join the hosts' network, nor any host's loopback.
+deployment must trust each other's routers, so there one CA per *deployment*
+signs every host's credentials, once, on the operator's machine (``dacs certs
+FILE``, :func:`deploy.run.hosts.make_bundles`): each host gets a folder with the
+CA's certificate and its own members' credentials, and the CA's key is thrown
+away, or kept only where it signed (``--keep-ca``, to sign again with the same CA).
+A machine without a host's folder cannot join the hosts' network, nor any host's
+loopback.
 
-Whoever holds ``ca.key`` can add a member to the deployment: keep the folder to
-the deployment's machines (it is written 0700, the key 0600).
+Whoever holds ``ca.key`` can add a member to the deployment: it is written 0600 in
+a 0700 folder, and belongs on no host.
 """
 from __future__ import annotations
 
@@ -22,10 +23,6 @@ from pathlib import Path
 VALID_DAYS = 3 * 365
 
 
-class CertError(ValueError):
-    """A certificate folder that cannot be used, named with what is missing."""
-
-
 @dataclass(frozen=True)
 class Authority:
     cert: Path  # ca.pem: every member's root_ca_certificate
@@ -35,19 +32,6 @@ class Authority:
 def authority_files(folder: Path) -> Authority:
     folder = Path(folder)
     return Authority(folder / "ca.pem", folder / "ca.key")
-
-
-def check_authority(folder: Path) -> Authority:
-    """The deployment's CA files in ``folder``, or :class:`CertError` naming the first missing
-    or unreadable one."""
-    a = authority_files(folder)
-    for p in (a.cert, a.key):
-        if not p.is_file():
-            raise CertError(f"{p}: no such file; expected the folder made by 'dacs certs FILE' (ca.pem and "
-                            f"ca.key), copied to this machine")
-        if not os.access(p, os.R_OK):
-            raise CertError(f"{p}: not readable by this user")
-    return a
 
 
 def _write(path: Path, data: bytes, private: bool) -> None:

@@ -82,7 +82,7 @@ def test_host_c_lost_past_the_deadline_stops_every_host(net, certs, tmp_path):
     c loses a, and b, which depends on a, loses it once a's services are gone: all three exit
     with EXIT_HOST_LOST and keep their levels' checkpoints."""
     file = tmp_path / "three_hosts.toml"
-    file.write_text(THREE_HOSTS.read_text().replace("[hosts.a]", "[hosts]\nlost_after_s = 2\n\n[hosts.a]", 1)
+    file.write_text(THREE_HOSTS.read_text().replace("[hosts]\n", "[hosts]\nlost_after_s = 2\n", 1)
                     .replace('file = "world/', f'file = "{ROOT}/world/'))
     hosts = start(net, certs, tmp_path, file, 100_000)
     wait_for(lambda: (hosts["a"].world_tick() or 0) >= 200, timeout=180, every=0.3, what="tick 200")

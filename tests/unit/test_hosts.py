@@ -8,7 +8,6 @@ from pathlib import Path
 import pytest
 
 from dacs_bus.config import router_config
-from deploy.security.certs import CertError, check_authority
 from deploy.run.deployment import DeploymentError, load_deployment
 from deploy.run.hosts import (HOST_LEASE_MS, LOST_AFTER_S, LostHostWatch, check_host, endpoint_address,
                           host_addresses, host_router_config, local_plans, service_hosts, watched_hosts)
@@ -175,8 +174,6 @@ def test_dacs_certs_signs_each_hosts_bundle_once_and_keeps_no_ca_key(tmp_path):
     assert (tmp_path / "k" / "ca.key").stat().st_mode & 0o077 == 0
     again = make_bundles(dep, plans, tmp_path / "k")
     assert (again["b"] / "ca.pem").read_bytes() == (kept["a"] / "ca.pem").read_bytes()
-    with pytest.raises(CertError, match="ca.pem: no such file"):
-        check_authority(tmp_path / "nowhere")
     with pytest.raises(ValueError, match="needs the run's credentials"):
         host_router_config(dep, "a", router_config(7450))
 
