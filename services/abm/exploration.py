@@ -17,7 +17,9 @@ bonus (z0 1, n0 10) gave final costs per step of 4.6-10.9 against 19-80 for
 epsilon-greedy with eps = 1 / (1 + n / 50), and Boltzmann choice scales badly
 with 625 actions; on the navigation ABM z0 = 20 lost meals. Those strategies
 were removed; where a task has loops a pessimistic start cannot escape (the toy
-ring of :mod:`services.abm.toy`), a start nearer the true costs does it.
+ring of :mod:`services.abm.toy`), a start nearer the true costs does it. The
+locomotion level's default is a broader, longer bonus (z0 5, n0 100): its steps a
+third cheaper over thirty seeds (docs/history.md, the ninth round).
 """
 from __future__ import annotations
 
