@@ -5,9 +5,10 @@ of its hosts (``host =`` on the world, a robot, or a level; a level's own host
 wins over its robot's). ``dacs up FILE --host NAME`` on a machine starts that
 host's services only, secured as on one host (mutual TLS on loopback, the
 run's ACL; ``deploy/security/__init__.py``), beside a router that also links to the
-other hosts' routers over mutual TLS (``tls/`` endpoints). Every host signs its
-run's credentials with the deployment's CA (``dacs certs``, :mod:`deploy.security.certs`),
-so the routers trust each other. The lockstep is unchanged: the world waits for
+other hosts' routers over mutual TLS (``tls/`` endpoints). ``dacs certs`` signs every
+host's credentials once with the deployment's CA and keeps none of its key on a host
+(:func:`make_bundles`); each host runs with its own folder (:func:`check_bundle`), so
+the routers trust each other and no host can add a member. The lockstep is unchanged: the world waits for
 every level's liveliness token, wherever it runs, and the messages cross the
 routers.
 
@@ -22,8 +23,12 @@ The routers' lease is longer than the 3 s of the services on loopback
 costs a pause (TCP holds and retransmits what was sent), a longer cut ends the
 link, and the other host's tokens with it (``docs/multi-host.md``).
 
-Pure logic (parsing, placement, the routers' endpoints) and the router's Zenoh
-configuration; the only I/O checks the CA's files and that the listen endpoints can be
+A host that loses another it depends on for ``[hosts] lost_after_s`` stops with
+:data:`EXIT_HOST_LOST` (:class:`LostHostWatch`).
+
+Mostly pure logic (parsing, placement, the routers' endpoints, the lost-host watch) and
+the router's Zenoh configuration; the I/O: the hosts' credential folders
+(:func:`make_bundles`, :func:`check_bundle`) and whether the listen endpoints can be
 bound on this machine (:func:`check_listen`).
 """
 from __future__ import annotations
