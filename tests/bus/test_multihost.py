@@ -95,8 +95,10 @@ def test_two_hosts_through_a_short_cut_equal_one_host(net, certs, tmp_path):
     # Meanwhile, from machine c (not in the deployment): a client of host a's TLS endpoint with
     # another CA's certificate, or none, gets nothing, no message and no token; with host a's
     # tool credential (the control) it sees the services' tokens
+    b_level = certs / "b" / "services"  # a member of host b's folder, at host a
     probes = [peek(net, "c", foreign / "ca.pem", foreign / "tool.pem", foreign / "tool.key"),  # another CA's
-              peek(net, "c", certs / "ca.pem", None, None),  # no client certificate
+              peek(net, "c", certs / "a" / "ca.pem", None, None),  # no client certificate
+              peek(net, "c", certs / "b" / "ca.pem", b_level / "r1.locomotion.pem", b_level / "r1.locomotion.key"),
               peek(net, "c", own / "ca.pem", own / "tool.pem", own / "tool.key")]  # the control
     t_cut = time.monotonic()
     net.cut("b")
@@ -104,7 +106,7 @@ def test_two_hosts_through_a_short_cut_equal_one_host(net, certs, tmp_path):
         held = [a.world_tick()]
         wait_for(lambda: held.append(a.world_tick()) or (time.monotonic() - t_cut >= 2.5 and held[-1] == held[-2]),
                  timeout=HOST_LEASE_MS / 1000 - 4, every=0.2, what="the world paused while b is cut off")
-        wrong_ca, no_cert, control = [p.result() for p in probes]
+        wrong_ca, no_cert, other_host, control = [p.result() for p in probes]
     finally:
         net.mend("b")
     cut_s = time.monotonic() - t_cut
@@ -112,6 +114,8 @@ def test_two_hosts_through_a_short_cut_equal_one_host(net, certs, tmp_path):
     assert held[-1] is not None and held[-1] < TICKS - 100, held  # it paused mid-run, not at the end
     assert (wrong_ca["samples"], wrong_ca["tokens"], wrong_ca["joined"]) == (0, 0, False), wrong_ca
     assert (no_cert["samples"], no_cert["tokens"], no_cert["joined"]) == (0, 0, False), no_cert
+    # the deployment's CA signed it, so it links; but it is no subject of a's ACL: it gets nothing
+    assert other_host["joined"] and (other_host["samples"], other_host["tokens"]) == (0, 0), other_host
     assert control["joined"] and control["tokens"] >= 5, control  # the world and four levels, both hosts
 
     assert a.wait(timeout=120) == 0, a.output()
