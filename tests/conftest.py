@@ -19,11 +19,11 @@ PR_SET_CHILD_SUBREAPER = 36
 INTERPRETER_HELPERS = ("multiprocessing.resource_tracker", "multiprocessing.forkserver")
 
 
-def _set_subreaper() -> bool:
+def _set_subreaper() -> None:
     try:
-        return ctypes.CDLL("libc.so.6", use_errno=True).prctl(PR_SET_CHILD_SUBREAPER, 1, 0, 0, 0) == 0
-    except OSError:
-        return False
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(PR_SET_CHILD_SUBREAPER, 1, 0, 0, 0)
+    except OSError:  # not Linux: orphans go to init, and the check sees only the live tree
+        pass
 
 
 def _proc_table() -> dict[int, tuple[int, str, str]]:
@@ -75,7 +75,7 @@ def _reap() -> None:
 
 
 def pytest_sessionstart(session) -> None:
-    session.config._dacs_subreaper = _set_subreaper()
+    _set_subreaper()
 
 
 def pytest_sessionfinish(session, exitstatus) -> None:

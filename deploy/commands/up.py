@@ -47,15 +47,12 @@ def cmd_up(args) -> int:
 def _on_host(sup, dep, args) -> None:
     """``--host NAME``: this machine's share of a deployment with [hosts] (deploy/run/hosts.py);
     the report needs every host's traces, so none is built here."""
-    from deploy.run.hosts import check_bundle, check_host, check_listen, default_certs_dir, host_members
+    from deploy.run.hosts import check_host, check_listen, default_certs_dir
 
     try:
         check_host(dep, args.host)
         check_listen(dep, args.host)
-        certs = Path(args.certs) if args.certs else default_certs_dir(dep)
-        check_bundle(dep, args.host, certs)
-        sup.on_host(args.host, certs)
-        check_bundle(dep, args.host, certs, host_members(dep, sup.plans, args.host, sup.drive))
+        sup.on_host(args.host, Path(args.certs) if args.certs else default_certs_dir(dep))
     except ValueError as e:
         raise DeploymentError(str(e)) from None
 

@@ -154,7 +154,7 @@ class Running:
 
 class Supervisor:
     host: str | None = None  # with on_host: one host's share of a multi-host deployment
-    certs: Path | None = None
+    bundle: Path | None = None  # with on_host: this host's credentials folder (dacs certs)
     remote_done: int | None = None  # the status of the world's done, when the job runs on another host
     lost_watch = None  # on a host: deploy.run.hosts.LostHostWatch
     lost: tuple | None = None  # (host, seconds gone, the wall-clock time it went) once another host was lost
@@ -270,12 +270,14 @@ class Supervisor:
     # --- several hosts (deploy/run/hosts.py) -----------------------------------
     def on_host(self, host: str, certs: Path) -> "Supervisor":
         """Run only ``host``'s services of a multi-host deployment, beside a router that
-        links to the other hosts' over mutual TLS; ``certs``: the folder of ``dacs certs``
-        (its ``<host>/`` subfolder holds this host's credentials)."""
-        from deploy.run.hosts import LostHostWatch, local_plans, watched_hosts
+        links to the other hosts' over mutual TLS; ``certs``: the folder of ``dacs certs``,
+        whose ``<host>/`` subfolder must hold this host's credentials for these services
+        (ValueError naming the file if not)."""
+        from deploy.run.hosts import LostHostWatch, check_bundle, host_members, local_plans, watched_hosts
 
-        self.host, self.certs = host, Path(certs)
+        self.host = host
         self.plans = local_plans(self.dep, self.plans, host)
+        self.bundle = check_bundle(self.dep, host, Path(certs), host_members(self.dep, self.plans, host, self.drive))
         self.lost_watch = LostHostWatch(watched_hosts(self.dep, host), self.dep.lost_after_s)
         self.running = {p.name: Running(p) for p in self.plans}
         return self
@@ -339,15 +341,12 @@ class Supervisor:
         folder = self.out / SECURITY_DIR
         if self.host is None:
             self.creds = secure_plans(self.dep, self.plans, folder, drive=self.drive)
-        else:  # this host's credentials, signed by dacs certs (deploy/run/hosts.py)
+        else:  # this host's credentials, signed by dacs certs and checked by on_host
             import shutil
 
-            from deploy.run.hosts import check_bundle, host_members
             from deploy.security import give_credentials, load_run_credentials
 
-            bundle = check_bundle(self.dep, self.host, self.certs, host_members(self.dep, self.plans, self.host,
-                                                                                self.drive))
-            shutil.copytree(bundle, folder, dirs_exist_ok=True)
+            shutil.copytree(self.bundle, folder, dirs_exist_ok=True)
             os.chmod(folder, 0o700)
             self.creds = load_run_credentials(folder)
             give_credentials(self.plans, self.creds)

@@ -235,6 +235,32 @@ def dacs_certs(file: Path, folder: Path) -> Path:
     return folder
 
 
+def cut_until_paused(net: Network, host: str, clock: Host, max_s: float) -> list:
+    """Cut ``host`` off until the world's clock (as ``clock`` follows it) has stood still
+    for a while, at least 2.5 s in all and at most ``max_s``; mend it; the ticks seen."""
+    from .conftest import wait_for
+
+    t_cut = time.monotonic()
+    net.cut(host)
+    try:
+        held = [clock.world_tick()]
+        wait_for(lambda: held.append(clock.world_tick()) or (time.monotonic() - t_cut >= 2.5 and held[-1] == held[-2]),
+                 timeout=max_s, every=0.2, what=f"the world paused while {host} is cut off")
+    finally:
+        net.mend(host)
+    return held
+
+
+def assert_same_traces(outs: dict[str, Path], on: dict[str, tuple], ref: Path, ticks: int) -> None:
+    """Every level's trace on each host (``on``: host -> its levels) has every tick once and
+    equals the one-host run's in ``ref``."""
+    for host, names in on.items():
+        for name in names:
+            got = outs[host] / "trace" / f"{name}.csv"
+            assert ticks_of(got) == list(range(ticks)), f"{name}: a tick lost or doubled"
+            assert trace(got) == trace(ref / "trace" / f"{name}.csv"), f"trace {name} differs from one host's"
+
+
 def trace(path: Path) -> bytes:
     return path.read_bytes()
 

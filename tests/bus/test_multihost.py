@@ -26,7 +26,7 @@ import pytest
 from deploy.run.hosts import HOST_LEASE_MS
 
 from .conftest import wait_for
-from .netns import DACS, Host, Network, dacs_certs, ticks_of, trace, unavailable
+from .netns import DACS, Host, Network, assert_same_traces, cut_until_paused, dacs_certs, ticks_of, trace, unavailable
 
 REASON = unavailable()
 pytestmark = [pytest.mark.bus, pytest.mark.skipif(REASON is not None, reason=f"network namespaces: {REASON}")]
@@ -101,15 +101,9 @@ def test_two_hosts_through_a_short_cut_equal_one_host(net, certs, tmp_path):
               peek(net, "c", certs / "b" / "ca.pem", b_level / "r1.locomotion.pem", b_level / "r1.locomotion.key"),
               peek(net, "c", own / "ca.pem", own / "tool.pem", own / "tool.key")]  # the control
     t_cut = time.monotonic()
-    net.cut("b")
-    try:
-        held = [a.world_tick()]
-        wait_for(lambda: held.append(a.world_tick()) or (time.monotonic() - t_cut >= 2.5 and held[-1] == held[-2]),
-                 timeout=HOST_LEASE_MS / 1000 - 4, every=0.2, what="the world paused while b is cut off")
-        wrong_ca, no_cert, other_host, control = [p.result() for p in probes]
-    finally:
-        net.mend("b")
+    held = cut_until_paused(net, "b", a, HOST_LEASE_MS / 1000 - 4)
     cut_s = time.monotonic() - t_cut
+    wrong_ca, no_cert, other_host, control = [p.result() for p in probes]  # they listened during the cut
     assert cut_s < HOST_LEASE_MS / 1000 - 2
     assert held[-1] is not None and held[-1] < TICKS - 100, held  # it paused mid-run, not at the end
     assert (wrong_ca["samples"], wrong_ca["tokens"], wrong_ca["joined"]) == (0, 0, False), wrong_ca
@@ -123,11 +117,7 @@ def test_two_hosts_through_a_short_cut_equal_one_host(net, certs, tmp_path):
     stats = json.loads((tmp_path / "a" / "world_stats.json").read_text())
     assert stats["ticks"] == TICKS and stats["finished"] and stats["rejects"] == 0
     assert base.wait(timeout=240) == 0, base.stderr.read()[-2000:]
-    for host, names in ON.items():
-        for name in names:
-            got = tmp_path / host / "trace" / f"{name}.csv"
-            assert ticks_of(got) == list(range(TICKS)), f"{name}: a tick lost or doubled"
-            assert trace(got) == trace(base_out / "trace" / f"{name}.csv"), f"trace {name} differs from one host's"
+    assert_same_traces({h: tmp_path / h for h in ON}, ON, base_out, TICKS)
     assert not (tmp_path / "b" / "trace" / "r0.gait.csv").exists()  # each host ran only its own services
 
 

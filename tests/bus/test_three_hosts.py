@@ -8,7 +8,6 @@ stops every host with EXIT_HOST_LOST."""
 from __future__ import annotations
 
 import subprocess
-import time
 from pathlib import Path
 
 import pytest
@@ -16,7 +15,7 @@ import pytest
 from deploy.run.hosts import EXIT_HOST_LOST, HOST_LEASE_MS
 
 from .conftest import wait_for
-from .netns import DACS, Host, Network, dacs_certs, ticks_of, trace, unavailable
+from .netns import DACS, Host, Network, assert_same_traces, cut_until_paused, dacs_certs, unavailable
 
 REASON = unavailable()
 pytestmark = [pytest.mark.bus, pytest.mark.skipif(REASON is not None, reason=f"network namespaces: {REASON}")]
@@ -54,24 +53,13 @@ def test_three_hosts_sharing_through_a_short_cut_equal_one_host(net, certs, tmp_
     hosts = start(net, certs, tmp_path, THREE_HOSTS, TICKS)
     a = hosts["a"]
     wait_for(lambda: (a.world_tick() or 0) >= TICKS // 4, timeout=180, every=0.2, what="a quarter of the run")
-    t_cut = time.monotonic()
-    net.cut("c")  # shorter than the lease: the clock stops, then goes on
-    try:
-        held = [a.world_tick()]
-        wait_for(lambda: held.append(a.world_tick()) or (time.monotonic() - t_cut >= 2.5 and held[-1] == held[-2]),
-                 timeout=HOST_LEASE_MS / 1000 - 4, every=0.2, what="the world paused while c is cut off")
-    finally:
-        net.mend("c")
+    held = cut_until_paused(net, "c", a, HOST_LEASE_MS / 1000 - 4)  # shorter than the lease
     assert held[-1] is not None and held[-1] < TICKS - 50, held
     assert a.wait(timeout=240) == 0, a.output()
     for h in ("b", "c"):
         assert hosts[h].wait(timeout=60) == 0, hosts[h].output()  # they end with the world's done
     assert base.wait(timeout=300) == 0, base.stderr.read()[-2000:]
-    for h, names in ON.items():
-        for name in names:
-            got = tmp_path / h / "trace" / f"{name}.csv"
-            assert ticks_of(got) == list(range(TICKS)), f"{name}: a tick lost or doubled"
-            assert trace(got) == trace(ref / "trace" / f"{name}.csv"), f"trace {name} differs from one host's"
+    assert_same_traces({h: tmp_path / h for h in ON}, ON, ref, TICKS)
     shares = (tmp_path / "c" / "logs" / "r2.locomotion.log").read_text()
     assert "merging without" not in shares, shares[-2000:]  # every exchange had every peer's share
 
