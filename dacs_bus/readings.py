@@ -112,6 +112,16 @@ class Readings:
     food_items: tuple[tuple[float, float, bool], ...] = ()
     #: the items (indices) this robot ate this tick
     food_eaten_items: tuple[int, ...] = ()
+    # room readings (worlds with rooms; optional on the wire; for a level that plans a way
+    # through doorways, the smell going straight through walls)
+    #: the room (index, world file order) holding the body centre, -1 in none
+    room: int = -1
+    #: per doorway of the world file, in its order: (bearing rad, distance m, room a, room b):
+    #: its centre from the heading (> 0 to the left) and the two rooms it joins
+    doorways: tuple[tuple[float, float, int, int], ...] = ()
+    #: the room holding the nearest present food item (``food_distance``'s), -1 when none is
+    #: present or it lies in no room
+    food_room: int = -1
     #: readings this version does not know (a newer world's), passed on as they came
     extra: Mapping[str, Any] = field(default_factory=dict)
 
@@ -164,6 +174,10 @@ class Readings:
         if self.food_items or self.food_eaten_items:
             d["food_items"] = [[b, dist, ok] for b, dist, ok in self.food_items]
             d["food_eaten_items"] = list(self.food_eaten_items)
+        if self.room != -1 or self.doorways or self.food_room != -1:  # else: their defaults
+            d["room"] = self.room
+            d["doorways"] = [list(dw) for dw in self.doorways]
+            d["food_room"] = self.food_room
         d.update(self.extra)
         return d
 
@@ -285,6 +299,33 @@ def _item_indices(v: Any, name: str) -> tuple[int, ...]:
     raise ReadingsError(f"readings field {name!r}: expected a list of food item indices (integers >= 0), got {v!r}")
 
 
+def _room(v: Any, name: str) -> int:
+    if type(v) is int and v >= -1:
+        return v
+    raise ReadingsError(f"readings field {name!r}: expected a room index (an integer >= 0) or -1 (none), got {v!r}")
+
+
+def _doorways(v: Any, name: str) -> tuple[tuple[float, float, int, int], ...]:
+    what = "[[bearing rad, distance m >= 0, room a, room b], ...] (one per doorway; rooms: two indices >= 0)"
+    if type(v) in (list, tuple):
+        out = []
+        for it in v:
+            if type(it) not in (list, tuple) or len(it) != 4:
+                break
+            b, d, ra, rb = it
+            if type(b) is not float:
+                b = float(b) if type(b) is int else math.nan
+            if type(d) is not float:
+                d = float(d) if type(d) is int else math.nan
+            if (b - b != 0.0 or not 0.0 <= d < math.inf or type(ra) is not int or type(rb) is not int
+                    or ra < 0 or rb < 0 or ra == rb):
+                break
+            out.append((b, d, ra, rb))
+        else:
+            return tuple(out)
+    raise ReadingsError(f"readings field {name!r}: expected {what}, got {v!r}")
+
+
 def _faults(v: Any, name: str) -> tuple[tuple[int, str], ...]:
     what = '[[leg 0..3, "v" | "h"], ...]'
     if type(v) not in (list, tuple):
@@ -322,10 +363,15 @@ _FROM_WIRE = {
     "falls_total": _count,
     "food_items": _food_items,
     "food_eaten_items": _item_indices,
+    "room": _room,
+    "doorways": _doorways,
+    "food_room": _room,
 }
 #: what every world sends; the others are optional (their defaults when absent)
 REQUIRED = ("force", "force_q", "pos", "pos_q", "belly_force", "belly_contact", "motion", "pose", "work",
             "substance", "wall_contact", "cliff_ahead", "fallen", "faults")
 NAVIGATION = ("food_bearing", "food_distance", "food_eaten", "food_eaten_total", "fell", "falls_total")
+#: what a world with rooms sends (to_wire: when any differs from its default)
+ROOMS = ("room", "doorways", "food_room")
 assert set(_FROM_WIRE) == {f.name for f in fields(Readings)} - {"extra"}
 _DEFAULTS = {f.name: f.default for f in fields(Readings) if f.name != "extra"}

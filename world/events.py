@@ -1,6 +1,7 @@
 """After a tick's physics, for a :class:`~world.sim.Simulation`: who ate which food item
 (:mod:`world.food`), who fell and when a fallen robot is put back, and the readings these
-events add. A mixin of :class:`~world.sim.Simulation`."""
+events add, with the rooms' (where the body and the food are on the world's map). A mixin
+of :class:`~world.sim.Simulation`."""
 
 from __future__ import annotations
 
@@ -10,6 +11,7 @@ import pybullet as p
 
 from . import sensors as S
 from .robot_state import RobotState
+from .worldfile import NO_ROOM
 
 
 class FoodAndFalls:
@@ -64,6 +66,8 @@ class FoodAndFalls:
         })
         if self.food is not None:
             self._add_item_readings(readings, x, y, yaw, ate)
+        if self.spec.rooms:
+            self._add_room_readings(readings, x, y, yaw)
 
     def _add_item_readings(self, readings: dict, x: float, y: float, yaw: float, ate) -> None:
         """Per food item (the world file's order): ``food_items`` [bearing, distance, present]
@@ -72,6 +76,24 @@ class FoodAndFalls:
         readings["food_items"] = [[float(S.wrap_angle(math.atan2(dy, dx) - yaw)), float(math.hypot(dx, dy)), bool(ok)]
                                   for dx, dy, ok in self.food.places(x, y)]
         readings["food_eaten_items"] = [int(i) for i in ate]
+
+    def _add_room_readings(self, readings: dict, x: float, y: float, yaw: float) -> None:
+        """Where on the world's map (worlds with rooms, for a level that plans a way through
+        doorways, the smell going straight through walls): ``room`` of the body centre,
+        ``doorways`` [bearing, distance, room a, room b] per doorway (the world file's order),
+        ``food_room`` of the item ``food_distance`` measures."""
+        spec = self.spec
+        food_room = NO_ROOM
+        if self.food is not None:
+            present = [xy for xy in self.food.items() if xy is not None]
+            if present:  # the first nearest, as FoodState.nearest picks it
+                food_room = spec.room_at(*min(present, key=lambda f: math.hypot(f[0] - x, f[1] - y)))
+        doors = []
+        for d in spec.doorways:
+            dx, dy = d.center[0] - x, d.center[1] - y
+            doors.append([float(S.wrap_angle(math.atan2(dy, dx) - yaw)), float(math.hypot(dx, dy)),
+                          int(d.rooms[0]), int(d.rooms[1])])
+        readings.update({"room": int(spec.room_at(x, y)), "doorways": doors, "food_room": int(food_room)})
 
     def food_items(self) -> list[tuple[float, float] | None]:
         """Per food item of the world file: its (x, y) if present, None while eaten."""

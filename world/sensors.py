@@ -52,6 +52,15 @@ plain dict per robot (msgpack-able); keys and units:
   ``[falls] reset_after_ticks`` ticks after a fall; its readings are then the settled
   start readings, ``fallen`` False), or ``Simulation.reset(..., mark=True)`` came before
   the step. A level skips learning the transition into a tick with ``reset``.
+* ``room`` int, ``doorways``, ``food_room`` int (only in worlds with ``[[rooms]]``; raw, like
+  ``food_bearing``): ``room`` the index (world file order) of the first room whose region
+  holds the body centre (half-open: a point on a shared edge is in one room), -1 in none;
+  ``doorways`` per ``[[doorways]]`` entry, in the file's order, [bearing rad, distance m,
+  room_a, room_b]: the direction of the doorway's centre from the body's heading in
+  [-pi, pi), counter-clockwise > 0 (as ``food_bearing``), the horizontal distance from the
+  body centre, and the indices of the two rooms it joins; ``food_room`` the room of the
+  item ``food_distance`` measures, -1 when no item is present or it lies in no room.
+  Without rooms none of the three is sent (a level reads their defaults: -1, none, -1).
 
 Work, ``python -m deploy.bench.physics --work`` (default parameters, flat ground, from the start
 pose; J per tick):

@@ -1,7 +1,8 @@
 """Landscape description (:class:`WorldSpec`) and its TOML world file (paper Sec. 5).
 
 A world is flat ground plus optional ramps, plateaus, cliffs, walls and substance
-regions, robot start poses, physics settings, food items and what happens after a fall. All lengths in metres, angles in
+regions, robot start poses, physics settings, food items, what happens after a fall and a map
+of rooms and doorways. All lengths in metres, angles in
 degrees, x/y in the world frame (z up). Example (see ``world/landscape.toml``)::
 
     name = "demo"
@@ -67,10 +68,24 @@ degrees, x/y in the world frame (z up). Example (see ``world/landscape.toml``)::
     reset_after_ticks = 50         # a fallen robot is put back at its start pose this many
                                    # ticks after it fell (absent: it stays fallen until reset)
 
+    [[rooms]]                      # optional: a map for a level that plans (world/rooms.toml);
+    name = "west"                  # no bodies: the walls between rooms are [[walls]]
+    region = [-3.0, 0.0, -3.0, 3.0]  # xmin, xmax, ymin, ymax: the room's floor, walls included;
+                                   # half-open (xmin <= x < xmax), so a shared edge is one room's
+    [[rooms]]
+    name = "east"
+    region = [0.0, 3.0, -3.0, 3.0]
+
+    [[doorways]]                   # a way from one room into another (needs [[rooms]])
+    center = [0.0, 2.1]            # its centre, on the wall line: within DOORWAY_REACH of both
+    rooms = ["west", "east"]       # the two rooms it joins
+
 Food and fall resets are the simulation's (world.sim.Simulation: "Food", "Falls");
 food is not a substance: a ``[[substances]]`` region named "food" is only a patch of
-surface under the body. Any invalid content, unknown keys included, raises :class:`WorldFileError` naming the
-file, the field (e.g. ``ramps[1].slope_deg``) and what was expected.
+surface under the body. Rooms and doorways only add readings (``room``, ``doorways``,
+``food_room``: world/sensors.py); nothing checks them against the walls. Any invalid
+content, unknown keys included, raises :class:`WorldFileError` naming the file, the field
+(e.g. ``ramps[1].slope_deg``) and what was expected.
 """
 
 from __future__ import annotations
@@ -84,6 +99,10 @@ from typing import Any
 
 # A cliff must be high enough that walking off it counts as a fall (sensors.FALL_DROP_M).
 CLIFF_MIN_HEIGHT = 0.2
+# A doorway's centre lies at most this far (m) from each of its two rooms' regions: on the
+# wall line between them, which a wall's thickness may put just outside one of them.
+DOORWAY_REACH = 0.15
+NO_ROOM = -1             # WorldSpec.room_at of a point in no room (the ``room`` reading)
 
 # name -> (friction factor, drag N s/m) used when a substance omits them. Measured: 16
 # ticks of the forward gait move the robot 0.327 m on ground, 0.308 m in mud, 0.283 m in
@@ -212,6 +231,29 @@ class Falls:
 
 
 @dataclass(frozen=True)
+class Room:
+    """A named floor region of the world's map (``[[rooms]]``); its walls are ``[[walls]]``."""
+
+    name: str
+    region: tuple[float, float, float, float]  # xmin, xmax, ymin, ymax (m), walls included
+
+    def contains(self, x: float, y: float) -> bool:
+        """Half-open (xmin <= x < xmax, ymin <= y < ymax): a point on an edge two rooms share
+        is in one of them only."""
+        x0, x1, y0, y1 = self.region
+        return x0 <= x < x1 and y0 <= y < y1
+
+
+@dataclass(frozen=True)
+class Doorway:
+    """A way between two rooms (``[[doorways]]``): its centre and the two rooms it joins, as
+    indices into :attr:`WorldSpec.rooms` (the world file names them)."""
+
+    center: tuple[float, float]
+    rooms: tuple[int, int]
+
+
+@dataclass(frozen=True)
 class RobotStart:
     name: str
     position: tuple[float, float]
@@ -236,6 +278,8 @@ class WorldSpec:
     robots: tuple[RobotStart, ...] = ()
     food: Food | None = None
     falls: Falls = field(default_factory=Falls)
+    rooms: tuple[Room, ...] = ()
+    doorways: tuple[Doorway, ...] = ()
     source: str = field(default="<default>", compare=False)
 
     def start_for(self, robot: str, index: int) -> RobotStart:
@@ -251,6 +295,14 @@ class WorldSpec:
             if s.contains(x, y):
                 return s
         return None
+
+    def room_at(self, x: float, y: float) -> int:
+        """Index of the first room whose region holds (x, y) (:meth:`Room.contains`);
+        :data:`NO_ROOM` (-1) if none does."""
+        for i, room in enumerate(self.rooms):
+            if room.contains(x, y):
+                return i
+        return NO_ROOM
 
 
 # ---------------------------------------------------------------- parsing
@@ -447,6 +499,47 @@ def _food(ctx: _Ctx, d: Any, where: str) -> Food:
     return Food(**t)
 
 
+def _region(ctx: _Ctx, v: Any, where: str) -> tuple[float, float, float, float]:
+    region = _vec(4)(ctx, v, where)
+    if not region[0] < region[1]:
+        ctx.fail(where, "[xmin, xmax, ymin, ymax] with xmin < xmax", list(region))
+    if not region[2] < region[3]:
+        ctx.fail(where, "[xmin, xmax, ymin, ymax] with ymin < ymax", list(region))
+    return region
+
+
+def _room(ctx: _Ctx, d: Any, where: str) -> Room:
+    return Room(**ctx.table(d, where, {"name": _name, "region": _region}, required=("name", "region")))
+
+
+def _gap(region: tuple[float, float, float, float], x: float, y: float) -> float:
+    """Horizontal distance (m) from (x, y) to the closed rectangle ``region`` (0 inside)."""
+    x0, x1, y0, y1 = region
+    return math.hypot(max(x0 - x, 0.0, x - x1), max(y0 - y, 0.0, y - y1))
+
+
+def _doorway(ctx: _Ctx, d: Any, where: str, rooms: tuple[Room, ...]) -> Doorway:
+    def pair(c: _Ctx, v: Any, w: str) -> tuple[str, str]:
+        if not isinstance(v, list) or len(v) != 2:
+            c.fail(w, "a list of 2 room names", v)
+        return tuple(_name(c, n, f"{w}[{i}]") for i, n in enumerate(v))
+
+    t = ctx.table(d, where, {"center": _vec(2), "rooms": pair}, required=("center", "rooms"))
+    names = [r.name for r in rooms]
+    for i, n in enumerate(t["rooms"]):
+        if n not in names:
+            ctx.fail(f"{where}.rooms[{i}]", "the name of a room of [[rooms]] (" + ", ".join(names) + ")", n)
+    if t["rooms"][0] == t["rooms"][1]:
+        ctx.fail(f"{where}.rooms", "two different rooms", list(t["rooms"]))
+    ends = tuple(names.index(n) for n in t["rooms"])
+    x, y = t["center"]
+    for i in ends:
+        if _gap(rooms[i].region, x, y) > DOORWAY_REACH:
+            ctx.fail(f"{where}.center", f"a point within {DOORWAY_REACH} m of both rooms' regions "
+                     f"({rooms[i].name}: {list(rooms[i].region)})", [x, y])
+    return Doorway(center=t["center"], rooms=ends)
+
+
 def _falls(ctx: _Ctx, d: Any, where: str) -> Falls:
     return Falls(**ctx.table(d, where, {"reset_after_ticks": _integer(1, 1_000_000)}))
 
@@ -469,11 +562,22 @@ def parse_world(data: dict, source: str = "<world>") -> WorldSpec:
         "substances": lambda c, v, k: _list_of(c, v, k, _substance),
         "robots": lambda c, v, k: _list_of(c, v, k, _robot),
         "food": _food, "falls": _falls,
+        "rooms": lambda c, v, k: _list_of(c, v, k, _room),
+        "doorways": lambda c, v, k: v,                   # below: they name rooms
     })
     names = [r.name for r in t.get("robots", ())]
     for i, n in enumerate(names):
         if n in names[:i]:
             ctx.fail(f"robots[{i}].name", "a robot name not used before", n)
+    rooms = t.get("rooms", ())
+    names = [r.name for r in rooms]
+    for i, n in enumerate(names):
+        if n in names[:i]:
+            ctx.fail(f"rooms[{i}].name", "a room name not used before", n)
+    if "doorways" in t:
+        if not rooms and t["doorways"]:
+            raise WorldFileError(f"{source}: rooms: missing, expected [[rooms]] for the [[doorways]] to join")
+        t["doorways"] = _list_of(ctx, t["doorways"], "doorways", lambda c, d, w: _doorway(c, d, w, rooms))
     return WorldSpec(source=source, **t)
 
 
@@ -494,12 +598,14 @@ def load_world_file(path: str | Path) -> WorldSpec:
 
 
 def bundled_world(name: str) -> Path:
-    """Path of a world file shipped with the package (``"flat"``, ``"landscape"``, ``"forage"``)."""
+    """Path of a world file shipped with the package (``"flat"``, ``"landscape"``, ``"forage"``,
+    ``"rooms"``)."""
     return Path(__file__).with_name(f"{name}.toml")
 
 
 __all__ = [
-    "CLIFF_MIN_HEIGHT", "SUBSTANCE_DEFAULTS", "WorldFileError", "PhysicsParams", "Ground",
-    "Ramp", "Plateau", "Wall", "Substance", "Food", "Falls", "RobotStart", "WorldSpec", "parse_world",
+    "CLIFF_MIN_HEIGHT", "DOORWAY_REACH", "NO_ROOM", "SUBSTANCE_DEFAULTS", "WorldFileError", "PhysicsParams",
+    "Ground", "Ramp", "Plateau", "Wall", "Substance", "Food", "Falls", "Room", "Doorway", "RobotStart",
+    "WorldSpec", "parse_world",
     "load_world_file", "bundled_world",
 ]

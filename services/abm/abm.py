@@ -43,6 +43,14 @@ the potential before the transition's first tick and Phi(end) after its last
 (potential-based with the transition's own discount, so the best policy is
 unchanged; applied per tick instead, a multi-tick transition would collect
 ``(gamma - 1) * Phi`` every tick, a bias toward low potentials).
+
+**A state per command** (``per_command_states``): the command is an input of
+the ABM (Fig. 3), and it may choose what the level senses, e.g. which target's
+bearing a navigator classifies (``seek_food`` the smell, ``seek_door_k`` the k-th
+doorway). The state is then a tuple of one state per command; the ABM decides,
+and ends its transitions, on the commanded command's state, and learns each
+command's evaluations on that command's own states before and after, so one
+transition still teaches every command (``learn_all_commands``).
 """
 from __future__ import annotations
 
@@ -124,8 +132,10 @@ class ABM:
     """Classifier, evaluation functions, Eq. 1 and the semi-Markov TD rule."""
 
     def __init__(self, params: ABMParams, *, n_commands: int, n_actions: int, seed: int,
-                 allowed_fn: Callable[[Any], Any] | None = None, mirror_fn: Mirror | None = None):
+                 allowed_fn: Callable[[Any], Any] | None = None, mirror_fn: Mirror | None = None,
+                 per_command_states: bool = False):
         self.p = params
+        self.per_command = bool(per_command_states)
         self.n_commands, self.n_actions = int(n_commands), int(n_actions)
         self.weights = params.weights
         self.shaping = params.shaping      # the potentials' weight (a level may calibrate it)
@@ -140,6 +150,11 @@ class ABM:
         self.sealed: list | None = None    # sharing on: [faults, delta] learned under earlier faults
 
     # ---- per tick --------------------------------------------------------
+    def view(self, w: Any, command: int) -> Any:
+        """Command ``command``'s state of the level's state ``w`` (``w`` itself
+        unless ``per_command_states``)."""
+        return w[command] if self.per_command else w
+
     def classify(self, x: Sequence) -> Any:
         return self.classifier(x)
 
@@ -174,11 +189,12 @@ class ABM:
             o.r_e += r_e
             o.r_s += r_s
             o.below_steps += bool(below_done)
-            if (o.ticks >= self.p.max_ticks or w != o.s or o.below_steps >= self.p.below_steps
-                    or command != o.command):
+            if (o.ticks >= self.p.max_ticks or self.view(w, o.command) != self.view(o.s, o.command)
+                    or o.below_steps >= self.p.below_steps or command != o.command):
                 self.ended, o = o, None
         if o is None:
-            u = self.learner.greedy(command, w) if self.p.frozen else self.learner.act(command, w)
+            v = self.view(w, command)
+            u = self.learner.greedy(command, v) if self.p.frozen else self.learner.act(command, v)
             self.open = _Open(tick, w, int(u), command)
         return self.open.u
 
@@ -226,10 +242,17 @@ class ABM:
                              for c in range(self.n_commands))
         else:
             outcomes = (Outcome(o.command, wt.total(o.r_e, o.r_g[0], o.r_s), o.performed[0]),)
-        self.learner.update(o.s, o.u, self.w, outcomes)
+        if self.per_command:  # each command on its own states
+            for out in outcomes:
+                self._update(o.s[out.command], o.u, self.w[out.command], (out,), every)
+        else:
+            self._update(o.s, o.u, self.w, outcomes, every)
+
+    def _update(self, s: Any, u: int, w: Any, outcomes: tuple, every: bool) -> None:
+        self.learner.update(s, u, w, outcomes)
         if self.mirror_fn is not None and every:
-            for s, u, w, outs in self.mirror_fn(o.s, o.u, self.w, outcomes):
-                self.learner.update(s, u, w, outs)
+            for s_, u_, w_, outs in self.mirror_fn(s, u, w, outcomes):
+                self.learner.update(s_, u_, w_, outs)
 
     # ---- sharing with other robots (services.abm.sharing) ----------------
     def share_enable(self) -> None:

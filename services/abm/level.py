@@ -10,7 +10,8 @@ is the example, about 150 lines):
   :class:`~services.abm.abm.ABMParams` (the knobs every ABM has), declared
   with ``dacs_bus.params.param``;
 * :meth:`observe`: its own sensor vector from the readings (the ABM
-  classifies it into a state); :meth:`pain`: r_s from the readings;
+  classifies it into a state; with ``command_states`` one vector per command,
+  the command choosing what the level senses); :meth:`pain`: r_s from the readings;
   :meth:`effort`: r_e at the bottom (above it, r_e is the level below's report);
 * :meth:`judge_below` (not at the bottom): its verdict on the level below's
   transition into this tick, a :class:`~dacs_bus.plugin.Judgement`, and
@@ -38,6 +39,8 @@ class AdaptiveLevel(LevelPlugin):
     extra_fields: ClassVar[tuple[str, ...]] = ()
     #: the commands' names on the progress line (default: their first five letters)
     short_names: ClassVar[tuple[str, ...] | None] = None
+    #: :meth:`observe` gives one sensor vector per command (the ABM's ``per_command_states``)
+    command_states: ClassVar[bool] = False
 
     def __init_subclass__(cls, **kw):
         super().__init_subclass__(**kw)
@@ -48,7 +51,7 @@ class AdaptiveLevel(LevelPlugin):
         super().__init__(params, seed)
         abm: ABMParams = self.cfg
         self.abm = ABM(abm, n_commands=len(self.commands), n_actions=self.n_actions(), seed=seed,
-                       allowed_fn=self.allowed, mirror_fn=self.mirrors)
+                       allowed_fn=self.allowed, mirror_fn=self.mirrors, per_command_states=self.command_states)
         self.weights = abm.weights
         self.steps = StepCounter()
         self.recent = RecentCosts(self.short_names or tuple(c[:5] for c in self.commands))
@@ -96,7 +99,9 @@ class AdaptiveLevel(LevelPlugin):
         """The faults reading changed (the ABM has already readapted if asked)."""
 
     def classify(self, sense) -> Any:
-        """The level's state for these readings."""
+        """The level's state for these readings (with ``command_states``, one per command)."""
+        if self.command_states:
+            return tuple(self.abm.classify(x) for x in self.observe(sense))
         return self.abm.classify(self.observe(sense))
 
     # ---- the lockstep's calls ----------------------------------------------
@@ -121,7 +126,8 @@ class AdaptiveLevel(LevelPlugin):
         action = self.output(u)
         if not self.bottom:
             self._down = [x for x in self._down if x[0] == t - 1] + [(t, action)]
-        row = {"command": command, "state": list(w) if isinstance(w, tuple) else [w], "action": action,
+        v = self.abm.view(w, command)
+        row = {"command": command, "state": list(v) if isinstance(v, tuple) else [v], "action": action,
                "judged": -1, "r_e": r_e, "r_g": 0.0, "r_s": r_s, "r_t": 0.0, "performed": False,
                **self.telemetry(sense)}
         return LevelOutputs(action=action, r_g_below=below.r_g, performed_below=below.performed,

@@ -46,16 +46,8 @@ class ItemSteerNavigator(SteerNavigator):
 
     commands = ITEM_COMMANDS
 
-    def __init__(self, params: dict, seed: int) -> None:
-        super().__init__(params, seed)
-        self._command = SEEK_FOOD
-
-    def step(self, inputs: LevelInputs) -> LevelOutputs:
-        self._command = SEEK_FOOD if inputs.command is None else int(inputs.command)
-        return super().step(inputs)
-
-    def choose(self, sense) -> int:
-        return super().choose(retarget(sense, self._command, WAIT_M))
+    def choose(self, sense, command: int = 0) -> int:
+        return super().choose(retarget(sense, command, WAIT_M), command)
 
 
 __all__ = ["ItemHunger", "ItemSteerNavigator", "HungerParams"]

@@ -36,6 +36,7 @@ from ..abm.abm import ABMParams
 from ..abm.calibration import ShapingCalibration
 from ..abm.level import AdaptiveLevel
 from .progress import MODES, JudgeParams
+from . import rooms
 
 FORWARD = MODES.index("forward")
 
@@ -101,23 +102,31 @@ class NavigationLevel(AdaptiveLevel):
         super().__init__(params, seed)
         self.judge = self.cfg.locomotion_judge()
         self.since_step = 0  # ticks since locomotion's last step (judged up to the last tick)
-        self.smell: tuple = (None, None)  # (sector, band) read at the last tick (hysteresis)
+        self.smell: list = []  # per command: the target's (sector, band) read at the last tick (hysteresis)
         self.calibration = ShapingCalibration(self.cfg.shaping)
         self.walking = False  # the move into this tick walked forward with the food ahead
 
+    def targets(self, sense) -> tuple[tuple[float, float], ...]:
+        """(bearing, distance) of what each command seeks (distance < 0: nothing)."""
+        return ((sense.food_bearing, sense.food_distance),)
+
     def observe(self, sense) -> tuple:
-        h, last = self.cfg.hysteresis, (None, None) if sense.reset else self.smell
-        self.smell = (smell_sector(sense.food_bearing, sense.food_distance, self.cfg.sectors, last[0], h),
-                      distance_band(sense.food_distance, (self.cfg.near_m,), last[1], h))
-        return (*self.smell, int(bool(sense.wall_contact)), int(bool(sense.cliff_ahead)),
-                int(self.since_step >= self.cfg.stall_ticks))
+        h, cfg = self.cfg.hysteresis, self.cfg
+        targets = self.targets(sense)
+        last = [(None, None)] * len(targets) if sense.reset or len(self.smell) != len(targets) else self.smell
+        self.smell = [(smell_sector(b, d, cfg.sectors, s, h), distance_band(d, (cfg.near_m,), n, h))
+                      for (b, d), (s, n) in zip(targets, last)]
+        rest = (int(bool(sense.wall_contact)), int(bool(sense.cliff_ahead)), int(self.since_step >= cfg.stall_ticks))
+        views = tuple((*smell, *rest) for smell in self.smell)
+        return views if self.command_states else views[0]
 
     def step(self, inputs):
         # (not in on_faults: that runs on a checkpoint's load too, and a resumed run must continue exactly)
         if self.cfg.readapt_on_fault and [list(f) for f in inputs.sense.faults] != self.abm.faults:
             self.calibration.readapt()
-        walking = (self.smell[0] == 0 and self.abm.open is not None and self.abm.open.u == FORWARD
-                   and self.since_step < self.cfg.stall_ticks)
+        o = self.abm.open
+        walking = (o is not None and o.u == FORWARD and len(self.smell) > o.command
+                   and self.smell[o.command][0] == 0 and self.since_step < self.cfg.stall_ticks)
         out = super().step(inputs)
         self.walking = walking and self._judge_next is not None
         return out
@@ -144,14 +153,29 @@ class NavigationLevel(AdaptiveLevel):
 
     def state_dict(self) -> dict:
         return {**super().state_dict(), "judge": self.judge.state_dict(), "since_step": self.since_step,
-                "smell": list(self.smell), "calibration": self.calibration.state_dict()}
+                "smell": [list(x) for x in self.smell], "calibration": self.calibration.state_dict()}
 
     def load_state_dict(self, state: dict) -> None:
         super().load_state_dict(state)
         self.judge.load_state_dict(state["judge"])
         self.since_step = int(state["since_step"])
-        self.smell = tuple(state.get("smell", (None, None)))
+        smell = state.get("smell", [])
+        self.smell = [tuple(x) for x in smell] if smell and isinstance(smell[0], list) else (
+            [tuple(smell)] if smell else [])  # (a checkpoint before several commands: one (sector, band))
         if "calibration" in state:
             self.calibration.load_state_dict(state["calibration"])
         if self.cfg.calibrate_shaping:
             self.abm.shaping = self.calibration.weight
+
+
+class RoomsNavigationLevel(NavigationLevel):
+    """Local navigation in a world of rooms: ``seek_food`` and ``seek_door_k``
+    (:mod:`services.levels.rooms`), one evaluation function per command, each on the
+    state of its own target (the smell, or the k-th doorway's beacon), learned all
+    at once from each transition when the level above judges every command."""
+    commands = rooms.COMMANDS
+    command_states = True
+    short_names = ("food",) + tuple(f"door{k}" for k in range(rooms.DOORS))
+
+    def targets(self, sense) -> tuple[tuple[float, float], ...]:
+        return rooms.targets(sense)

@@ -3,7 +3,10 @@
 * ``navigation_steer``: the hand-written one: turn toward the smell until
   the food lies within 25 degrees of straight ahead, then walk forward;
   back off a wall; with no food in the world, turn left.
-* ``navigation_random``: a uniformly random locomotion command per decision.
+* ``navigation_random``: a uniformly random locomotion command per decision;
+* ``navigation_steer_rooms``: the steer rule for a world of rooms: the same
+  rule toward the commanded target (``seek_food``: the smell; ``seek_door_k``:
+  the k-th doorway's beacon, :mod:`services.levels.rooms`).
 
 Like the navigation ABM they decide when locomotion has performed a step of
 the mode in force or after ``max_ticks``, and judge locomotion with the same
@@ -21,6 +24,8 @@ from dacs_bus.plugin import LevelInputs, LevelOutputs, LevelPlugin
 
 from ..abm.learner import rng_state_from_wire, rng_state_to_wire
 from .progress import MODES, JudgeParams
+from .rooms import COMMANDS as ROOMS_COMMANDS
+from .rooms import targets
 
 
 @dataclass(frozen=True)
@@ -43,8 +48,9 @@ class _Navigator(LevelPlugin):
         self.rng = np.random.Generator(np.random.PCG64(seed))
         self.down: list = []  # [(tick, action)] of the last two ticks
         self.since = 0
+        self.command: int | None = None  # the command of the last decision
 
-    def choose(self, sense) -> int:
+    def choose(self, sense, command: int = 0) -> int:
         raise NotImplementedError
 
     def step(self, inputs: LevelInputs) -> LevelOutputs:
@@ -54,8 +60,10 @@ class _Navigator(LevelPlugin):
         j = self.judge(sense, prev, now)
         self.since += 1
         action = now
-        if now is None or j.performed or self.since >= self.cfg.max_ticks or sense.reset:
-            action, self.since = self.choose(sense), 0
+        command = int(inputs.command or 0)
+        if (now is None or j.performed or self.since >= self.cfg.max_ticks or sense.reset
+                or command != self.command):
+            action, self.since, self.command = self.choose(sense, command), 0, command
         self.down = [x for x in self.down if x[0] == t - 1] + [(t, action)]
         row = {"action": action, "performed_below": j.performed, "food_distance": float(sense.food_distance),
                "eaten": int(sense.food_eaten), "wall": bool(sense.wall_contact)}
@@ -65,26 +73,39 @@ class _Navigator(LevelPlugin):
 
     def state_dict(self) -> dict:
         return {"judge": self.judge.state_dict(), "down": [list(x) for x in self.down], "since": self.since,
-                "rng": rng_state_to_wire(self.rng.bit_generator.state)}
+                "command": self.command, "rng": rng_state_to_wire(self.rng.bit_generator.state)}
 
     def load_state_dict(self, state: dict) -> None:
         self.judge.load_state_dict(state["judge"])
         self.down, self.since = [tuple(x) for x in state["down"]], int(state["since"])
+        self.command = state.get("command")
         self.rng.bit_generator.state = rng_state_from_wire(state["rng"])
 
 
 class SteerNavigator(_Navigator):
-    def choose(self, sense) -> int:
+    def target(self, sense, command: int) -> tuple[float, float]:
+        """(bearing, distance) of what ``command`` seeks."""
+        return sense.food_bearing, sense.food_distance
+
+    def choose(self, sense, command: int = 0) -> int:
         if sense.wall_contact:
             return MODES.index("backward")
-        if sense.food_distance < 0:
+        bearing, distance = self.target(sense, command)
+        if distance < 0:
             return MODES.index("left")
-        b = math.degrees(sense.food_bearing)
+        b = math.degrees(bearing)
         if abs(b) <= AHEAD_DEG:
             return MODES.index("forward")
         return MODES.index("left") if b > 0 else MODES.index("right")
 
 
 class RandomNavigator(_Navigator):
-    def choose(self, sense) -> int:
+    def choose(self, sense, command: int = 0) -> int:
         return int(self.rng.integers(len(MODES)))
+
+
+class RoomsSteerNavigator(SteerNavigator):
+    commands = ROOMS_COMMANDS
+
+    def target(self, sense, command: int) -> tuple[float, float]:
+        return targets(sense)[command]

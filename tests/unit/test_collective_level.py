@@ -104,12 +104,9 @@ def test_item_commands_and_retarget():
 def test_the_navigator_steers_by_the_commanded_item():
     nav = ItemSteerNavigator({}, seed=1)
     s = Readings(food_bearing=0.0, food_distance=1.0, food_items=((2.0, 1.5, True), (-2.0, 1.5, True)))
-    nav._command = SEEK_FOOD
-    assert nav.choose(s) == MODES.index("forward")
-    nav._command = item_command(0)
-    assert nav.choose(s) == MODES.index("left")
-    nav._command = item_command(1)
-    assert nav.choose(s) == MODES.index("right")
+    assert nav.choose(s, SEEK_FOOD) == MODES.index("forward")
+    assert nav.choose(s, item_command(0)) == MODES.index("left")
+    assert nav.choose(s, item_command(1)) == MODES.index("right")
     assert ItemSteerNavigator.commands == ItemHunger.actions == CollectiveForaging.actions
 
 

@@ -108,7 +108,7 @@ def test_world_file_error_is_a_value_error():
 @given(st.text(alphabet="abcdefghijklmnopqrstuvwxyz_", min_size=1, max_size=12))
 def test_unknown_keys_are_always_rejected(key):
     known = {"name", "description", "floor_z", "robot_spacing", "ground", "physics", "ramps",
-             "plateaus", "cliffs", "walls", "substances", "robots", "food", "falls",
+             "plateaus", "cliffs", "walls", "substances", "robots", "food", "falls", "rooms", "doorways",
              "center", "length", "thickness", "height", "yaw_deg", "friction"}
     if key in known:
         return
