@@ -40,7 +40,7 @@ class _Navigator(LevelPlugin):
     Params = NavigatorParams
     commands = ("seek_food",)
     actions = MODES
-    trace_fields = ("action", "performed_below", "food_distance", "eaten", "wall")
+    trace_fields = ("command", "action", "performed_below", "food_distance", "eaten", "wall")
 
     def __init__(self, params: dict, seed: int) -> None:
         super().__init__(params, seed)
@@ -65,8 +65,9 @@ class _Navigator(LevelPlugin):
                 or command != self.command):
             action, self.since, self.command = self.choose(sense, command), 0, command
         self.down = [x for x in self.down if x[0] == t - 1] + [(t, action)]
-        row = {"action": action, "performed_below": j.performed, "food_distance": float(sense.food_distance),
-               "eaten": int(sense.food_eaten), "wall": bool(sense.wall_contact)}
+        row = {"command": command, "action": action, "performed_below": j.performed,
+               "food_distance": float(sense.food_distance), "eaten": int(sense.food_eaten),
+               "wall": bool(sense.wall_contact)}
         return LevelOutputs(action=action, r_g_below=j.r_g, performed_below=j.performed, verdicts_below=j.verdicts,
                             goals_below=j.goals, potentials_below=j.potentials,
                             report=float(inputs.report_below or 0.0), telemetry=row)
