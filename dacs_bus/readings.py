@@ -117,7 +117,8 @@ class Readings:
     #: the room (index, world file order) holding the body centre, -1 in none
     room: int = -1
     #: per doorway of the world file, in its order: (bearing rad, distance m, room a, room b):
-    #: its centre from the heading (> 0 to the left) and the two rooms it joins
+    #: its beacon (just past it, on the far side from the body) from the heading (> 0 to the
+    #: left) and the two rooms it joins
     doorways: tuple[tuple[float, float, int, int], ...] = ()
     #: the room holding the nearest present food item (``food_distance``'s), -1 when none is
     #: present or it lies in no room

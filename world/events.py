@@ -88,12 +88,16 @@ class FoodAndFalls:
             present = [xy for xy in self.food.items() if xy is not None]
             if present:  # the first nearest, as FoodState.nearest picks it
                 food_room = spec.room_at(*min(present, key=lambda f: math.hypot(f[0] - x, f[1] - y)))
-        doors = []
+        doors, room = [], spec.room_at(x, y)
         for d in spec.doorways:
-            dx, dy = d.center[0] - x, d.center[1] - y
+            # the beacon: S.BEACON_BEYOND_M past the centre, into the room on the far side from the body
+            side = 1.0 if room == d.rooms[0] else -1.0 if room == d.rooms[1] else 0.0
+            bx = d.center[0] + side * S.BEACON_BEYOND_M * d.axis[0]
+            by = d.center[1] + side * S.BEACON_BEYOND_M * d.axis[1]
+            dx, dy = bx - x, by - y
             doors.append([float(S.wrap_angle(math.atan2(dy, dx) - yaw)), float(math.hypot(dx, dy)),
                           int(d.rooms[0]), int(d.rooms[1])])
-        readings.update({"room": int(spec.room_at(x, y)), "doorways": doors, "food_room": int(food_room)})
+        readings.update({"room": int(room), "doorways": doors, "food_room": int(food_room)})
 
     def food_items(self) -> list[tuple[float, float] | None]:
         """Per food item of the world file: its (x, y) if present, None while eaten."""

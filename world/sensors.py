@@ -56,9 +56,13 @@ plain dict per robot (msgpack-able); keys and units:
   ``food_bearing``): ``room`` the index (world file order) of the first room whose region
   holds the body centre (half-open: a point on a shared edge is in one room), -1 in none;
   ``doorways`` per ``[[doorways]]`` entry, in the file's order, [bearing rad, distance m,
-  room_a, room_b]: the direction of the doorway's centre from the body's heading in
+  room_a, room_b]: the direction of the doorway's beacon from the body's heading in
   [-pi, pi), counter-clockwise > 0 (as ``food_bearing``), the horizontal distance from the
-  body centre, and the indices of the two rooms it joins; ``food_room`` the room of the
+  body centre, and the indices of the two rooms it joins. The beacon lies BEACON_BEYOND_M
+  past the doorway's centre, across it into the room on the far side from the body (at
+  the centre when the body is in neither room): a level that walks to it walks through
+  (to the centre itself, on the wall line, the bearing flips behind the body as it
+  arrives, and a walker turns back); ``food_room`` the room of the
   item ``food_distance`` measures, -1 when no item is present or it lies in no room.
   Without rooms none of the three is sent (a level reads their defaults: -1, none, -1).
 
@@ -97,6 +101,7 @@ CLIFF_DROP_M = 0.15          # m below the feet with no terrain = cliff ahead
 FALL_DROP_M = 0.15           # m below the last terrain stood on = fallen
 DIFFICULT_WORK_J = 0.15      # J per tick; see the module docstring
 NO_FOOD_DISTANCE = -1.0      # m; food_distance when no food is present (food_bearing 0.0)
+BEACON_BEYOND_M = 0.5        # m; a doorway's beacon lies this far past its centre, on the far side from the body
 
 
 def quantize_force(f: float, deadband: float = FORCE_DEADBAND_N) -> int:

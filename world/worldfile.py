@@ -251,6 +251,7 @@ class Doorway:
 
     center: tuple[float, float]
     rooms: tuple[int, int]
+    axis: tuple[float, float] = (1.0, 0.0)  # unit vector across it, from rooms[0] into rooms[1]
 
 
 @dataclass(frozen=True)
@@ -537,7 +538,9 @@ def _doorway(ctx: _Ctx, d: Any, where: str, rooms: tuple[Room, ...]) -> Doorway:
         if _gap(rooms[i].region, x, y) > DOORWAY_REACH:
             ctx.fail(f"{where}.center", f"a point within {DOORWAY_REACH} m of both rooms' regions "
                      f"({rooms[i].name}: {list(rooms[i].region)})", [x, y])
-    return Doorway(center=t["center"], rooms=ends)
+    x0, x1, y0, y1 = rooms[ends[0]].region  # across the edge of the first room it lies on
+    edges = {(1.0, 0.0): abs(x - x1), (-1.0, 0.0): abs(x - x0), (0.0, 1.0): abs(y - y1), (0.0, -1.0): abs(y - y0)}
+    return Doorway(center=t["center"], rooms=ends, axis=min(edges, key=edges.get))
 
 
 def _falls(ctx: _Ctx, d: Any, where: str) -> Falls:

@@ -200,18 +200,21 @@ def draw_meal_rate(ax, eaten: dict[str, list[list[int]]], phases: list[tuple[str
         ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.16), fontsize=8, ncol=3, frameon=False)
 
 
-def draw_command_shares(ax, shares: dict[str, list[dict]], lost: str | None = None) -> None:
-    """Grouped bars: per locomotion command, its share of the ticks per phase
-    (``shares``: phase -> one ``{command: share}`` per seed; bars the median, with
-    several seeds whiskers to the seeds' least and most); ``lost``: the command the
-    severe fault removes, named under its group."""
+def draw_command_shares(ax, shares: dict[str, list[dict]], lost: str | None = None,
+                        commands: tuple[str, ...] = COMMANDS, title: str = "phase",
+                        colours: tuple[str, ...] = PHASE_COLOURS) -> None:
+    """Grouped bars: per command (``commands``, the locomotion commands unless told),
+    its share of the ticks per phase (``shares``: phase -> one ``{command: share}`` per
+    seed; bars the median, with several seeds whiskers to the seeds' least and most);
+    ``lost``: the command the severe fault removes, named under its group; ``title``:
+    the legend's, what the keys of ``shares`` are; ``colours``: of their bars."""
     import numpy as np
 
     n = max(1, len(shares))
     width = 0.8 / n
-    x = np.arange(len(COMMANDS))
+    x = np.arange(len(commands))
     for i, (name, runs) in enumerate(shares.items()):
-        a = np.array([[np.nan if (s or {}).get(c) is None else s[c] for c in COMMANDS] for s in runs], dtype=float)
+        a = np.array([[np.nan if (s or {}).get(c) is None else s[c] for c in commands] for s in runs], dtype=float)
         if not len(a) or not np.isfinite(a).any():
             continue
         med = np.nanmedian(a, axis=0)
@@ -220,18 +223,18 @@ def draw_command_shares(ax, shares: dict[str, list[dict]], lost: str | None = No
         if len(a) > 1:
             top = np.nanmax(a, axis=0)
             err = np.vstack([med - np.nanmin(a, axis=0), top - med])
-        ax.bar(pos, med, width, yerr=err, capsize=2, color=PHASE_COLOURS[i % len(PHASE_COLOURS)], label=name)
+        ax.bar(pos, med, width, yerr=err, capsize=2, color=colours[i % len(colours)], label=name)
         for px, v, y in zip(pos, med, top):
             if np.isfinite(v):
                 ax.text(px, y + 0.01, f"{v:.2f}", ha="center", va="bottom", fontsize=6.5 if n > 2 else 7)
-    ax.set_xticks(x, [c + ("\n(lost)" if c == lost else "") for c in COMMANDS])
-    for lab, c in zip(ax.get_xticklabels(), COMMANDS):
+    ax.set_xticks(x, [c + ("\n(lost)" if c == lost else "") for c in commands])
+    for lab, c in zip(ax.get_xticklabels(), commands):
         if c == lost:
             lab.set_fontweight("bold")
     ax.set_ylim(0, 1.1)
     ax.set_ylabel("share of the ticks")
     ax.grid(alpha=0.3, axis="y")
-    ax.legend(fontsize=8, title="phase", title_fontsize=8)
+    ax.legend(fontsize=8, title=title, title_fontsize=8)
 
 
 def plot_meals(dep, label: str, eaten: list[int], out: Path) -> str:

@@ -15,10 +15,12 @@ from dacs_bus.params import parse, to_plain
 
 from .hybrid import HybridLearner, HybridParams
 from .learner import TDLearner, TDParams
+from .model import ModelLearner, ModelParams
 from .protocol import Learner
 from .statekeys import Key
 
-LEARNERS: dict[str, tuple[type, type]] = {"td": (TDLearner, TDParams), "hybrid": (HybridLearner, HybridParams)}
+LEARNERS: dict[str, tuple[type, type]] = {"td": (TDLearner, TDParams), "hybrid": (HybridLearner, HybridParams),
+                                          "model": (ModelLearner, ModelParams)}
 """``learner_kind`` -> (learner class, its parameter dataclass)."""
 
 

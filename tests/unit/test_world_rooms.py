@@ -44,7 +44,7 @@ def test_rooms_and_doorways_parse_in_file_order():
                                   {"name": "east", "region": [0, 3, -3, 3]}],
                         "doorways": [{"center": [0, 2.1], "rooms": ["east", "west"]}]})
     assert spec.rooms == (Room("west", (-3.0, 0.0, -3.0, 3.0)), Room("east", (0.0, 3.0, -3.0, 3.0)))
-    assert spec.doorways == (Doorway((0.0, 2.1), (1, 0)),)            # room indices, as named
+    assert spec.doorways == (Doorway((0.0, 2.1), (1, 0), (-1.0, 0.0)),)  # room indices, as named; across east -> west
     assert WorldSpec().rooms == () and WorldSpec().doorways == ()
     assert parse_world({"doorways": []}).doorways == ()                 # no doorways: no rooms needed
 
@@ -111,8 +111,9 @@ def test_room_doorway_and_food_room_readings_on_a_known_layout():
         r = s.readings("r0")
         assert r["room"] == 0 and r["food_room"] == 1
         (bearing, dist, a, b), = r["doorways"]
-        assert (a, b) == (0, 1) and dist == pytest.approx(math.hypot(0.3, 1.0), abs=3e-3)
-        assert bearing == pytest.approx(math.atan2(1.0, 0.3) - math.pi / 2, abs=3e-3) and bearing < 0  # to the right
+        # the beacon: 0.5 m past the doorway's centre (0.3, 1), on the far side (room 1's)
+        assert (a, b) == (0, 1) and dist == pytest.approx(math.hypot(0.8, 1.0), abs=3e-3)
+        assert bearing == pytest.approx(math.atan2(1.0, 0.8) - math.pi / 2, abs=3e-3) and bearing < 0  # to the right
         assert msgpack.unpackb(msgpack.packb(r)) == r and json.loads(json.dumps(r)) == r
     with Simulation(halls(food)) as s:                                   # facing +x: onto the item
         run = walk(s, 40)
@@ -121,7 +122,8 @@ def test_room_doorway_and_food_room_readings_on_a_known_layout():
         assert run[ate]["room"] == 1 and run[0]["room"] == 0           # through the edge at x = 0.3
         r = run[-1]
         x, y, yaw = r["pose"][0], r["pose"][1], r["pose"][5]
-        assert r["doorways"] == [[wrap_angle(math.atan2(1.0 - y, 0.3 - x) - yaw), math.hypot(0.3 - x, 1.0 - y), 0, 1]]
+        bx = 0.3 - 0.5  # in room 1 now: the beacon is on room 0's side
+        assert r["doorways"] == [[wrap_angle(math.atan2(1.0 - y, bx - x) - yaw), math.hypot(bx - x, 1.0 - y), 0, 1]]
 
 
 def test_food_room_is_minus_one_with_no_food_present():
@@ -185,7 +187,7 @@ def test_rooms_world_layout():
     assert [d.center for d in spec.doorways] == [(0.0, -2.1), (2.1, 0.0), (0.0, 2.1), (-2.1, 0.0)]
     assert [d.rooms for d in spec.doorways] == [(0, 1), (1, 3), (3, 2), (2, 0)]    # a ring
     assert spec.room_at(*spec.robots[0].position) == 0 and spec.robots[0].yaw_deg == 0.0
-    assert [spec.room_at(*f) for f in spec.food.items] == [1, 2]
+    assert [spec.room_at(*f) for f in spec.food.items] == [1]
     assert not (spec.ramps or spec.plateaus or spec.cliffs or spec.substances)
     with Simulation(spec) as s:
         for d in spec.doorways:                       # a 0.9 m gap, centred on the doorway
@@ -204,7 +206,7 @@ def test_the_forward_trot_walks_through_a_doorway_into_the_next_room(start, yaw,
         r = s.readings("r0")
         assert r["room"] == 0
         door = next(d for d in r["doorways"] if d[2:] in ([0, into], [into, 0]))
-        assert door[0] == pytest.approx(0.0, abs=0.01) and door[1] == pytest.approx(1.0, abs=0.01)  # ahead, 1 m
+        assert door[0] == pytest.approx(0.0, abs=0.01) and door[1] == pytest.approx(1.5, abs=0.01)  # ahead, 1 m + 0.5
         run = walk(s, 80)
         rooms = [r["room"] for r in run]
         through = rooms.index(into)
