@@ -76,10 +76,9 @@ Mirror = Callable[[Any, int, Any, tuple], Iterable[tuple]]
 class ABMParams:
     """The knobs of an ABM that every adaptive level shares."""
     weights: ReinforcementWeights = param(ReinforcementWeights(), "Eq. 1's relative importances a_e, a_g, a_s")
-    learner_kind: Literal["hybrid", "td", "model"] = param(
+    learner_kind: Literal["hybrid", "td"] = param(
         "td", "'td': the paper's rule (Eqs. 3-8); 'hybrid': the joint table with a learned per-leg prior "
-        "for untried actions (625 leg actions only); 'model': evaluations from a model of the own "
-        "transitions, swept after each (services.abm.model; small state spaces)")
+        "for untried actions (625 leg actions only)")
     learner: Mapping | Any = param({}, "the learner's parameters (learner.* below); a table changes the keys "
                                         "it names of the level's defaults, in its tables too (those of another "
                                         "learner_kind's own)")

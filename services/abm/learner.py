@@ -176,13 +176,11 @@ class TDLearner:
     mask or index list) used by :meth:`act` when no ``allowed`` is given and for
     every ``max_u`` of Eq. 5 (so never-allowed actions cannot inflate values).
     """
-    Params: type = TDParams
-    FORMAT = STATE_FORMAT
 
     def __init__(self, params: TDParams, *, n_actions: int, seed: int,
                  allowed_fn: Callable[[Key], Allowed] | None = None):
-        if not isinstance(params, self.Params):
-            raise TypeError(f"params: expected {self.Params.__name__}, got {type(params).__name__}")
+        if not isinstance(params, TDParams):
+            raise TypeError(f"params: expected TDParams, got {type(params).__name__}")
         if n_actions < 1:
             raise ValueError("n_actions must be >= 1")
         self.params = params
@@ -410,7 +408,7 @@ class TDLearner:
                 "visits": t.visits[:n].astype("<i8").tobytes(),
             })
         d = {
-            "format": self.FORMAT, "version": STATE_VERSION,
+            "format": STATE_FORMAT, "version": STATE_VERSION,
             "config": self.config(), "n_actions": self.n_actions, "seed": self.seed,
             "traces": [[key_to_wire(c), [[r, u, z] for (r, u), z in tr.items()]] for c, tr in self._traces.items()],
             "rng": rng_state_to_wire(self.rng.bit_generator.state),
@@ -425,8 +423,8 @@ class TDLearner:
         """Restore :meth:`state_dict` output. With ``strict`` the saved config and seed
         must equal this learner's; otherwise only ``n_actions`` must match and this
         learner's parameters are kept."""
-        check_saved(d, self.FORMAT, STATE_VERSION, self.config(), self.n_actions, self.seed, strict,
-                    to_plain(self.Params()))
+        check_saved(d, STATE_FORMAT, STATE_VERSION, self.config(), self.n_actions, self.seed, strict,
+                    to_plain(TDParams()))
         tables: dict[Key, _Table] = {}
         for td in d["tables"]:
             t = _Table(self.n_actions, self.params.q_init)
@@ -457,6 +455,6 @@ class TDLearner:
     def from_state_dict(cls, d: Mapping[str, Any],
                         allowed_fn: Callable[[Key], Allowed] | None = None) -> "TDLearner":
         """A new learner with the saved config and state."""
-        learner = cls(cls.Params(**d["config"]), n_actions=d["n_actions"], seed=d["seed"], allowed_fn=allowed_fn)
+        learner = cls(TDParams(**d["config"]), n_actions=d["n_actions"], seed=d["seed"], allowed_fn=allowed_fn)
         learner.load_state_dict(d)
         return learner

@@ -15,12 +15,10 @@ from dacs_bus.params import parse, to_plain
 
 from .hybrid import HybridLearner, HybridParams
 from .learner import TDLearner, TDParams
-from .model import ModelLearner, ModelParams
 from .protocol import Learner
 from .statekeys import Key
 
-LEARNERS: dict[str, tuple[type, type]] = {"td": (TDLearner, TDParams), "hybrid": (HybridLearner, HybridParams),
-                                          "model": (ModelLearner, ModelParams)}
+LEARNERS: dict[str, tuple[type, type]] = {"td": (TDLearner, TDParams), "hybrid": (HybridLearner, HybridParams)}
 """``learner_kind`` -> (learner class, its parameter dataclass)."""
 
 

@@ -36,10 +36,9 @@ from .rooms import COMMANDS, SEEK_FOOD, DoorwayJudgeParams, RoomGraph, door_comm
 
 @dataclass(frozen=True)
 class GlobalNavigationParams(DoorwayJudgeParams, ABMParams):
-    learner_kind: Literal["td", "model"] = param("model", "'model': evaluations from a model of its own "
-                                                          "transitions (services.abm.model); 'td': the paper's rule")
+    learner_kind: Literal["td"] = param("td", "the paper's rule")
     learner: Mapping | Any = param(
-        {"gamma": 1.0, "q_init": -300.0},
+        {"gamma": 1.0, "eta": 0.5, "q_init": -300.0, "trace_decay": 0.8},
         "the learner's parameters (learner.* below): gamma 1, the cost to the next meal undiscounted; q_init "
         "about a meal's cost from the food's room, so an untried doorway is tried before a tried bad one")
     max_ticks: int = param(200, "the longest own transition, ticks", ge=1)

@@ -75,8 +75,8 @@ def test_make_learner():
     assert isinstance(L, HybridLearner) and L.params == HybridParams(gamma=0.95, stick=0.5) and L.seed == 3
     T = make_learner("td", TDParams(eta=0.25), n_actions=8, seed=0, allowed_fn=lambda s: [0, 1])
     assert isinstance(T, TDLearner) and T.params.eta == 0.25 and T.act(0, (0,)) in (0, 1)
-    assert set(LEARNERS) == {"td", "hybrid", "model"}
-    with pytest.raises(ValueError, match=r"learner_kind: expected one of \['hybrid', 'model', 'td'\], got 'plan'"):
+    assert set(LEARNERS) == {"td", "hybrid"}
+    with pytest.raises(ValueError, match=r"learner_kind: expected one of \['hybrid', 'td'\], got 'plan'"):
         make_learner("plan", {}, n_actions=625, seed=0, allowed_fn=None)
     with pytest.raises(ValueError, match=r"^learner\.gamma: expected a number in \[0.0, 1.0\], got 2"):
         make_learner("td", {"gamma": 2}, n_actions=4, seed=0, allowed_fn=None)
