@@ -201,15 +201,24 @@ def _med(xs: list) -> float | None:
     return None if not xs else statistics.median(xs)
 
 
+def _describe(r: dict) -> tuple[str, str]:
+    """A finished forage run's name and figures on its stderr line."""
+    return (f"{r['navigator']}{' from scratch' if r['scratch'] else ''}",
+            ", ".join(f"{k} {v['food_per_1000']}" for k, v in r["phases"].items()) + " food per 1,000 late ticks")
+
+
 def run_jobs(pretrain_jobs: list, ready_jobs: list, scratch_jobs: list, after_pretrain, workers: int,
-             t0: float, total: int, while_running=None) -> tuple[dict, list]:
+             t0: float, total: int, while_running=None, run=None, describe=_describe,
+             bench: str = "forage") -> tuple[dict, list]:
     """All runs in one pool of ``workers`` processes, at most ``workers`` submitted at
     once so that this order holds: gait pretraining first (it unlocks its seed's
     runs), then the pretrained runs of the seeds ready (``ready_jobs``, and
     ``after_pretrain(seed, folder)``'s once a seed's pretraining is done), then the
     scratch runs. ``while_running()`` runs in this process once the first jobs are
-    submitted. A line on stderr per finished job (of ``total``). Returns (the
-    pretrained folders by seed, the forage runs' results in the order they finished)."""
+    submitted. ``run``: the function of a run's job (default: a forage run), ``describe(result)``
+    its name and figures on the line on stderr per finished job (of ``total``), under ``bench``'s
+    name. Returns (the pretrained folders by seed, the runs' results in the order they finished)."""
+    run = _forage if run is None else run
     pending_pre, ready, pending_scratch = list(pretrain_jobs), list(ready_jobs), list(scratch_jobs)
     pre, results, running, done_n = {}, [], {}, 0
     with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")) as pool:
@@ -218,7 +227,7 @@ def run_jobs(pretrain_jobs: list, ready_jobs: list, scratch_jobs: list, after_pr
                 if pending_pre:
                     running[pool.submit(_pretrain, pending_pre.pop(0))] = "pretrain"
                 else:
-                    running[pool.submit(_forage, (ready or pending_scratch).pop(0))] = "forage"
+                    running[pool.submit(run, (ready or pending_scratch).pop(0))] = "run"
 
         fill()
         if while_running is not None:
@@ -234,15 +243,13 @@ def run_jobs(pretrain_jobs: list, ready_jobs: list, scratch_jobs: list, after_pr
                     pre[r["seed"]] = r["dir"]
                     jobs = after_pretrain(r["seed"], r["dir"])
                     ready.extend(jobs)
-                    print(f"bench forage: [{done_n}/{total}] seed {r['seed']} locomotion pretrained in "
+                    print(f"bench {bench}: [{done_n}/{total}] seed {r['seed']} locomotion pretrained in "
                           f"{r['wall_s']:.0f} s (elapsed {el:.0f} s)", file=sys.stderr, flush=True)
                 else:
                     results.append(r)
-                    print(f"bench forage: [{done_n}/{total}] seed {r['seed']} {r['navigator']}"
-                          f"{' from scratch' if r['scratch'] else ''} in {r['wall_s']:.0f} s "
-                          f"(elapsed {el:.0f} s): "
-                          + ", ".join(f"{k} {v['food_per_1000']}" for k, v in r["phases"].items())
-                          + " food per 1,000 late ticks", file=sys.stderr, flush=True)
+                    name, figures = describe(r)
+                    print(f"bench {bench}: [{done_n}/{total}] seed {r['seed']} {name} in {r['wall_s']:.0f} s "
+                          f"(elapsed {el:.0f} s): {figures}", file=sys.stderr, flush=True)
             fill()
     return pre, results
 

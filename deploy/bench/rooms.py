@@ -72,15 +72,12 @@ from __future__ import annotations
 import math
 import os
 import statistics
-import sys
 import tempfile
 import time
 from collections.abc import Iterable, Mapping, Sequence
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-from multiprocessing import get_context
 from pathlib import Path
 
-from deploy.bench.forage import _pretrain, _rows
+from deploy.bench.forage import _rows, run_jobs
 from deploy.bench.learn import median_ticks
 from deploy.reports.forage_measures import PLOT_WINDOW, command_shares, plot_window, rolling_first
 from deploy.run.deployment import DeploymentError, load_deployment
@@ -150,20 +147,6 @@ def rooms_deployment(stack: str, seed: int | None = None, ticks: int | None = No
 
 # ---------------------------------------------------------------- figures of one run
 
-def index_shares(actions: Mapping[int, object] | Iterable[tuple[int, object]], lo: int, hi: int,
-                 names: Sequence[str]) -> dict:
-    """The share of the ticks in [lo, hi) each of ``names`` was in force: ``actions``
-    maps a tick to an index into ``names`` (a trace cell; blank or None: no tick
-    counted). The shares sum to 1 (all None without a counted tick)."""
-    pairs = actions.items() if isinstance(actions, Mapping) else actions
-    counts = [0] * len(names)
-    for t, a in pairs:
-        if lo <= t < hi and a not in (None, ""):
-            counts[int(a)] += 1
-    n = sum(counts)
-    return {c: (round(k / n, 4) if n else None) for c, k in zip(names, counts)}
-
-
 def stalled(positions: Mapping[int, Sequence[float]], t: int, lag: int = STALL_TICKS, still_m: float = STALL_M) -> bool:
     """The body centre at tick ``t`` is less than ``still_m`` from where it was ``lag``
     ticks before (False without both positions)."""
@@ -211,7 +194,7 @@ def run_figures(out: Path, dep, late: float) -> dict:
     glob = None
     if "global" in levels and (trace / "r0.global.csv").is_file():
         g = _rows(trace / "r0.global.csv")
-        glob = index_shares({int(r["tick"]): r.get("action") for r in g}, lo, total, nav_commands)
+        glob = command_shares({int(r["tick"]): r.get("action") for r in g}, lo, total, nav_commands)
     return {
         "ticks": total, "late_from": lo,
         "food_per_1000": round(1000.0 * sum(lo <= t < total for t in eaten) / max(1, total - lo), 3),
@@ -240,44 +223,10 @@ def _rooms(args) -> dict:
     return {"seed": seed, "stack": label, **run_figures(out, dep, late), "wall_s": round(time.monotonic() - t0, 1)}
 
 
-def run_jobs(pretrain_jobs: list, ready_jobs: list, scratch_jobs: list, after_pretrain, workers: int,
-             t0: float, total: int) -> tuple[dict, list]:
-    """All runs in one pool of ``workers`` processes, at most ``workers`` submitted at
-    once: the gait pretraining first, then the seeds' stacks as their pretraining is
-    done (``after_pretrain(seed, folder)`` gives them), then the scratch runs; a line
-    on stderr per finished job. Returns (the pretrained folders by seed, the results
-    in the order they finished). (:func:`deploy.bench.forage.run_jobs`, for these jobs.)"""
-    pending_pre, ready, pending_scratch = list(pretrain_jobs), list(ready_jobs), list(scratch_jobs)
-    pre, results, running, done_n = {}, [], {}, 0
-    with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")) as pool:
-        def fill() -> None:
-            while len(running) < workers and (pending_pre or ready or pending_scratch):
-                if pending_pre:
-                    running[pool.submit(_pretrain, pending_pre.pop(0))] = "pretrain"
-                else:
-                    running[pool.submit(_rooms, (ready or pending_scratch).pop(0))] = "rooms"
-
-        fill()
-        while running:
-            done, _ = wait(running, return_when=FIRST_COMPLETED)
-            for f in done:
-                kind = running.pop(f)
-                r = f.result()
-                done_n += 1
-                el = time.monotonic() - t0
-                if kind == "pretrain":
-                    pre[r["seed"]] = r["dir"]
-                    ready.extend(after_pretrain(r["seed"], r["dir"]))
-                    print(f"bench rooms: [{done_n}/{total}] seed {r['seed']} locomotion pretrained in "
-                          f"{r['wall_s']:.0f} s (elapsed {el:.0f} s)", file=sys.stderr, flush=True)
-                else:
-                    results.append(r)
-                    print(f"bench rooms: [{done_n}/{total}] seed {r['seed']} {r['stack']} in {r['wall_s']:.0f} s "
-                          f"(elapsed {el:.0f} s): {r['food_per_1000']} food per 1,000 late ticks "
-                          f"({r['food_per_1000_run']} over the run), stuck {r['stuck_share']}",
-                          file=sys.stderr, flush=True)
-            fill()
-    return pre, results
+def _describe(r: dict) -> tuple[str, str]:
+    """A finished run's name and figures on its stderr line."""
+    return r["stack"], (f"{r['food_per_1000']} food per 1,000 late ticks ({r['food_per_1000_run']} over the run), "
+                        f"stuck {r['stuck_share']}")
 
 
 def _med(xs: Iterable) -> float | None:
@@ -323,7 +272,8 @@ def bench_rooms(seeds: int = 3, first_seed: int = 1, ticks: int | None = None, p
         # with no pretraining the learned3 runs are the scratch runs already (same seed)
         scratch_jobs = [(s, "learned3", ticks, None, late, root, SCRATCH) for s in seeds_] if scratch and pretrain else []
         total = len(pre_jobs) + len(seeds_) * len(STACKS) + len(scratch_jobs)
-        _, results = run_jobs(pre_jobs, ready, scratch_jobs, runs_of, min(workers, total), t0, total)
+        _, results = run_jobs(pre_jobs, ready, scratch_jobs, runs_of, min(workers, total), t0, total,
+                              run=_rooms, describe=_describe, bench="rooms")
     by = {(r["seed"], r["stack"]): r for r in results}
     runs = []
     for s in seeds_:

@@ -42,18 +42,20 @@ def rolling_rate(events: Iterable[int], start: int, end: int, window: int,
     return ticks, [1000.0 * (bisect_left(ev, t) - bisect_left(ev, t - window)) / window for t in ticks]
 
 
-def command_shares(actions: Mapping[int, object] | Iterable[tuple[int, object]], lo: int, hi: int) -> dict:
-    """The share of the ticks in [lo, hi) each command was in force: ``actions``
-    maps a tick to the command index the navigator sent that tick (its trace's
-    ``action``; :data:`COMMANDS`). Ticks without one (absent, None or '') do not
-    count; the shares sum to 1 (all None without a counted tick)."""
+def command_shares(actions: Mapping[int, object] | Iterable[tuple[int, object]], lo: int, hi: int,
+                   names: Sequence[str] = COMMANDS) -> dict:
+    """The share of the ticks in [lo, hi) each of ``names`` was in force: ``actions``
+    maps a tick to an index into ``names`` (default: the locomotion commands the
+    navigator sent, its trace's ``action``; :data:`COMMANDS`). Ticks without one
+    (absent, None or '') or with one out of range do not count; the shares sum to 1
+    (to rounding; all None without a counted tick)."""
     pairs = actions.items() if isinstance(actions, Mapping) else actions
-    counts = [0] * len(COMMANDS)
+    counts = [0] * len(names)
     for t, a in pairs:
-        if lo <= t < hi and a not in (None, ""):
+        if lo <= t < hi and a not in (None, "") and 0 <= int(a) < len(names):
             counts[int(a)] += 1
     n = sum(counts)
-    return {c: (round(k / n, 4) if n else None) for c, k in zip(COMMANDS, counts)}
+    return {c: (round(k / n, 4) if n else None) for c, k in zip(names, counts)}
 
 
 def stuck_stretches(meals: Iterable[int], positions: Mapping[int, Sequence[float]] | Sequence[Sequence[float]],

@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 
 import matplotlib
@@ -41,7 +41,7 @@ from matplotlib.collections import LineCollection  # noqa: E402
 from matplotlib.lines import Line2D  # noqa: E402
 
 from deploy.reports.forage import draw_command_shares, draw_world, phase_spans, plot_meals, read_rows  # noqa: E402
-from deploy.reports.forage_measures import COMMANDS as MODES  # noqa: E402
+from deploy.reports.forage_measures import COMMANDS as MODES, command_shares  # noqa: E402
 from deploy.reports.plugin import Report  # noqa: E402
 from services.levels.rooms import COMMANDS  # noqa: E402
 
@@ -60,19 +60,6 @@ def _cell(v):
     return None if v in (None, "") else v
 
 
-def index_shares(pairs: Iterable[tuple[int, object]], names: Sequence[str], lo: int, hi: int) -> dict:
-    """The share of the ticks in [lo, hi) of each index into ``names``: ``pairs`` are
-    (tick, index); an absent index ('' or None) or one out of range does not count. The
-    shares sum to 1 (to rounding; all None without a counted tick)."""
-    counts = [0] * len(names)
-    for t, a in pairs:
-        a = _cell(a)
-        if lo <= t < hi and a is not None and 0 <= int(a) < len(names):
-            counts[int(a)] += 1
-    n = sum(counts)
-    return {c: (round(k / n, 4) if n else None) for c, k in zip(names, counts)}
-
-
 def modes_per_command(nav: list[dict], lo: int, hi: int) -> dict:
     """Per navigation command in force (``command``), how many ticks of [lo, hi) it was
     in force and the share of them navigation sent each locomotion mode (``action``)."""
@@ -80,7 +67,7 @@ def modes_per_command(nav: list[dict], lo: int, hi: int) -> dict:
     for k, c in enumerate(COMMANDS):
         pairs = [(r["tick"], r.get("action")) for r in nav if _cell(r.get("command")) == k]
         ticks = sum(1 for t, a in pairs if lo <= t < hi and _cell(a) is not None)
-        out[c] = {"ticks": ticks, "shares": index_shares(pairs, MODES, lo, hi)}
+        out[c] = {"ticks": ticks, "shares": command_shares(pairs, lo, hi, MODES)}
     return out
 
 
@@ -314,7 +301,7 @@ def modes_table(per: dict[str, dict]) -> list[str]:
 
 def global_policy_table(dep, robot, level, ckpt: Path, spec) -> list[str]:
     """The global level's greedy command per (room, food's room) from its checkpoint,
-    beside the shortest-path rule's (:meth:`services.levels.rooms.RoomGraph.first_door`)."""
+    beside the shortest-path rule's (:meth:`services.levels.rooms.RoomGraph.best_doors`)."""
     from dacs_bus.checkpoint import load_checkpoint
     from dacs_bus.plugin import build_plugin
     from services.levels.rooms import RoomGraph
@@ -337,11 +324,8 @@ def global_policy_table(dep, robot, level, ckpt: Path, spec) -> list[str]:
     def rule(here, goal):
         if here == goal:
             return "seek_food"
-        to_goal = graph.hops(goal)
-        if here not in to_goal:
-            return "-"
-        best = [k for k in graph.doors_of(here) if to_goal.get(graph.through(k, here)) == to_goal[here] - 1]
-        return " or ".join(COMMANDS[1 + k] for k in best)
+        best = graph.best_doors(here, goal)
+        return " or ".join(COMMANDS[1 + k] for k in best) if best else "-"
 
     lines = ["| body in | food in | greedy | value | visits | shortest path |", "|---|---|---|---|---|---|"]
     for r in rows:
@@ -393,7 +377,7 @@ class RoomsReport(Report):
         windows = [first] + ([last] if len(spans) == 1 else
                              [(f"{n}: last quarter", hi - (hi - lo) // 4, hi) for n, lo, hi in spans])
         g_actions = [(r["tick"], r.get("action")) for r in glob] if glob is not None else None
-        global_shares = ({w: index_shares(g_actions, COMMANDS, lo, hi) for w, lo, hi in windows}
+        global_shares = ({w: command_shares(g_actions, lo, hi, COMMANDS) for w, lo, hi in windows}
                          if g_actions is not None else None)
         modes = {w: modes_per_command(nav, lo, hi) for w, lo, hi in windows}
         rooms, room_source = room_series(glob, top, spec)

@@ -31,7 +31,7 @@ from dacs_bus.plugin import LevelInputs, LevelOutputs, LevelPlugin
 
 from ..abm.abm import ABMParams
 from ..abm.level import AdaptiveLevel
-from .rooms import COMMANDS, SEEK_FOOD, DoorwayJudgeParams, RoomGraph, door_command, targets
+from .rooms import COMMANDS, DOORS, SEEK_FOOD, DoorwayJudgeParams, RoomGraph, door_command, targets
 
 
 @dataclass(frozen=True)
@@ -56,7 +56,7 @@ class GlobalNavigationLevel(AdaptiveLevel):
         self.graph = RoomGraph([])
 
     def observe(self, sense) -> tuple:
-        if len(sense.doorways) != len(self.graph.doors):
+        if len(sense.doorways[:DOORS]) != len(self.graph.doors):  # the map, once (a world's first DOORS)
             self.graph = RoomGraph.of(sense)
             self.abm.learner.forget_allowed()
         return int(sense.room), int(sense.food_room)

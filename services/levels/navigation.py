@@ -111,8 +111,8 @@ class NavigationLevel(AdaptiveLevel):
         return ((sense.food_bearing, sense.food_distance),)
 
     def observe(self, sense) -> tuple:
-        h, cfg = self.cfg.hysteresis, self.cfg
-        targets = self.targets(sense)
+        cfg = self.cfg
+        h, targets = cfg.hysteresis, self.targets(sense)
         last = [(None, None)] * len(targets) if sense.reset or len(self.smell) != len(targets) else self.smell
         self.smell = [(smell_sector(b, d, cfg.sectors, s, h), distance_band(d, (cfg.near_m,), n, h))
                       for (b, d), (s, n) in zip(targets, last)]

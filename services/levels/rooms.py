@@ -81,15 +81,19 @@ class RoomGraph:
                     todo.append(n)
         return dist
 
-    def first_door(self, room: int, goal: int, distances: Sequence[float] = ()) -> int | None:
-        """The doorway to take from ``room`` toward ``goal`` on a shortest path in rooms
-        (ties: the nearer doorway by ``distances``, else the lower index); None when
-        ``goal`` is ``room`` or cannot be reached."""
+    def best_doors(self, room: int, goal: int) -> list[int]:
+        """The doorways of ``room`` that begin a shortest path in rooms to ``goal``
+        (none when ``goal`` is ``room`` or cannot be reached)."""
         to_goal = self.hops(goal)
         if room == goal or room not in to_goal:
-            return None
-        best = [k for k in self.doors_of(room) if to_goal.get(self.through(k, room)) == to_goal[room] - 1]
-        return min(best, key=lambda k: (distances[k] if k < len(distances) else 0.0, k))
+            return []
+        return [k for k in self.doors_of(room) if to_goal.get(self.through(k, room)) == to_goal[room] - 1]
+
+    def first_door(self, room: int, goal: int, distances: Sequence[float] = ()) -> int | None:
+        """The doorway to take from ``room`` toward ``goal``: of :meth:`best_doors` the
+        nearer by ``distances``, else the lower index; None when there is none."""
+        best = self.best_doors(room, goal)
+        return min(best, key=lambda k: (distances[k] if k < len(distances) else 0.0, k)) if best else None
 
 
 @dataclass(frozen=True)

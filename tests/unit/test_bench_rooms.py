@@ -8,7 +8,8 @@ import matplotlib.image as mpimg
 import pytest
 
 import deploy.bench.rooms as rooms
-from deploy.bench.rooms import (STACKS, index_shares, navigation_decisions, plot_rooms, rooms_deployment,
+from deploy.reports.forage_measures import command_shares
+from deploy.bench.rooms import (STACKS, navigation_decisions, plot_rooms, rooms_deployment,
                                 run_figures, stalled, stuck_share)
 from deploy.run.deployment import DeploymentError
 from services.levels.rooms import COMMANDS as ROOMS_COMMANDS
@@ -85,12 +86,12 @@ def test_stuck_share_counts_wall_or_stalled_ticks_once():
 
 def test_index_shares_of_the_global_levels_commands():
     acts = {0: "0", 1: "0", 2: "3", 3: "3", 4: "", 5: "1", 6: "0", 7: None}
-    s = index_shares(acts, 0, 8, ROOMS_COMMANDS)
+    s = command_shares(acts, 0, 8, ROOMS_COMMANDS)
     assert s == {"seek_food": 0.5, "seek_door_0": round(1 / 6, 4), "seek_door_1": 0.0,
                  "seek_door_2": round(2 / 6, 4), "seek_door_3": 0.0}
     assert math.isclose(sum(s.values()), 1.0, abs_tol=1e-3)
-    assert index_shares(acts, 2, 4, ROOMS_COMMANDS)["seek_door_2"] == 1.0
-    assert index_shares(acts, 10, 20, ROOMS_COMMANDS) == {c: None for c in ROOMS_COMMANDS}
+    assert command_shares(acts, 2, 4, ROOMS_COMMANDS)["seek_door_2"] == 1.0
+    assert command_shares(acts, 10, 20, ROOMS_COMMANDS) == {c: None for c in ROOMS_COMMANDS}
 
 
 def test_navigation_decisions_per_command_in_force():
@@ -183,7 +184,7 @@ RATES = {"learned3": 10, "learned_global": 8, "scripted3": 20, "scripted2": 4, "
 def test_the_json_from_hand_made_runs(monkeypatch):
     seen = {}
 
-    def fake_jobs(pre_jobs, ready, scratch_jobs, after, workers, t0, total):
+    def fake_jobs(pre_jobs, ready, scratch_jobs, after, workers, t0, total, **kw):
         seen.update(pre=pre_jobs, scratch=scratch_jobs, total=total, workers=workers)
         jobs = list(ready) + [j for s, _, _ in pre_jobs for j in after(s, f"/pre/{s}")] + list(scratch_jobs)
         seen["jobs"] = jobs

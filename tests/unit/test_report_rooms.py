@@ -5,7 +5,8 @@ import math
 from pathlib import Path
 
 from deploy.reports.plugin import load_report
-from deploy.reports.rooms import RoomsReport, doorway_crossings, find_levels, index_shares, room_visits
+from deploy.reports.forage_measures import command_shares
+from deploy.reports.rooms import RoomsReport, doorway_crossings, find_levels, room_visits
 from deploy.run.deployment import load_deployment
 from world import load_world_file
 
@@ -79,8 +80,8 @@ def test_rooms_is_the_kind_of_deploy_rooms():
 
 def test_measures():
     pairs = [(0, 0), (1, 1), (2, 1), (3, ""), (4, 9), (5, 0)]   # ticks 3, 4 and 5 do not count
-    assert index_shares(pairs, ("a", "b"), 0, 5) == {"a": 0.3333, "b": 0.6667}
-    assert index_shares([], ("a", "b"), 0, 5) == {"a": None, "b": None}
+    assert command_shares(pairs, 0, 5, ("a", "b")) == {"a": 0.3333, "b": 0.6667}
+    assert command_shares([], 0, 5, ("a", "b")) == {"a": None, "b": None}
     doors = [(0, 1), (1, 3), (3, 2), (2, 0)]
     rooms = [(0, 0), (1, 0), (2, 1), (3, 0), (4, 1), (5, 3), (6, 0), (7, 2), (9, 2), (10, 0)]
     assert doorway_crossings(rooms, doors) == ([3, 1, 0, 2], 1)   # 3 -> 0: no doorway joins them
